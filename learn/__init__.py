@@ -1,0 +1,3 @@
+"""learn: self-supervised depth and pose learning (Endo-SfMLearner) on synth output."""
+
+__version__ = "0.1.0"

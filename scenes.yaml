@@ -1,0 +1,81 @@
+# synth render defaults. Every key is validated (unknown keys and wrong types are errors).
+# CLI flags override the top-level keys; `--set section.key=value` overrides any key.
+# Units: metres, seconds; keys ending in _deg are degrees, _mm / _mm_s millimetres.
+# Sections: colon (organ shape), texture (procedural mucosa), lighting (capsule LEDs),
+# trajectory (capsule motion), render (pinhole render sizing), output (encodings).
+organ: colon
+camera: mirocam
+frames: 300
+seed: 0
+gl: egl
+out: synth/out
+name: null
+colon:
+  length_m: 1.5
+  diameter_m: [0.04, 0.06]
+  cecum_diameter_m: 0.075
+  cecum_length_m: 0.08
+  path_jitter_m: 0.012
+  min_bend_radius_m: 0.05
+  haustra_spacing_m: 0.028
+  haustra_spacing_jitter: 0.2
+  fold_height: 0.35
+  fold_width_m: 0.0025
+  fold_span: 0.8
+  haustra_bulge: 0.15
+  taenia_depth: 0.14
+  taenia_width_rad: 0.12
+  taenia_twist_rad_per_m: 1.0
+  rectum_length_m: 0.12
+  ring_spacing_m: 0.0012
+  segments_around: 96
+  texture_tile_m: 0.32
+texture:
+  height_px: 1024
+  width_px: 2048
+  base_color: [0.9, 0.5, 0.42]
+  dark_color: [0.78, 0.3, 0.26]
+  pale_color: [0.95, 0.68, 0.56]
+  color_variation: 0.6
+  vessel_color: [0.55, 0.12, 0.14]
+  deep_vessel_color: [0.5, 0.28, 0.4]
+  vessel_density: 1.0
+  vessel_width_px: 5.0
+  vessel_opacity: 0.75
+  bump_height_m: 4.0e-05
+  texel_size_m: 0.00016
+  roughness: 0.22
+  specular: 0.5
+lighting:
+  ring_radius_m: 0.0045
+  intensity: 2.5
+  exponent: 1.5
+  cone_half_angle_deg: 80.0
+  cone_softness_deg: 10.0
+  ambient: 0.0
+  exposure: 2.0
+  color: [1.0, 0.97, 0.92]
+trajectory:
+  speed_median_mm_s: 12.0
+  speed_log_sigma: 0.8
+  speed_tau_s: 1.0
+  jitter_mm: 0.4
+  jitter_tau_s: 0.025
+  lateral_fraction: 0.5
+  lateral_tau_s: 3.0
+  yaw_pitch_std_deg: 12.0
+  yaw_pitch_tau_s: 2.0
+  roll_std_deg: 25.0
+  roll_tau_s: 6.0
+  clearance_m: 0.004
+  end_margin_m: 0.07
+  turn_time_s: 4.0
+  sim_rate_hz: 60.0
+render:
+  oversample: 1.0
+  density_quantile: 0.9
+  znear_m: 0.0005
+  zfar_m: 2.0
+output:
+  depth_png_unit_m: 1.0e-05
+  write_exr: true

@@ -1,0 +1,214 @@
+"""The render configuration: scenes.yaml defaults, CLI overrides, strict validation.
+
+Every key is checked: unknown keys, wrong types and values outside the allowed set raise
+ConfigError with a one-line message naming the key and what is allowed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from synth.organs.colon import ColonParams
+from synth.render.gl_platform import PLATFORMS
+from synth.render.renderer import LightingParams
+from synth.resources import camera_names, default_scenes_path
+from synth.texture.mucosa import MucosaParams
+from synth.trajectory import TrajectoryParams
+
+ORGANS = ("colon",)
+
+
+class ConfigError(ValueError):
+    """A configuration value is invalid; the message is one line for the user."""
+
+
+@dataclass(frozen=True)
+class RenderQuality:
+    """Pinhole render sizing (see synth.geometry.camera.plan_pinhole_render) and clip planes."""
+
+    oversample: float = 1.0
+    density_quantile: float = 0.9
+    znear_m: float = 0.0005
+    zfar_m: float = 2.0
+
+
+@dataclass(frozen=True)
+class OutputParams:
+    """Output encodings."""
+
+    depth_png_unit_m: float = 1.0e-5
+    write_exr: bool = True
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    """Everything that determines a rendered sequence."""
+
+    organ: str = "colon"
+    camera: str = "mirocam"
+    frames: int = 300
+    seed: int = 0
+    gl: str = "egl"
+    out: str = "synth/out"
+    name: str | None = None
+    colon: ColonParams = field(default_factory=ColonParams)
+    texture: MucosaParams = field(default_factory=MucosaParams)
+    lighting: LightingParams = field(default_factory=LightingParams)
+    trajectory: TrajectoryParams = field(default_factory=TrajectoryParams)
+    render: RenderQuality = field(default_factory=RenderQuality)
+    output: OutputParams = field(default_factory=OutputParams)
+
+    @property
+    def sequence_name(self) -> str:
+        return self.name or f"{self.organ}_{self.camera}_seed{self.seed:04d}"
+
+    def to_dict(self) -> dict[str, Any]:
+        return _to_plain(dataclasses.asdict(self))
+
+
+def _to_plain(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _to_plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_to_plain(v) for v in value]
+    return value
+
+
+# Values that must be positive (> 0) or non-negative (>= 0), by dotted key.
+_POSITIVE = {
+    "frames", "colon.length_m", "colon.ring_spacing_m", "colon.haustra_spacing_m",
+    "colon.fold_width_m", "colon.texture_tile_m", "texture.texel_size_m",
+    "render.oversample", "render.znear_m", "render.zfar_m", "output.depth_png_unit_m",
+    "trajectory.speed_median_mm_s", "trajectory.sim_rate_hz", "trajectory.turn_time_s",
+    "trajectory.speed_tau_s", "trajectory.jitter_tau_s", "trajectory.lateral_tau_s",
+    "trajectory.yaw_pitch_tau_s", "trajectory.roll_tau_s", "lighting.exposure",
+}
+_MINIMUM = {"colon.segments_around": 8, "texture.height_px": 16, "texture.width_px": 16}
+_CHOICES = {"organ": lambda: ORGANS, "camera": camera_names, "gl": lambda: PLATFORMS}
+
+
+def _type_name(tp: Any) -> str:
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(_type_name(a) for a in typing.get_args(tp))
+    if origin is tuple:
+        args = typing.get_args(tp)
+        return f"a list of {len(args)} numbers"
+    return {int: "an integer", float: "a number", str: "a string", bool: "true/false",
+            type(None): "null"}.get(tp, str(tp))
+
+
+def _coerce(key: str, value: Any, tp: Any) -> Any:
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        for arg in typing.get_args(tp):
+            try:
+                return _coerce(key, value, arg)
+            except ConfigError:
+                continue
+        raise ConfigError(f"{key!r} must be {_type_name(tp)}, got {value!r}")
+    if tp is type(None):
+        if value is None:
+            return None
+    elif tp is bool:
+        if isinstance(value, bool):
+            return value
+    elif tp is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+    elif tp is float:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+    elif tp is str:
+        if isinstance(value, str):
+            return value
+    elif origin is tuple:
+        args = typing.get_args(tp)
+        if isinstance(value, (list, tuple)) and len(value) == len(args):
+            return tuple(_coerce(f"{key}[{i}]", v, a) for i, (v, a) in enumerate(zip(value, args)))
+    raise ConfigError(f"{key!r} must be {_type_name(tp)}, got {value!r}")
+
+
+def _build(cls: type, data: Any, prefix: str) -> Any:
+    if not isinstance(data, dict):
+        raise ConfigError(f"{prefix or 'config'!r} must be a mapping, got {data!r}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for key, value in data.items():
+        dotted = f"{prefix}{key}"
+        if key not in fields:
+            raise ConfigError(
+                f"unknown key {dotted!r}; allowed: {', '.join(fields)}"
+            )
+        tp = hints[key]
+        if dataclasses.is_dataclass(tp):
+            kwargs[key] = _build(tp, value, f"{dotted}.")
+            continue
+        coerced = _coerce(dotted, value, tp)
+        if dotted in _CHOICES:
+            allowed = _CHOICES[dotted]()
+            if coerced not in allowed:
+                raise ConfigError(f"unknown {dotted} {coerced!r}; allowed: {', '.join(allowed)}")
+        if dotted in _POSITIVE and not coerced > 0:
+            raise ConfigError(f"{dotted!r} must be positive, got {coerced!r}")
+        if dotted in _MINIMUM and coerced < _MINIMUM[dotted]:
+            raise ConfigError(f"{dotted!r} must be at least {_MINIMUM[dotted]}, got {coerced!r}")
+        if dotted == "seed" and coerced < 0:
+            raise ConfigError(f"'seed' must be a non-negative integer, got {coerced!r}")
+        kwargs[key] = coerced
+    return cls(**kwargs)
+
+
+def _merge(base: dict, override: dict) -> dict:
+    out = dict(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def parse_assignment(text: str) -> dict[str, Any]:
+    """'a.b.c=value' -> {'a': {'b': {'c': value}}}, value parsed as YAML."""
+    if "=" not in text:
+        raise ConfigError(f"--set expects KEY=VALUE (e.g. trajectory.clearance_m=0.005), got {text!r}")
+    key, raw = text.split("=", 1)
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"--set {key}: cannot parse value {raw!r}") from exc
+    out: dict[str, Any] = {}
+    node = out
+    parts = key.strip().split(".")
+    for part in parts[:-1]:
+        node = node.setdefault(part, {})
+    node[parts[-1]] = value
+    return out
+
+
+def load_config(path: str | Path | None = None, overrides: list[dict] | None = None) -> RenderConfig:
+    """Read scenes.yaml (or `path`), apply override dicts in order, validate."""
+    path = Path(path) if path is not None else default_scenes_path()
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except FileNotFoundError as exc:
+        raise ConfigError(f"config file not found: {path}") from exc
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: invalid YAML ({str(exc).splitlines()[0]})") from exc
+    for override in overrides or []:
+        data = _merge(data, override)
+    return _build(RenderConfig, data, "")
+
+
+def config_from_dict(data: dict) -> RenderConfig:
+    """Validate a plain dict (e.g. the 'config' block of a sequence's meta.json)."""
+    return _build(RenderConfig, data, "")

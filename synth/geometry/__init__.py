@@ -1,0 +1,1 @@
+"""Pure geometry: rigid transforms, camera models, curves. No I/O, no GL."""

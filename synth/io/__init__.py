@@ -1,0 +1,1 @@
+"""Writers and matching readers for every output file (checked dtypes and ranges)."""

@@ -1,0 +1,83 @@
+"""RGB PNG, 16-bit depth PNG and float32 EXR depth: writers with matching readers."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import OpenEXR
+
+from synth.io.atomic import atomic_write, atomic_write_bytes
+
+DEPTH_PNG_MAX = 65535
+
+
+def write_rgb_png(path: str | Path, rgb: np.ndarray) -> None:
+    """(H, W, 3) uint8 RGB -> 8-bit PNG."""
+    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise ValueError(f"RGB frame must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(rgb[..., ::-1]))
+    if not ok:
+        raise OSError(f"PNG encoding failed for {path}")
+    atomic_write_bytes(path, buf.tobytes())
+
+
+def read_rgb_png(path: str | Path) -> np.ndarray:
+    """8-bit PNG -> (H, W, 3) uint8 RGB."""
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise OSError(f"cannot read image {path}")
+    return bgr[..., ::-1].copy()
+
+
+def _check_depth(depth: np.ndarray) -> None:
+    if depth.dtype != np.float32 or depth.ndim != 2:
+        raise ValueError(f"depth must be (H, W) float32, got {depth.shape} {depth.dtype}")
+    if not np.all(np.isfinite(depth)) or depth.min(initial=0.0) < 0:
+        raise ValueError("depth must be finite and >= 0 (0 = no surface)")
+
+
+def encode_depth_png16(depth: np.ndarray, unit_m: float) -> np.ndarray:
+    """Metres -> uint16 counts of `unit_m`, saturating at 65535; 0 stays 0 (no surface)."""
+    _check_depth(depth)
+    counts = np.round(depth.astype(np.float64) / unit_m)
+    counts = np.where((depth > 0) & (counts < 1), 1, counts)
+    return np.clip(counts, 0, DEPTH_PNG_MAX).astype(np.uint16)
+
+
+def write_depth_png16(path: str | Path, depth: np.ndarray, unit_m: float) -> None:
+    """(H, W) float32 metres -> 16-bit PNG of depth / unit_m (rounded, saturated)."""
+    ok, buf = cv2.imencode(".png", encode_depth_png16(depth, unit_m))
+    if not ok:
+        raise OSError(f"PNG encoding failed for {path}")
+    atomic_write_bytes(path, buf.tobytes())
+
+
+def read_depth_png16(path: str | Path, unit_m: float) -> np.ndarray:
+    """16-bit depth PNG -> (H, W) float32 metres."""
+    raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if raw is None or raw.dtype != np.uint16 or raw.ndim != 2:
+        raise OSError(f"{path} is not a single-channel 16-bit PNG")
+    return (raw.astype(np.float64) * unit_m).astype(np.float32)
+
+
+def write_depth_exr(path: str | Path, depth: np.ndarray) -> None:
+    """(H, W) float32 metres -> single-channel ('Z') float32 EXR, ZIP compressed."""
+    _check_depth(depth)
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+
+    def write(tmp: Path) -> None:
+        with OpenEXR.File(header, {"Z": np.ascontiguousarray(depth)}) as exr:
+            exr.write(str(tmp))
+
+    atomic_write(path, write)
+
+
+def read_depth_exr(path: str | Path) -> np.ndarray:
+    """EXR written by `write_depth_exr` -> (H, W) float32 metres."""
+    with OpenEXR.File(str(path)) as exr:
+        channels = exr.channels()
+        if "Z" not in channels:
+            raise OSError(f"{path} has no 'Z' channel (has {sorted(channels)})")
+        return np.array(channels["Z"].pixels, dtype=np.float32)

@@ -1,0 +1,1 @@
+"""Procedural organ geometry (backend-free meshes)."""

@@ -1,0 +1,265 @@
+"""Rendering a sequence end to end: scene from the seed, renderer, distortion, writers."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import os
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from synth import __version__
+from synth.config import ConfigError, RenderConfig, config_from_dict
+from synth.geometry.camera import CameraModel, DistortionMaps, PinholeRender, plan_pinhole_render
+from synth.io.atomic import TMP_PREFIX
+from synth.io.camera_files import read_meta_json, write_cam_txt, write_meta_json
+from synth.io.images import write_depth_exr, write_depth_png16, write_rgb_png
+from synth.io.poses import write_tum, write_vrcaps_csv
+from synth.organs.colon import Colon, build_colon
+from synth.render.distortion import distort_depth, distort_rgb
+from synth.render.renderer import PyrenderEndoscopeRenderer, Renderer
+from synth.resources import load_camera
+from synth.sequence import FORMAT, FORMAT_VERSION, INDEX_WIDTH, SequenceLayout
+from synth.texture.mucosa import MucosaTexture, make_mucosa
+from synth.trajectory import Trajectory, min_wall_distance, motion_statistics, sample_trajectory
+
+MESH_FORMATS = (".ply", ".obj")
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Everything a sequence is rendered from, generated deterministically from the seed."""
+
+    config: RenderConfig
+    camera: CameraModel
+    colon: Colon
+    texture: MucosaTexture
+    trajectory: Trajectory
+    pinhole: PinholeRender
+    maps: DistortionMaps
+
+
+def _streams(seed: int) -> list[np.random.SeedSequence]:
+    """Independent seed streams for the organ, the texture and the trajectory."""
+    return np.random.SeedSequence(seed).spawn(3)
+
+
+def build_scene(cfg: RenderConfig) -> Scene:
+    """Organ, texture and trajectory each draw from their own stream of the seed."""
+    organ_seq, texture_seq, traj_seq = _streams(cfg.seed)
+    camera = load_camera(cfg.camera)
+    colon = build_colon(cfg.colon, np.random.default_rng(organ_seq))
+    texture = make_mucosa(cfg.texture, np.random.default_rng(texture_seq))
+    trajectory = sample_trajectory(
+        colon.mesh.centerline, colon.clear_radius, cfg.frames, camera.fps, cfg.trajectory,
+        np.random.default_rng(traj_seq),
+    )
+    pinhole, maps = plan_pinhole_render(
+        camera, oversample=cfg.render.oversample, density_quantile=cfg.render.density_quantile
+    )
+    return Scene(cfg, camera, colon, texture, trajectory, pinhole, maps)
+
+
+def _trajectory_at_rate(scene: Scene, rate_hz: float) -> Trajectory | None:
+    """The sequence's motion (same seed stream, same continuous processes) sampled at
+    `rate_hz`, e.g. 20 Hz to compare with the EndoSLAM motion tables."""
+    n = int(scene.trajectory.times[-1] * rate_hz) + 1
+    if n < 3:
+        return None
+    return sample_trajectory(
+        scene.colon.mesh.centerline, scene.colon.clear_radius, n, rate_hz,
+        scene.config.trajectory, np.random.default_rng(_streams(scene.config.seed)[2]),
+    )
+
+
+def make_renderer(scene: Scene) -> Renderer:
+    cfg = scene.config
+    return PyrenderEndoscopeRenderer(
+        scene.colon.mesh, scene.texture, scene.pinhole, cfg.lighting, scene.camera.leds,
+        platform=cfg.gl, znear=cfg.render.znear_m, zfar=cfg.render.zfar_m,
+    )
+
+
+def render_frame(renderer: Renderer, scene: Scene, i: int) -> tuple[np.ndarray, np.ndarray]:
+    """Frame i: distorted RGB (H, W, 3) uint8 and aligned z-depth (H, W) float32 metres."""
+    rgb, depth = renderer.render(scene.trajectory.poses[i])
+    return distort_rgb(rgb, scene.maps), distort_depth(depth, scene.maps)
+
+
+def check_output_dir(out: Path) -> None:
+    """Raise ConfigError unless `out` is (or can be created as) a writable folder."""
+    probe = out
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ConfigError(f"output folder {str(out)!r} is not writable: {str(probe)!r} is not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ConfigError(f"output folder {str(out)!r} is not writable (no write permission on {str(probe)!r})")
+
+
+def _versions() -> dict[str, str]:
+    out = {"synth": __version__}
+    for dist in ("numpy", "scipy", "trimesh", "pyrender2", "PyOpenGL", "opencv-python-headless", "OpenEXR"):
+        try:
+            out[dist] = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            out[dist] = "not installed"
+    return out
+
+
+def _gl_info() -> dict[str, str]:
+    from OpenGL.GL import GL_RENDERER, GL_VERSION, glGetString
+
+    return {k: (glGetString(e) or b"").decode() for k, e in (("renderer", GL_RENDERER), ("version", GL_VERSION))}
+
+
+def build_meta(scene: Scene, layout: SequenceLayout, status: str, gl: dict[str, str]) -> dict:
+    cfg, cam, traj = scene.config, scene.camera, scene.trajectory
+    pos = traj.poses[:, :3, 3]
+    fine = _trajectory_at_rate(scene, 20.0)
+    unit = cfg.output.depth_png_unit_m
+    return {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "status": status,
+        "frames": cfg.frames,
+        "index_width": INDEX_WIDTH,
+        "files": layout.file_patterns(),
+        "organ": cfg.organ,
+        "seed": cfg.seed,
+        "camera": {
+            "preset": cam.name,
+            "description": cam.description,
+            "model": "opencv",
+            "width": cam.width,
+            "height": cam.height,
+            "K": cam.K.tolist(),
+            "distortion": cam.distortion.as_dict(),
+            "fps": cam.fps,
+            "leds": cam.leds,
+            "source": cam.source,
+        },
+        "units": {"length": "m", "time": "s", "angle": "rad (degrees only where a key ends in _deg)"},
+        "conventions": {
+            "world": "right-handed; x patient left, y anterior, z cranial (procedural organ frame)",
+            "camera": "OpenCV: x right, y down, z forward along the optical axis",
+            "pose": "camera-to-world transform of the camera's optical centre",
+            "quaternion": "x, y, z, w; unit norm; w >= 0",
+            "pixels": "0-based, pixel centres at integer coordinates (OpenCV)",
+            "depth": "z-depth (along the optical axis) in metres per pixel of the distorted image, "
+                     "aligned with the RGB frame; 0 = no surface",
+            "distortion": "OpenCV radial-tangential model applied to RGB (bilinear) and depth "
+                          "(nearest) with the same map; pixels outside the model's valid range are 0",
+            "pose_rows": "row i of the pose files is frame i (time = i / fps)",
+        },
+        "depth_png": {"dtype": "uint16", "unit_m": unit, "max_m": 65535 * unit,
+                      "saturated": 65535, "no_surface": 0},
+        "depth_exr": {"channel": "Z", "dtype": "float32", "unit": "m"} if cfg.output.write_exr else None,
+        "render": {
+            "pinhole": {"width": scene.pinhole.width, "height": scene.pinhole.height,
+                        "f": scene.pinhole.f, "cx": scene.pinhole.cx, "cy": scene.pinhole.cy},
+            "gl": gl,
+        },
+        "motion_statistics": {
+            "at_frame_rate": motion_statistics(traj.times, pos),
+            "at_20hz": motion_statistics(fine.times, fine.poses[:, :3, 3]) if fine else {},
+        },
+        "min_wall_distance_m": float(min_wall_distance(scene.colon.mesh.vertices, pos).min()),
+        "config": cfg.to_dict(),
+        "versions": _versions(),
+    }
+
+
+def _config_key(d: dict) -> dict:
+    return {k: v for k, v in d.items() if k not in ("out",)}
+
+
+def _clear_temp_files(root: Path) -> None:
+    for tmp in root.rglob(f"{TMP_PREFIX}*"):
+        tmp.unlink(missing_ok=True)
+
+
+def prepare_sequence_dir(cfg: RenderConfig, overwrite: bool, resume: bool) -> SequenceLayout:
+    """Validate the target folder without writing anything. Raises ConfigError."""
+    if overwrite and resume:
+        raise ConfigError("--overwrite and --resume exclude each other; choose one")
+    out = Path(cfg.out)
+    check_output_dir(out)
+    layout = SequenceLayout(out / cfg.sequence_name, cfg.organ)
+    root = layout.root
+    if root.exists() and not root.is_dir():
+        raise ConfigError(f"sequence path {str(root)!r} exists and is not a folder")
+    if root.is_dir() and any(root.iterdir()):
+        if not (overwrite or resume):
+            raise ConfigError(f"sequence folder {str(root)!r} is not empty; use --overwrite or --resume")
+        if not layout.meta.is_file():
+            raise ConfigError(f"refusing to reuse {str(root)!r}: it holds no meta.json of a synth sequence")
+        meta = read_meta_json(layout.meta)
+        if meta.get("format") != FORMAT:
+            raise ConfigError(f"refusing to reuse {str(root)!r}: meta.json is not a {FORMAT}")
+        if resume:
+            old = _config_key(config_from_dict(meta["config"]).to_dict())
+            new = _config_key(cfg.to_dict())
+            if old != new:
+                diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+                raise ConfigError(
+                    f"cannot --resume {str(root)!r}: it was rendered with different settings ({', '.join(diff)})"
+                )
+    return layout
+
+
+def render_sequence(
+    cfg: RenderConfig,
+    overwrite: bool = False,
+    resume: bool = False,
+    export_mesh: str | None = None,
+    progress: bool = True,
+) -> Path:
+    """Render `cfg` into <out>/<sequence name>; returns the sequence folder."""
+    if export_mesh is not None:
+        if Path(export_mesh).suffix.lower() not in MESH_FORMATS:
+            raise ConfigError(f"--export-mesh must end in one of {', '.join(MESH_FORMATS)}, got {export_mesh!r}")
+        check_output_dir(Path(export_mesh).parent)
+    layout = prepare_sequence_dir(cfg, overwrite, resume)
+    scene = build_scene(cfg)
+    renderer = make_renderer(scene)  # fails before anything is written if GL cannot start
+    try:
+        gl = _gl_info()
+        root = layout.root
+        if overwrite and root.exists():
+            shutil.rmtree(root)
+        for d in (layout.frames_dir, layout.depth_dir, layout.poses_dir):
+            d.mkdir(parents=True, exist_ok=True)
+        _clear_temp_files(root)
+        if export_mesh is not None:
+            scene.colon.mesh.to_trimesh().export(export_mesh)
+        write_cam_txt(layout.cam_txt, scene.camera.K)
+        write_vrcaps_csv(layout.poses_csv, scene.trajectory.times, scene.trajectory.poses)
+        write_tum(layout.tum, scene.trajectory.times, scene.trajectory.poses)
+        meta = build_meta(scene, layout, "rendering", gl)
+        if meta["min_wall_distance_m"] < 0.5 * cfg.trajectory.clearance_m:
+            raise RuntimeError(f"trajectory comes {meta['min_wall_distance_m']:.4f} m from the wall")
+        write_meta_json(layout.meta, meta)
+        with_exr = cfg.output.write_exr
+        todo = [i for i in range(cfg.frames)
+                if not all(p.is_file() for p in layout.frame_files(i, with_exr))]
+        bar = tqdm(total=cfg.frames, initial=cfg.frames - len(todo), unit="frame",
+                   desc=cfg.sequence_name, disable=not progress, dynamic_ncols=True)
+        with bar:
+            for i in todo:
+                rgb, depth = render_frame(renderer, scene, i)
+                if with_exr:
+                    write_depth_exr(layout.depth_exr(i), depth)
+                write_depth_png16(layout.depth_png(i), depth, cfg.output.depth_png_unit_m)
+                write_rgb_png(layout.rgb(i), rgb)
+                bar.update(1)
+        meta["status"] = "complete"
+        write_meta_json(layout.meta, meta)
+    finally:
+        renderer.close()
+    return layout.root

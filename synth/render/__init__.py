@@ -1,0 +1,1 @@
+"""Rendering: the GL platform, the pyrender-backed endoscope renderer, lens distortion."""

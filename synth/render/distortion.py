@@ -1,0 +1,26 @@
+"""Applying a camera's lens distortion to pinhole renders with precomputed maps."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from synth.geometry.camera import DistortionMaps
+
+
+def distort_rgb(rgb: np.ndarray, maps: DistortionMaps) -> np.ndarray:
+    """Resample a pinhole RGB render (h, w, 3) uint8 into the distorted frame (H, W, 3),
+    bilinear; pixels outside the camera model are 0."""
+    out = cv2.remap(rgb, maps.map_x, maps.map_y, cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    out[~maps.valid] = 0
+    return out
+
+
+def distort_depth(depth: np.ndarray, maps: DistortionMaps) -> np.ndarray:
+    """Resample a pinhole z-depth render (h, w) float32 into the distorted frame (H, W) with
+    nearest-neighbour lookup (never blends across depth edges); 0 where invalid."""
+    out = cv2.remap(depth, maps.map_x, maps.map_y, cv2.INTER_NEAREST,
+                    borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    out[~maps.valid] = 0
+    return out

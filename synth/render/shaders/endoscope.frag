@@ -1,0 +1,97 @@
+#version 330 core
+// Endoscope fragment shader: LEDs next to the lens as spot lights with a cos^mu lobe and
+// inverse-square falloff, Lambert diffuse plus a GGX specular lobe of a wet mucus layer
+// (Fresnel reflectance of water), optional ambient, exposure and a soft-shoulder tone curve to sRGB.
+// Compile-time constants come from synth.render.renderer (pyrender substitutes define
+// names textually, so they are not spelled out in comments).
+struct SpotLight {
+    vec3 color;
+    float intensity;
+    float range;
+    vec3 position;
+    vec3 direction;
+    float light_angle_scale;
+    float light_angle_offset;
+};
+
+struct Material {
+    vec3 emissive_factor;
+    vec4 base_color_factor;
+    float metallic_factor;
+    float roughness_factor;
+#ifdef HAS_NORMAL_TEX
+    sampler2D normal_texture;
+#endif
+#ifdef HAS_BASE_COLOR_TEX
+    sampler2D base_color_texture;
+#endif
+};
+
+uniform SpotLight spot_lights[MAX_SPOT_LIGHTS];
+uniform int n_spot_lights;
+uniform vec3 ambient_light;
+uniform vec3 cam_pos;
+uniform Material material;
+
+in vec3 frag_position;
+in vec3 frag_normal;
+#ifdef TANGENT_LOC
+in vec4 frag_tangent;
+#endif
+in vec2 uv_0;
+
+out vec4 frag_color;
+
+const float PI = 3.141592653589793;
+
+vec3 srgb_to_linear(vec3 c) { return pow(c, vec3(2.2)); }
+vec3 linear_to_srgb(vec3 c) { return pow(c, vec3(1.0 / 2.2)); }
+
+void main()
+{
+    vec3 albedo = material.base_color_factor.rgb;
+#ifdef HAS_BASE_COLOR_TEX
+    albedo *= srgb_to_linear(texture(material.base_color_texture, uv_0).rgb);
+#endif
+    vec3 v = normalize(cam_pos - frag_position);
+    vec3 n = normalize(frag_normal);
+    if (dot(n, v) < 0.0) n = -n;
+#ifdef HAS_NORMAL_TEX
+#ifdef TANGENT_LOC
+    vec3 t = normalize(frag_tangent.xyz - dot(frag_tangent.xyz, n) * n);
+    vec3 b = cross(n, t) * frag_tangent.w;
+    vec3 nt = texture(material.normal_texture, uv_0).rgb * 2.0 - 1.0;
+    n = normalize(mat3(t, b, n) * nt);
+#endif
+#endif
+    float alpha = max(material.roughness_factor * material.roughness_factor, 1e-3);
+    float a2 = alpha * alpha;
+    float k = alpha / 2.0;
+    float ndv = max(dot(n, v), 1e-4);
+    vec3 color = ambient_light * albedo;
+    for (int i = 0; i < n_spot_lights; i++) {
+        vec3 to_light = spot_lights[i].position - frag_position;
+        float d2 = max(dot(to_light, to_light), 1e-10);
+        vec3 l = to_light * inversesqrt(d2);
+        float cos_t = dot(-l, spot_lights[i].direction);
+        float cone = clamp(cos_t * spot_lights[i].light_angle_scale
+                           + spot_lights[i].light_angle_offset, 0.0, 1.0);
+        float lobe = pow(max(cos_t, 0.0), LED_EXPONENT) * cone;
+        float ndl = max(dot(n, l), 0.0);
+        if (lobe <= 0.0 || ndl <= 0.0) continue;
+        vec3 h = normalize(l + v);
+        float ndh = max(dot(n, h), 0.0);
+        float vdh = max(dot(v, h), 0.0);
+        float denom = ndh * ndh * (a2 - 1.0) + 1.0;
+        float D = a2 / (PI * denom * denom);
+        float G = (ndl / (ndl * (1.0 - k) + k)) * (ndv / (ndv * (1.0 - k) + k));
+        float F = F0 + (1.0 - F0) * pow(1.0 - vdh, 5.0);
+        float spec = D * G * F / (4.0 * ndl * ndv + 1e-4);
+        vec3 radiance = spot_lights[i].color * spot_lights[i].intensity * lobe
+                        * (LED_REF_DIST * LED_REF_DIST / d2);
+        color += radiance * ndl * (albedo * (1.0 - F) + SPECULAR * PI * spec);
+    }
+    color = EXPOSURE * color;
+    color = vec3(1.0) - exp(-color);  // soft shoulder: highlights saturate smoothly
+    frag_color = vec4(linear_to_srgb(clamp(color, 0.0, 1.0)), 1.0);
+}

@@ -1,0 +1,1 @@
+"""Procedural textures (seeded, no image assets)."""

@@ -1,0 +1,28 @@
+"""Shared fixtures: one small rendered sequence per test session (CPU, Mesa EGL)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from synth.cli import main as synth_main
+
+# Small but real: default colon and camera, reduced texture and frame count.
+SMALL = [
+    "--set", "texture.height_px=256", "--set", "texture.width_px=512",
+    "--set", "texture.texel_size_m=0.00064",
+    "--no-progress",
+]
+
+
+def render_small(out: Path, frames: int = 4, seed: int = 3, extra: list[str] | None = None) -> int:
+    args = ["render", "--frames", str(frames), "--seed", str(seed), "--out", str(out), *SMALL]
+    return synth_main(args + (extra or []))
+
+
+@pytest.fixture(scope="session")
+def small_sequence(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("render")
+    assert render_small(out) == 0
+    return out / "colon_mirocam_seed0003"

@@ -1,0 +1,75 @@
+import dataclasses
+
+import pytest
+import yaml
+
+from synth.cli import main
+from synth.config import RenderConfig, load_config, parse_assignment
+from synth.resources import default_scenes_path
+
+
+def keys(obj, prefix=""):
+    out = set()
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            out |= keys(value, f"{prefix}{f.name}.")
+        else:
+            out.add(prefix + f.name)
+    return out
+
+
+def flatten(d, prefix=""):
+    out = set()
+    for k, v in d.items():
+        out |= flatten(v, f"{prefix}{k}.") if isinstance(v, dict) else {prefix + k}
+    return out
+
+
+def test_scenes_yaml_lists_every_key_and_loads():
+    data = yaml.safe_load(default_scenes_path().read_text())
+    assert flatten(data) == keys(RenderConfig())
+    cfg = load_config()
+    assert cfg.organ == "colon" and cfg.camera == "mirocam"
+
+
+def test_overrides_apply():
+    cfg = load_config(None, [parse_assignment("trajectory.clearance_m=0.005"), {"frames": 7}])
+    assert cfg.trajectory.clearance_m == 0.005 and cfg.frames == 7
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--organ", "liver"], "allowed: colon"),
+        (["--camera", "gopro"], "allowed: high-modified"),
+        (["--set", "colon.wibble=1"], "unknown key 'colon.wibble'"),
+        (["--set", "frames=abc"], "'frames' must be an integer"),
+        (["--set", "trajectory.clearance_m=[1]"], "'trajectory.clearance_m' must be a number"),
+        (["--frames", "0"], "'frames' must be positive"),
+        (["--frames", "-5"], "'frames' must be positive"),
+        (["--gl", "vulkan"], "allowed: egl, osmesa"),
+    ],
+)
+def test_bad_input_one_line_exit_2_nothing_written(tmp_path, capsys, args, needle):
+    out = tmp_path / "out"
+    code = main(["render", "--out", str(out), "--no-progress", *args])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1 and needle in err, err
+    assert not out.exists()
+
+
+def test_unwritable_output(tmp_path, capsys):
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("x")
+    code = main(["render", "--out", str(blocker / "sub"), "--frames", "1", "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "not writable" in err and len(err.splitlines()) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file.txt"]
+
+
+def test_bad_mesh_suffix(tmp_path, capsys):
+    code = main(["render", "--out", str(tmp_path / "o"), "--export-mesh", str(tmp_path / "m.stl")])
+    assert code == 2 and ".ply" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()

@@ -1,0 +1,36 @@
+import numpy as np
+
+from synth.texture.mucosa import MucosaParams, make_mucosa
+from synth.texture.noise import periodic_noise
+
+SMALL = MucosaParams(height_px=256, width_px=512)
+
+
+def test_noise_tiles_seamlessly():
+    n = periodic_noise(np.random.default_rng(0), (128, 256), beta=2.0, min_wavelength_px=4)
+    inner = np.abs(np.diff(n, axis=1)).mean()
+    seam = np.abs(n[:, 0] - n[:, -1]).mean()
+    assert seam < 2 * inner
+    assert abs(n.mean()) < 1e-9 and abs(n.std() - 1) < 1e-9
+
+
+def test_mucosa_is_pink_red_with_vessels():
+    tex = make_mucosa(SMALL, np.random.default_rng(0))
+    rgb = tex.albedo.astype(float)
+    assert tex.albedo.dtype == np.uint8 and tex.albedo.shape == (256, 512, 3)
+    assert (rgb[..., 0] > rgb[..., 1]).mean() > 0.99 and (rgb[..., 0] > rgb[..., 2]).mean() > 0.99
+    # Vessels: a few percent of darker, more saturated red pixels.
+    red_ratio = rgb[..., 0] / (rgb.sum(-1) + 1)
+    vessels = (red_ratio > 0.6) & (rgb[..., 0] < np.percentile(rgb[..., 0], 50))
+    assert 0.005 < vessels.mean() < 0.3
+    n = tex.normal.astype(float) / 255 * 2 - 1
+    np.testing.assert_allclose(np.linalg.norm(n, axis=-1), 1, atol=0.02)
+    assert (n[..., 2] > 0.5).all()
+
+
+def test_mucosa_seeded():
+    a = make_mucosa(SMALL, np.random.default_rng(1))
+    b = make_mucosa(SMALL, np.random.default_rng(1))
+    c = make_mucosa(SMALL, np.random.default_rng(2))
+    np.testing.assert_array_equal(a.albedo, b.albedo)
+    assert not np.array_equal(a.albedo, c.albedo)
