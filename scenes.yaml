@@ -44,7 +44,7 @@ texture:
   vessel_opacity: 0.75
   bump_height_m: 4.0e-05
   texel_size_m: 0.00016
-  roughness: 0.22
+  roughness: 0.15
   specular: 0.5
 lighting:
   ring_radius_m: 0.0045
@@ -54,6 +54,7 @@ lighting:
   cone_softness_deg: 10.0
   ambient: 0.0
   exposure: 2.0
+  black_level: 0.015
   color: [1.0, 0.97, 0.92]
 trajectory:
   speed_median_mm_s: 12.0

@@ -132,7 +132,7 @@ def _coerce(key: str, value: Any, tp: Any) -> Any:
     elif origin is tuple:
         args = typing.get_args(tp)
         if isinstance(value, (list, tuple)) and len(value) == len(args):
-            return tuple(_coerce(f"{key}[{i}]", v, a) for i, (v, a) in enumerate(zip(value, args)))
+            return tuple(_coerce(f"{key}[{i}]", v, a) for i, (v, a) in enumerate(zip(value, args, strict=True)))
     raise ConfigError(f"{key!r} must be {_type_name(tp)}, got {value!r}")
 
 

@@ -170,13 +170,14 @@ def build_meta(scene: Scene, layout: SequenceLayout, status: str, gl: dict[str, 
             "at_20hz": motion_statistics(fine.times, fine.poses[:, :3, 3]) if fine else {},
         },
         "min_wall_distance_m": float(min_wall_distance(scene.colon.mesh.vertices, pos).min()),
-        "config": cfg.to_dict(),
+        "config": _config_key(cfg.to_dict()),
         "versions": _versions(),
     }
 
 
 def _config_key(d: dict) -> dict:
-    return {k: v for k, v in d.items() if k not in ("out",)}
+    """The config that determines the files' content (the output location does not)."""
+    return {k: v for k, v in d.items() if k != "out"}
 
 
 def _clear_temp_files(root: Path) -> None:

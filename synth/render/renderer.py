@@ -30,7 +30,9 @@ class LightingParams:
     LEDs sit on a ring of `ring_radius_m` around the lens in the lens plane and point along
     the optical axis. Each emits intensity * cos(theta)^exponent inside a cone of half angle
     `cone_half_angle_deg`, falling off as (ref_distance / d)^2 with ref_distance 1 cm.
-    `intensity` is the total over all LEDs, split evenly.
+    `intensity` is the total over all LEDs, split evenly. The sensor response scales by
+    `exposure`, subtracts `black_level` (linear units; dim far tissue goes black as in real
+    capsule video), compresses highlights with 1 - exp(-x) and encodes sRGB-like gamma.
     """
 
     ring_radius_m: float = 0.0045
@@ -40,6 +42,7 @@ class LightingParams:
     cone_softness_deg: float = 10.0
     ambient: float = 0.0
     exposure: float = 2.0
+    black_level: float = 0.015
     color: tuple[float, float, float] = (1.0, 0.97, 0.92)
 
 
@@ -79,14 +82,91 @@ def _shader_cache(defines: dict[str, str]):
 
 
 def _offscreen_renderer(width: int, height: int, n_spot_lights: int):
-    """A pyrender OffscreenRenderer whose GL renderer binds up to `n_spot_lights` spot
-    lights (pyrender's default cap is 4, fewer than a capsule's LEDs)."""
+    """A pyrender OffscreenRenderer adapted to the endoscope:
+
+    - binds up to `n_spot_lights` spot lights (pyrender's cap is 4, fewer than a capsule's LEDs);
+    - renders into one single-sample framebuffer (RGBA8 + 32-bit float depth) instead of
+      pyrender's 4x MSAA buffer plus resolve blit: depth is never blended across edges and
+      z precision is float32 (anti-aliasing, if wanted, comes from `oversample`);
+    - reads back colour and depth once, linearising depth in float32;
+    - is deterministic: pyrender walks Python sets of lights and textures (ordered by object
+      id, which changes from run to run), so LED contributions were summed and textures
+      uploaded in a different order each run and llvmpipe's output differed in the last bit.
+      Lights are bound in the order given and textures uploaded in material-slot order.
+    """
     import pyrender
+    from OpenGL import GL
     from pyrender.renderer import Renderer as GLRenderer
 
     class EndoscopeGLRenderer(GLRenderer):
+        led_nodes: list = []  # spot-light nodes in binding order, set by the owner
+
         def _compute_max_n_lights(self, flags):
             return [1, max(n_spot_lights, 1), 1]
+
+        def _update_context(self, scene, flags):
+            for mesh in sorted(scene.meshes, key=lambda m: m.name or ""):
+                for prim in mesh.primitives:
+                    mat = prim.material
+                    for tex in (mat.normalTexture, mat.occlusionTexture, mat.emissiveTexture,
+                                getattr(mat, "baseColorTexture", None),
+                                getattr(mat, "metallicRoughnessTexture", None)):
+                        if tex is not None and tex not in self._mesh_textures:
+                            tex._add_to_context()
+                            self._mesh_textures.add(tex)
+            super()._update_context(scene, flags)
+
+        def _bind_lighting(self, scene, program, node, flags):
+            program.set_uniform("ambient_light", scene.ambient_light)
+            program.set_uniform("n_directional_lights", 0)
+            program.set_uniform("n_point_lights", 0)
+            program.set_uniform("n_spot_lights", len(self.led_nodes))
+            for i, n in enumerate(self.led_nodes):
+                light, pose = n.light, scene.get_pose(n)
+                scale = 1.0 / max(0.001, np.cos(light.innerConeAngle) - np.cos(light.outerConeAngle))
+                b = f"spot_lights[{i}]."
+                program.set_uniform(b + "position", pose[:3, 3])
+                program.set_uniform(b + "direction", -pose[:3, 2])
+                program.set_uniform(b + "light_angle_scale", scale)
+                program.set_uniform(b + "light_angle_offset", -np.cos(light.outerConeAngle) * scale)
+                program.set_uniform(b + "color", light.color)
+                program.set_uniform(b + "intensity", light.intensity)
+
+        def _configure_main_framebuffer(self):
+            dims = (self.viewport_width, self.viewport_height)
+            if self._main_fb is not None and self._main_fb_dims != dims:
+                self._delete_main_framebuffer()
+            if self._main_fb is not None:
+                return
+            self._main_cb, self._main_db = GL.glGenRenderbuffers(2)
+            GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, self._main_cb)
+            GL.glRenderbufferStorage(GL.GL_RENDERBUFFER, GL.GL_RGBA8, *dims)
+            GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, self._main_db)
+            GL.glRenderbufferStorage(GL.GL_RENDERBUFFER, GL.GL_DEPTH_COMPONENT32F, *dims)
+            self._main_fb = GL.glGenFramebuffers(1)
+            GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, self._main_fb)
+            GL.glFramebufferRenderbuffer(GL.GL_DRAW_FRAMEBUFFER, GL.GL_COLOR_ATTACHMENT0,
+                                         GL.GL_RENDERBUFFER, self._main_cb)
+            GL.glFramebufferRenderbuffer(GL.GL_DRAW_FRAMEBUFFER, GL.GL_DEPTH_ATTACHMENT,
+                                         GL.GL_RENDERBUFFER, self._main_db)
+            # pyrender draws into _main_fb_ms: make it the same single-sample framebuffer.
+            self._main_fb_ms, self._main_cb_ms, self._main_db_ms = self._main_fb, self._main_cb, self._main_db
+            self._main_fb_dims = dims
+
+        def _read_main_framebuffer(self, scene, flags):
+            width, height = self._main_fb_dims
+            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb)
+            GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
+            raw = GL.glReadPixels(0, 0, width, height, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT)
+            ndc = np.frombuffer(raw, dtype=np.float32).reshape(height, width)[::-1]
+            camera = scene.main_camera_node.camera
+            near, far = np.float32(camera.znear), np.float32(camera.zfar)
+            with np.errstate(divide="ignore"):
+                depth = (2.0 * near * far) / (far + near - (2.0 * ndc - 1.0) * (far - near))
+            depth = np.where(ndc < 1.0, depth, 0.0).astype(np.float32)
+            raw = GL.glReadPixels(0, 0, width, height, GL.GL_RGB, GL.GL_UNSIGNED_BYTE)
+            color = np.frombuffer(raw, dtype=np.uint8).reshape(height, width, 3)[::-1]
+            return color, depth
 
     class EndoscopeOffscreenRenderer(pyrender.OffscreenRenderer):
         def _create(self):
@@ -123,9 +203,11 @@ class PyrenderEndoscopeRenderer:
             wrapS=pyrender.constants.GLTF.REPEAT,
             wrapT=pyrender.constants.GLTF.REPEAT,
         )
+        albedo = pyrender.Texture(source=texture.albedo, source_channels="RGB", sampler=sampler)
+        normal = pyrender.Texture(source=texture.normal, source_channels="RGB", sampler=sampler)
         material = pyrender.MetallicRoughnessMaterial(
-            baseColorTexture=pyrender.Texture(source=texture.albedo, source_channels="RGB", sampler=sampler),
-            normalTexture=pyrender.Texture(source=texture.normal, source_channels="RGB", sampler=sampler),
+            baseColorTexture=albedo,
+            normalTexture=normal,
             metallicFactor=0.0,
             roughnessFactor=texture.roughness,
             baseColorFactor=[1.0, 1.0, 1.0, 1.0],
@@ -151,6 +233,7 @@ class PyrenderEndoscopeRenderer:
         self._camera_node = self.scene.add(camera, pose=np.eye(4))
         outer = math.radians(light_cfg.cone_half_angle_deg)
         inner = max(outer - math.radians(light_cfg.cone_softness_deg), 0.0)
+        led_nodes = []
         for pos_cv in led_positions(n_leds, light_cfg.ring_radius_m):
             led = pyrender.SpotLight(
                 color=list(light_cfg.color), intensity=light_cfg.intensity / n_leds,
@@ -158,15 +241,17 @@ class PyrenderEndoscopeRenderer:
             )
             local = np.eye(4)
             local[:3, 3] = pos_cv * np.array([1.0, -1.0, -1.0])  # OpenCV -> camera node (GL)
-            self.scene.add(led, pose=local, parent_node=self._camera_node)
+            led_nodes.append(self.scene.add(led, pose=local, parent_node=self._camera_node))
         defines = {
             "LED_EXPONENT": repr(float(light_cfg.exponent)),
             "LED_REF_DIST": "0.01",
             "EXPOSURE": repr(float(light_cfg.exposure)),
+            "BLACK_LEVEL": repr(float(light_cfg.black_level)),
             "SPECULAR": repr(float(texture.specular)),
             "F0": "0.02",
         }
         self._offscreen._renderer._program_cache = _shader_cache(defines)
+        self._offscreen._renderer.led_nodes = led_nodes
         self._flags = pyrender.RenderFlags.NONE
 
     def render(self, pose_c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -31,7 +31,7 @@ class MucosaParams:
     vessel_opacity: float = 0.75
     bump_height_m: float = 0.00004
     texel_size_m: float = 0.00016
-    roughness: float = 0.22
+    roughness: float = 0.15
     specular: float = 0.5
 
 

@@ -91,7 +91,7 @@ void main()
                         * (LED_REF_DIST * LED_REF_DIST / d2);
         color += radiance * ndl * (albedo * (1.0 - F) + SPECULAR * PI * spec);
     }
-    color = EXPOSURE * color;
+    color = max(EXPOSURE * color - vec3(BLACK_LEVEL), 0.0) / (1.0 - BLACK_LEVEL);
     color = vec3(1.0) - exp(-color);  // soft shoulder: highlights saturate smoothly
     frag_color = vec4(linear_to_srgb(clamp(color, 0.0, 1.0)), 1.0);
 }

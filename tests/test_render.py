@@ -1,0 +1,207 @@
+"""End-to-end rendering tests (Mesa EGL on the CPU)."""
+
+import filecmp
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.ndimage import map_coordinates
+
+from synth.config import config_from_dict
+from synth.geometry.camera import CameraModel, Distortion
+from synth.geometry.transforms import invert_pose
+from synth.io.camera_files import read_cam_txt, read_meta_json
+from synth.io.images import read_depth_exr, read_depth_png16, read_rgb_png
+from synth.io.poses import read_tum, read_vrcaps_csv
+from synth.pipeline import build_scene
+
+from .conftest import render_small
+
+
+def camera_from_meta(meta) -> CameraModel:
+    c = meta["camera"]
+    K = np.array(c["K"])
+    return CameraModel(c["preset"], c["width"], c["height"], K[0, 0], K[1, 1], K[0, 2], K[1, 2],
+                       skew=K[0, 1], distortion=Distortion(**c["distortion"]))
+
+
+def load(seq: Path, i: int):
+    rgb = read_rgb_png(seq / "Frames" / f"image_{i:06d}.png").astype(np.float64)
+    depth = read_depth_exr(seq / "Pixelwise Depths" / f"depth_{i:06d}.exr")
+    return rgb, depth
+
+
+def test_sequence_files_and_conventions(small_sequence):
+    seq = small_sequence
+    meta = read_meta_json(seq / "meta.json")
+    assert meta["status"] == "complete" and meta["frames"] == 4
+    assert meta["camera"]["distortion"].keys() == {"k1", "k2", "p1", "p2", "k3"}
+    K = read_cam_txt(seq / "cam.txt")
+    np.testing.assert_allclose(K, meta["camera"]["K"])
+    assert sorted(p.name for p in (seq / "Frames").iterdir()) == [f"image_{i:06d}.png" for i in range(4)]
+    times, poses = read_vrcaps_csv(seq / "Poses" / "colon_position_rotation.csv")
+    t_tum, p_tum = read_tum(seq / "Poses" / "trajectory_tum.txt")
+    assert len(times) == 4
+    np.testing.assert_allclose(times, np.arange(4) / meta["camera"]["fps"], atol=1e-6)
+    np.testing.assert_allclose(poses, p_tum, atol=1e-9)
+    for i in range(4):
+        rgb, depth = load(seq, i)
+        assert rgb.shape == (320, 320, 3) and depth.shape == (320, 320)
+        png = read_depth_png16(seq / "Pixelwise Depths" / f"aov_image_{i:06d}.png", meta["depth_png"]["unit_m"])
+        assert np.abs(png - depth).max() <= meta["depth_png"]["unit_m"] / 2 + 1e-7
+        assert (depth > 0).mean() > 0.99  # a closed organ: every pixel sees wall
+        assert 0.003 < depth[depth > 0].min() and depth.max() < 1.0
+    assert not list(seq.rglob(".tmp-*"))
+
+
+def test_frames_look_like_capsule_video(small_sequence):
+    rgb, depth = load(small_sequence, 0)
+    lum = rgb.mean(axis=2)
+    near, far = depth < np.percentile(depth, 20), depth > np.percentile(depth, 95)
+    assert lum[near].mean() > 3 * lum[far].mean()  # far lumen falls to dark
+    assert lum[far].mean() < 40
+    assert (rgb[..., 0] >= rgb[..., 1]).mean() > 0.95  # reddish tissue
+    assert lum.max() > 150 and lum.max() > 2.5 * np.median(lum)  # specular highlights
+
+
+def _ray_triangle_depth(origin, direction, tris):
+    """Nearest hit distance along each ray (Moller-Trumbore, brute force over all triangles)."""
+    v0, e1, e2 = tris[:, 0], tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
+    out = []
+    for d in direction:
+        p = np.cross(d, e2)
+        det = np.einsum("ij,ij->i", e1, p)
+        ok = np.abs(det) > 1e-15
+        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+        s = origin - v0
+        u = np.einsum("ij,ij->i", s, p) * inv
+        q = np.cross(s, e1)
+        v = (q @ d) * inv
+        t = np.einsum("ij,ij->i", e2, q) * inv
+        hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-6)
+        out.append(t[hit].min() if hit.any() else np.nan)
+    return np.array(out)
+
+
+def test_depth_matches_ray_cast_through_the_camera_model(small_sequence):
+    """Rendered depth at a pixel = distance to the mesh along that pixel's ray (distortion,
+    pixel-centre convention and pose conventions all checked at once)."""
+    meta = read_meta_json(small_sequence / "meta.json")
+    scene = build_scene(config_from_dict(meta["config"]))
+    cam = camera_from_meta(meta)
+    _, poses = read_vrcaps_csv(small_sequence / "Poses" / "colon_position_rotation.csv")
+    _, depth = load(small_sequence, 1)
+    rng = np.random.default_rng(0)
+    uv = rng.integers(0, 320, (60, 2)).astype(float)
+    pts, valid = cam.unproject(uv, np.ones(60))
+    pose = poses[1]
+    dirs = pts @ pose[:3, :3].T  # z = 1 rays in world coordinates
+    mesh = scene.colon.mesh
+    tris = mesh.vertices[mesh.faces].astype(np.float64)
+    centre = np.linalg.norm(tris.mean(1) - pose[:3, 3], axis=1) < 0.4
+    t = _ray_triangle_depth(pose[:3, 3], dirs, tris[centre])  # t along a z=1 ray = z-depth
+    rendered = depth[uv[:, 1].astype(int), uv[:, 0].astype(int)]
+    rel = np.abs(rendered - t) / t
+    assert valid.all() and np.isfinite(t).all()
+    assert np.median(rel) < 0.005 and (rel < 0.02).mean() >= 0.9, rel
+
+
+def test_ground_truth_warp_is_consistent(small_sequence):
+    """Frame i's depth moved into frame i+1 matches frame i+1's depth; warping frame i+1's
+    RGB into frame i with the true geometry reproduces frame i."""
+    meta = read_meta_json(small_sequence / "meta.json")
+    cam = camera_from_meta(meta)
+    _, poses = read_vrcaps_csv(small_sequence / "Poses" / "colon_position_rotation.csv")
+    for i in range(3):
+        rgb0, d0 = load(small_sequence, i)
+        rgb1, d1 = load(small_sequence, i + 1)
+        uv = cam.pixel_grid().reshape(-1, 2)
+        pts0, valid = cam.unproject(uv, d0.reshape(-1))
+        rel = invert_pose(poses[i + 1]) @ poses[i]
+        pts1 = pts0 @ rel[:3, :3].T + rel[:3, 3]
+        uv1, ok = cam.project(pts1)
+        inside = valid & ok & (uv1[:, 0] >= 0) & (uv1[:, 0] <= 319) & (uv1[:, 1] >= 0) & (uv1[:, 1] <= 319)
+        ui = np.round(uv1[inside]).astype(int)
+        d1_at = d1[ui[:, 1], ui[:, 0]]
+        covis = d1_at > 0
+        z_moved = pts1[inside, 2][covis]
+        agree = np.abs(z_moved - d1_at[covis]) / d1_at[covis] < 0.02
+        assert covis.sum() > 0.3 * d0.size
+        assert agree.mean() >= 0.9, (i, agree.mean())
+        # Photometric check on the co-visible pixels that agree in depth (not occluded).
+        map_xy = uv1[inside][covis][agree]
+        warped = np.stack([map_coordinates(rgb1[..., c], [map_xy[:, 1], map_xy[:, 0]], order=1)
+                           for c in range(3)], axis=-1)
+        target = rgb0.reshape(-1, 3)[inside][covis][agree]
+        unwarped = rgb1.reshape(-1, 3)[inside][covis][agree]
+        err_warp = np.abs(warped - target).mean()
+        err_none = np.abs(unwarped - target).mean()
+        assert err_warp < 0.5 * err_none, (i, err_warp, err_none)
+
+
+def test_same_seed_gives_identical_files_and_resume_completes_identically(small_sequence, tmp_path):
+    out = tmp_path / "again"
+    assert render_small(out, frames=2) == 0
+    seq = out / small_sequence.name
+    # A 2-frame run shares the first 2 frames' pixels with the 4-frame run (same seed).
+    for i in range(2):
+        assert filecmp.cmp(seq / "Frames" / f"image_{i:06d}.png",
+                           small_sequence / "Frames" / f"image_{i:06d}.png", shallow=False)
+    # Interrupt a 4-frame run: remove frames, leave a temp file; resume; compare every file.
+    assert render_small(out, frames=4, extra=["--overwrite"]) == 0
+    (seq / "Frames" / "image_000002.png").unlink()
+    (seq / "Pixelwise Depths" / "depth_000003.exr").unlink()
+    (seq / "Frames" / ".tmp-abc.png").write_bytes(b"partial")
+    assert render_small(out, frames=4, extra=["--resume"]) == 0
+    ours = sorted(p.relative_to(seq) for p in seq.rglob("*") if p.is_file())
+    ref = sorted(p.relative_to(small_sequence) for p in small_sequence.rglob("*") if p.is_file())
+    assert ours == ref
+    for rel in ref:
+        assert filecmp.cmp(seq / rel, small_sequence / rel, shallow=False), rel
+
+
+def test_non_empty_folder_refused_and_resume_checks_settings(small_sequence, tmp_path, capsys):
+    out = tmp_path / "o"
+    assert render_small(out, frames=1) == 0
+    capsys.readouterr()
+    assert render_small(out, frames=1) == 2
+    assert "--overwrite or --resume" in capsys.readouterr().err
+    assert render_small(out, frames=1, extra=["--resume", "--set", "lighting.exposure=3.0"]) == 2
+    assert "lighting" in capsys.readouterr().err
+
+
+def test_export_mesh(tmp_path):
+    out = tmp_path / "o"
+    assert render_small(out, frames=1, extra=["--export-mesh", str(tmp_path / "colon.ply")]) == 0
+    assert (tmp_path / "colon.ply").stat().st_size > 1_000_000
+
+
+def _subprocess_render(tmp_path, gl, env=None):
+    code = (
+        "import sys; from tests.conftest import render_small; from pathlib import Path;"
+        f"sys.exit(render_small(Path({str(tmp_path)!r}), frames=1, extra=['--gl', {gl!r}]))"
+    )
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=Path(__file__).parents[1], env={**os.environ, **(env or {})})
+
+
+def test_osmesa_renders_like_egl(small_sequence, tmp_path):
+    import ctypes.util
+
+    if ctypes.util.find_library("OSMesa") is None:
+        pytest.skip("libOSMesa is not installed (Debian: libosmesa6; .ci/run installs it)")
+    res = _subprocess_render(tmp_path, "osmesa")
+    assert res.returncode == 0, res.stderr
+    a = read_rgb_png(tmp_path / small_sequence.name / "Frames" / "image_000000.png").astype(float)
+    b = read_rgb_png(small_sequence / "Frames" / "image_000000.png").astype(float)
+    assert np.abs(a - b).mean() < 2.0
+
+
+def test_gl_failure_is_a_clear_error(tmp_path):
+    res = _subprocess_render(tmp_path, "egl", env={"EGL_DEVICE_ID": "99"})
+    assert res.returncode == 3
+    assert "cannot start OpenGL with --gl egl" in res.stderr and "--gl osmesa" in res.stderr
+    assert not (tmp_path / "colon_mirocam_seed0003").exists()
