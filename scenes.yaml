@@ -41,7 +41,7 @@ texture:
   deep_vessel_color: [0.5, 0.28, 0.4]
   vessel_density: 1.0
   vessel_width_px: 5.0
-  vessel_opacity: 0.75
+  vessel_opacity: 0.5
   bump_height_m: 4.0e-05
   texel_size_m: 0.00016
   roughness: 0.15

@@ -28,7 +28,7 @@ class MucosaParams:
     deep_vessel_color: tuple[float, float, float] = (0.50, 0.28, 0.40)
     vessel_density: float = 1.0
     vessel_width_px: float = 5.0
-    vessel_opacity: float = 0.75
+    vessel_opacity: float = 0.5
     bump_height_m: float = 0.00004
     texel_size_m: float = 0.00016
     roughness: float = 0.15
@@ -108,6 +108,7 @@ def make_mucosa(params: MucosaParams, rng: np.random.Generator) -> MucosaTexture
     albedo = np.where(t > 0, base + t * (dark - base), base - t * (pale - base))
 
     fine, deep = vessel_network(rng, shape, params.vessel_density, params.vessel_width_px)
+    fine = cv2.GaussianBlur(fine, (0, 0), 0.7)  # capillaries sit under the epithelium
     fine_a = (params.vessel_opacity * fine)[..., None]
     deep_a = (0.6 * params.vessel_opacity * deep)[..., None]
     albedo = albedo * (1 - deep_a) + np.asarray(params.deep_vessel_color, np.float32) * deep_a
@@ -115,7 +116,7 @@ def make_mucosa(params: MucosaParams, rng: np.random.Generator) -> MucosaTexture
 
     # Height field (metres): mucosal micro-relief plus slightly raised superficial vessels.
     bumps = periodic_noise(rng, shape, beta=1.5, min_wavelength_px=3, max_wavelength_px=60)
-    height = params.bump_height_m * (0.6 * bumps + 0.3 * mid + 1.5 * cv2.GaussianBlur(fine, (0, 0), 1.0))
+    height = params.bump_height_m * (0.6 * bumps + 0.3 * mid + 1.5 * fine)
     dh_dv = (np.roll(height, -1, 0) - np.roll(height, 1, 0)) / (2 * params.texel_size_m)
     dh_du = (np.roll(height, -1, 1) - np.roll(height, 1, 1)) / (2 * params.texel_size_m)
     normal = np.stack([-dh_du, -dh_dv, np.ones_like(height)], axis=-1)
