@@ -1,3 +1,6 @@
+import dataclasses
+
+import cv2
 import numpy as np
 
 from synth.texture.mucosa import MucosaParams, make_mucosa
@@ -19,10 +22,14 @@ def test_mucosa_is_pink_red_with_vessels():
     rgb = tex.albedo.astype(float)
     assert tex.albedo.dtype == np.uint8 and tex.albedo.shape == (256, 512, 3)
     assert (rgb[..., 0] > rgb[..., 1]).mean() > 0.99 and (rgb[..., 0] > rgb[..., 2]).mean() > 0.99
-    # Vessels: a few percent of darker, more saturated red pixels.
-    red_ratio = rgb[..., 0] / (rgb.sum(-1) + 1)
-    vessels = (red_ratio > 0.6) & (rgb[..., 0] < np.percentile(rgb[..., 0], 50))
-    assert 0.005 < vessels.mean() < 0.3
+    # Vessels: thin lines whose green drops well below the local background.
+    def vessel_fraction(t):
+        g = t.albedo[..., 1]
+        return (g.astype(int) < cv2.medianBlur(g, 15).astype(int) - 10).mean()
+
+    no_vessels = make_mucosa(dataclasses.replace(SMALL, vessel_opacity=0.0), np.random.default_rng(0))
+    assert 0.005 < vessel_fraction(tex) < 0.3
+    assert vessel_fraction(no_vessels) < 0.2 * vessel_fraction(tex)
     n = tex.normal.astype(float) / 255 * 2 - 1
     np.testing.assert_allclose(np.linalg.norm(n, axis=-1), 1, atol=0.02)
     assert (n[..., 2] > 0.5).all()
