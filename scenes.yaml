@@ -77,6 +77,7 @@ render:
   density_quantile: 0.9
   znear_m: 0.0005
   zfar_m: 2.0
+  chunk_length_m: 0.04
 output:
   depth_png_unit_m: 1.0e-05
   write_exr: true

@@ -29,6 +29,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--export-mesh", metavar="PATH", help="also write the organ mesh (.ply or .obj)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override any scenes.yaml key, e.g. --set trajectory.clearance_m=0.005")
+    r.add_argument("--workers", type=int, help="parallel render processes (default: one per CPU core)")
     r.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     return parser
 
@@ -44,7 +45,8 @@ def main(argv: list[str] | None = None) -> int:
         from synth.pipeline import render_sequence
 
         root = render_sequence(cfg, overwrite=args.overwrite, resume=args.resume,
-                               export_mesh=args.export_mesh, progress=not args.no_progress)
+                               export_mesh=args.export_mesh, progress=not args.no_progress,
+                               workers=args.workers)
     except ConfigError as exc:
         print(f"synth: error: {exc}", file=sys.stderr)
         return 2

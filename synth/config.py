@@ -31,12 +31,14 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class RenderQuality:
-    """Pinhole render sizing (see synth.geometry.camera.plan_pinhole_render) and clip planes."""
+    """Pinhole render sizing (see synth.geometry.camera.plan_pinhole_render), clip planes,
+    and the length of the organ chunks culled against the view frustum."""
 
     oversample: float = 1.0
     density_quantile: float = 0.9
     znear_m: float = 0.0005
     zfar_m: float = 2.0
+    chunk_length_m: float = 0.04
 
 
 @dataclass(frozen=True)
@@ -85,7 +87,7 @@ def _to_plain(value: Any) -> Any:
 _POSITIVE = {
     "frames", "colon.length_m", "colon.ring_spacing_m", "colon.haustra_spacing_m",
     "colon.fold_width_m", "colon.texture_tile_m", "texture.texel_size_m",
-    "render.oversample", "render.znear_m", "render.zfar_m", "output.depth_png_unit_m",
+    "render.oversample", "render.znear_m", "render.zfar_m", "render.chunk_length_m", "output.depth_png_unit_m",
     "trajectory.speed_median_mm_s", "trajectory.sim_rate_hz", "trajectory.turn_time_s",
     "trajectory.speed_tau_s", "trajectory.jitter_tau_s", "trajectory.lateral_tau_s",
     "trajectory.yaw_pitch_tau_s", "trajectory.roll_tau_s", "lighting.exposure",

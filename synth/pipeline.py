@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import importlib.metadata
+import multiprocessing as mp
 import os
 import shutil
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,11 +16,12 @@ from tqdm import tqdm
 from synth import __version__
 from synth.config import ConfigError, RenderConfig, config_from_dict
 from synth.geometry.camera import CameraModel, DistortionMaps, PinholeRender, plan_pinhole_render
-from synth.io.atomic import TMP_PREFIX
+from synth.io.atomic import TMP_PREFIX, atomic_write_bytes
 from synth.io.camera_files import read_meta_json, write_cam_txt, write_meta_json
-from synth.io.images import write_depth_exr, write_depth_png16, write_rgb_png
+from synth.io.images import encode_depth_exr, encode_depth_png16, encode_rgb_png
 from synth.io.poses import write_tum, write_vrcaps_csv
 from synth.organs.colon import Colon, build_colon
+from synth.profiling import StageTimer
 from synth.render.distortion import distort_depth, distort_rgb
 from synth.render.renderer import PyrenderEndoscopeRenderer, Renderer
 from synth.resources import load_camera
@@ -75,18 +78,13 @@ def _trajectory_at_rate(scene: Scene, rate_hz: float) -> Trajectory | None:
     )
 
 
-def make_renderer(scene: Scene) -> Renderer:
+def make_renderer(scene: Scene, timer: StageTimer | None = None) -> Renderer:
     cfg = scene.config
     return PyrenderEndoscopeRenderer(
         scene.colon.mesh, scene.texture, scene.pinhole, cfg.lighting, scene.camera.leds,
         platform=cfg.gl, znear=cfg.render.znear_m, zfar=cfg.render.zfar_m,
+        chunk_length_m=cfg.render.chunk_length_m, timer=timer,
     )
-
-
-def render_frame(renderer: Renderer, scene: Scene, i: int) -> tuple[np.ndarray, np.ndarray]:
-    """Frame i: distorted RGB (H, W, 3) uint8 and aligned z-depth (H, W) float32 metres."""
-    rgb, depth = renderer.render(scene.trajectory.poses[i])
-    return distort_rgb(rgb, scene.maps), distort_depth(depth, scene.maps)
 
 
 def check_output_dir(out: Path) -> None:
@@ -214,53 +212,155 @@ def prepare_sequence_dir(cfg: RenderConfig, overwrite: bool, resume: bool) -> Se
     return layout
 
 
+def _frame_blobs(scene: Scene, rgb: np.ndarray, depth: np.ndarray) -> list[tuple[str, bytes]]:
+    out = scene.config.output
+    blobs = [("depth_png", encode_depth_png16(depth, out.depth_png_unit_m)), ("rgb", encode_rgb_png(rgb))]
+    if out.write_exr:
+        blobs.insert(0, ("depth_exr", encode_depth_exr(depth)))
+    return blobs
+
+
+def render_frames(
+    scene: Scene,
+    layout: SequenceLayout,
+    indices: list[int],
+    timer: StageTimer,
+    on_frame: Callable[[int], None] = lambda i: None,
+    renderer: Renderer | None = None,
+) -> None:
+    """Render and write frames `indices` of `scene` into `layout` with one GL context
+    (`renderer`, or a new one that is closed at the end)."""
+    own = renderer is None
+    renderer = renderer or make_renderer(scene, timer)
+    paths = {"rgb": layout.rgb, "depth_png": layout.depth_png, "depth_exr": layout.depth_exr}
+    try:
+        for i in indices:
+            pinhole_rgb, pinhole_depth = renderer.render(scene.trajectory.poses[i])
+            with timer("distortion"):
+                rgb, depth = distort_rgb(pinhole_rgb, scene.maps), distort_depth(pinhole_depth, scene.maps)
+            with timer("encoding"):
+                blobs = _frame_blobs(scene, rgb, depth)
+            with timer("disk"):
+                for kind, data in blobs:
+                    atomic_write_bytes(paths[kind](i), data)
+            on_frame(i)
+    finally:
+        if own:
+            renderer.close()
+
+
+def _lp_threads(workers: int) -> str:
+    return str(max(1, (os.cpu_count() or 1) // workers))
+
+
+def _worker(cfg_dict: dict, root: str, indices: list[int], workers: int, queue) -> None:
+    """Worker process: its own scene copy and GL context; reports frames and its timer."""
+    os.environ["LP_NUM_THREADS"] = _lp_threads(workers)  # before the GL context exists
+    try:
+        cfg = config_from_dict(cfg_dict)
+        scene = build_scene(cfg)
+        timer = StageTimer()
+        render_frames(scene, SequenceLayout(Path(root), cfg.organ), indices, timer, lambda i: queue.put(("frame", i)))
+        queue.put(("done", dict(timer.seconds)))
+    except BaseException as exc:  # noqa: BLE001 - reported to the parent, which raises
+        queue.put(("error", f"{type(exc).__name__}: {exc}"))
+
+
+def _render_parallel(cfg: RenderConfig, layout: SequenceLayout, todo: list[int], workers: int,
+                     bar: tqdm, timer: StageTimer) -> None:
+    ctx = mp.get_context("spawn")  # fresh interpreters: GL contexts are not fork-safe
+    queue = ctx.Queue()
+    cfg_dict = cfg.to_dict()
+    procs = [ctx.Process(target=_worker, args=(cfg_dict, str(layout.root), todo[k::workers], workers, queue),
+                         daemon=True) for k in range(workers) if todo[k::workers]]
+    for p in procs:
+        p.start()
+    remaining = len(procs)
+    try:
+        while remaining:
+            kind, payload = queue.get()
+            if kind == "frame":
+                bar.update(1)
+            elif kind == "done":
+                remaining -= 1
+                for stage, sec in payload.items():
+                    timer.add(stage, sec)
+            else:
+                raise RuntimeError(f"render worker failed: {payload}")
+    finally:
+        for p in procs:
+            if p.is_alive() and remaining:
+                p.terminate()
+            p.join()
+
+
 def render_sequence(
     cfg: RenderConfig,
     overwrite: bool = False,
     resume: bool = False,
     export_mesh: str | None = None,
     progress: bool = True,
+    workers: int | None = None,
+    timer: StageTimer | None = None,
 ) -> Path:
-    """Render `cfg` into <out>/<sequence name>; returns the sequence folder."""
+    """Render `cfg` into <out>/<sequence name>; returns the sequence folder.
+
+    workers: processes rendering disjoint frame subsets in parallel (default: one per CPU
+    core, each with its share of llvmpipe threads); the files are identical for any count.
+    """
+    workers = workers or default_workers()
+    if workers < 1:
+        raise ConfigError(f"--workers must be a positive integer, got {workers}")
     if export_mesh is not None:
         if Path(export_mesh).suffix.lower() not in MESH_FORMATS:
             raise ConfigError(f"--export-mesh must end in one of {', '.join(MESH_FORMATS)}, got {export_mesh!r}")
         check_output_dir(Path(export_mesh).parent)
     layout = prepare_sequence_dir(cfg, overwrite, resume)
-    scene = build_scene(cfg)
-    renderer = make_renderer(scene)  # fails before anything is written if GL cannot start
-    try:
+    timer = timer if timer is not None else StageTimer()
+    with timer("setup"):
+        scene = build_scene(cfg)
+        # Starting GL here checks the platform before anything is written.
+        renderer = make_renderer(scene, timer)
         gl = _gl_info()
-        root = layout.root
-        if overwrite and root.exists():
-            shutil.rmtree(root)
-        for d in (layout.frames_dir, layout.depth_dir, layout.poses_dir):
-            d.mkdir(parents=True, exist_ok=True)
-        _clear_temp_files(root)
-        if export_mesh is not None:
-            scene.colon.mesh.to_trimesh().export(export_mesh)
-        write_cam_txt(layout.cam_txt, scene.camera.K)
-        write_vrcaps_csv(layout.poses_csv, scene.trajectory.times, scene.trajectory.poses)
-        write_tum(layout.tum, scene.trajectory.times, scene.trajectory.poses)
-        meta = build_meta(scene, layout, "rendering", gl)
-        if meta["min_wall_distance_m"] < 0.5 * cfg.trajectory.clearance_m:
-            raise RuntimeError(f"trajectory comes {meta['min_wall_distance_m']:.4f} m from the wall")
-        write_meta_json(layout.meta, meta)
-        with_exr = cfg.output.write_exr
-        todo = [i for i in range(cfg.frames)
-                if not all(p.is_file() for p in layout.frame_files(i, with_exr))]
-        bar = tqdm(total=cfg.frames, initial=cfg.frames - len(todo), unit="frame",
-                   desc=cfg.sequence_name, disable=not progress, dynamic_ncols=True)
-        with bar:
-            for i in todo:
-                rgb, depth = render_frame(renderer, scene, i)
-                if with_exr:
-                    write_depth_exr(layout.depth_exr(i), depth)
-                write_depth_png16(layout.depth_png(i), depth, cfg.output.depth_png_unit_m)
-                write_rgb_png(layout.rgb(i), rgb)
-                bar.update(1)
-        meta["status"] = "complete"
-        write_meta_json(layout.meta, meta)
+    try:
+        _write_sequence(cfg, scene, layout, overwrite, export_mesh, gl, workers, progress, timer, renderer)
     finally:
         renderer.close()
     return layout.root
+
+
+def _write_sequence(cfg: RenderConfig, scene: Scene, layout: SequenceLayout, overwrite: bool,
+                    export_mesh: str | None, gl: dict, workers: int, progress: bool, timer: StageTimer,
+                    renderer: Renderer) -> None:
+    root = layout.root
+    if overwrite and root.exists():
+        shutil.rmtree(root)
+    for d in (layout.frames_dir, layout.depth_dir, layout.poses_dir):
+        d.mkdir(parents=True, exist_ok=True)
+    _clear_temp_files(root)
+    if export_mesh is not None:
+        scene.colon.mesh.to_trimesh().export(export_mesh)
+    write_cam_txt(layout.cam_txt, scene.camera.K)
+    write_vrcaps_csv(layout.poses_csv, scene.trajectory.times, scene.trajectory.poses)
+    write_tum(layout.tum, scene.trajectory.times, scene.trajectory.poses)
+    meta = build_meta(scene, layout, "rendering", gl)
+    if meta["min_wall_distance_m"] < 0.5 * cfg.trajectory.clearance_m:
+        raise RuntimeError(f"trajectory comes {meta['min_wall_distance_m']:.4f} m from the wall")
+    write_meta_json(layout.meta, meta)
+    with_exr = cfg.output.write_exr
+    todo = [i for i in range(cfg.frames) if not all(p.is_file() for p in layout.frame_files(i, with_exr))]
+    bar = tqdm(total=cfg.frames, initial=cfg.frames - len(todo), unit="frame",
+               desc=cfg.sequence_name, disable=not progress, dynamic_ncols=True)
+    with bar:
+        if workers == 1 or len(todo) < 2:
+            render_frames(scene, layout, todo, timer, lambda i: bar.update(1), renderer)
+        else:
+            renderer.close()  # the workers open their own contexts
+            _render_parallel(cfg, layout, todo, min(workers, len(todo)), bar, timer)
+    meta["status"] = "complete"
+    write_meta_json(layout.meta, meta)
+
+
+def default_workers() -> int:
+    """One render process per CPU core (see benchmarks/render.py for the measurement)."""
+    return max(1, os.cpu_count() or 1)

@@ -1,26 +1,37 @@
-"""RGB PNG, 16-bit depth PNG and float32 EXR depth: writers with matching readers."""
+"""RGB PNG, 16-bit depth PNG and float32 EXR depth: encoders, writers and matching readers."""
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import cv2
 import numpy as np
 import OpenEXR
 
-from synth.io.atomic import atomic_write, atomic_write_bytes
+from synth.io.atomic import atomic_write_bytes
 
 DEPTH_PNG_MAX = 65535
+PNG_COMPRESSION = 3  # zlib level: OpenCV's default (fast, about 10% larger than level 9)
+
+
+def _png(image: np.ndarray) -> bytes:
+    ok, buf = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION])
+    if not ok:
+        raise OSError("PNG encoding failed")
+    return buf.tobytes()
+
+
+def encode_rgb_png(rgb: np.ndarray) -> bytes:
+    """(H, W, 3) uint8 RGB -> 8-bit PNG bytes."""
+    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise ValueError(f"RGB frame must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
+    return _png(np.ascontiguousarray(rgb[..., ::-1]))
 
 
 def write_rgb_png(path: str | Path, rgb: np.ndarray) -> None:
-    """(H, W, 3) uint8 RGB -> 8-bit PNG."""
-    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
-        raise ValueError(f"RGB frame must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(rgb[..., ::-1]))
-    if not ok:
-        raise OSError(f"PNG encoding failed for {path}")
-    atomic_write_bytes(path, buf.tobytes())
+    """(H, W, 3) uint8 RGB -> 8-bit PNG file."""
+    atomic_write_bytes(path, encode_rgb_png(rgb))
 
 
 def read_rgb_png(path: str | Path) -> np.ndarray:
@@ -38,7 +49,7 @@ def _check_depth(depth: np.ndarray) -> None:
         raise ValueError("depth must be finite and >= 0 (0 = no surface)")
 
 
-def encode_depth_png16(depth: np.ndarray, unit_m: float) -> np.ndarray:
+def quantize_depth(depth: np.ndarray, unit_m: float) -> np.ndarray:
     """Metres -> uint16 counts of `unit_m`, saturating at 65535; 0 stays 0 (no surface)."""
     _check_depth(depth)
     counts = np.round(depth.astype(np.float64) / unit_m)
@@ -46,12 +57,13 @@ def encode_depth_png16(depth: np.ndarray, unit_m: float) -> np.ndarray:
     return np.clip(counts, 0, DEPTH_PNG_MAX).astype(np.uint16)
 
 
+def encode_depth_png16(depth: np.ndarray, unit_m: float) -> bytes:
+    """(H, W) float32 metres -> 16-bit PNG bytes of depth / unit_m (rounded, saturated)."""
+    return _png(quantize_depth(depth, unit_m))
+
+
 def write_depth_png16(path: str | Path, depth: np.ndarray, unit_m: float) -> None:
-    """(H, W) float32 metres -> 16-bit PNG of depth / unit_m (rounded, saturated)."""
-    ok, buf = cv2.imencode(".png", encode_depth_png16(depth, unit_m))
-    if not ok:
-        raise OSError(f"PNG encoding failed for {path}")
-    atomic_write_bytes(path, buf.tobytes())
+    atomic_write_bytes(path, encode_depth_png16(depth, unit_m))
 
 
 def read_depth_png16(path: str | Path, unit_m: float) -> np.ndarray:
@@ -62,16 +74,18 @@ def read_depth_png16(path: str | Path, unit_m: float) -> np.ndarray:
     return (raw.astype(np.float64) * unit_m).astype(np.float32)
 
 
-def write_depth_exr(path: str | Path, depth: np.ndarray) -> None:
-    """(H, W) float32 metres -> single-channel ('Z') float32 EXR, ZIP compressed."""
+def encode_depth_exr(depth: np.ndarray) -> bytes:
+    """(H, W) float32 metres -> single-channel ('Z') float32 EXR bytes, ZIP compressed."""
     _check_depth(depth)
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    stream = io.BytesIO()
+    with OpenEXR.File(header, {"Z": np.ascontiguousarray(depth)}) as exr:
+        exr.write(stream)
+    return stream.getvalue()
 
-    def write(tmp: Path) -> None:
-        with OpenEXR.File(header, {"Z": np.ascontiguousarray(depth)}) as exr:
-            exr.write(str(tmp))
 
-    atomic_write(path, write)
+def write_depth_exr(path: str | Path, depth: np.ndarray) -> None:
+    atomic_write_bytes(path, encode_depth_exr(depth))
 
 
 def read_depth_exr(path: str | Path) -> np.ndarray:

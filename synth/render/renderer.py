@@ -8,6 +8,7 @@ shader-program cache in place of its generic PBR shader).
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
@@ -15,8 +16,10 @@ from typing import Protocol
 import numpy as np
 
 from synth.geometry.camera import PinholeRender
+from synth.geometry.culling import frustum_planes, spheres_in_frustum
 from synth.geometry.transforms import cv_pose_to_gl
 from synth.organs.tube import OrganMesh
+from synth.profiling import StageTimer
 from synth.render.gl_platform import open_context
 from synth.texture.mucosa import MucosaTexture
 
@@ -100,6 +103,8 @@ def _offscreen_renderer(width: int, height: int, n_spot_lights: int):
 
     class EndoscopeGLRenderer(GLRenderer):
         led_nodes: list = []  # spot-light nodes in binding order, set by the owner
+        timer = StageTimer()
+        draw_order: list = []
 
         def _compute_max_n_lights(self, flags):
             return [1, max(n_spot_lights, 1), 1]
@@ -153,7 +158,16 @@ def _offscreen_renderer(width: int, height: int, n_spot_lights: int):
             self._main_fb_ms, self._main_cb_ms, self._main_db_ms = self._main_fb, self._main_cb, self._main_db
             self._main_fb_dims = dims
 
+        def _sorted_mesh_nodes(self, scene):
+            # Front to back (early depth rejection), a fixed order for identical output.
+            return self.draw_order or sorted(scene.mesh_nodes, key=lambda n: n.name or "")
+
         def _read_main_framebuffer(self, scene, flags):
+            GL.glFinish()  # attribute the draw to gl_draw, not to the read-back
+            with self.timer("readback"):
+                return self._read_pixels(scene)
+
+        def _read_pixels(self, scene):
             width, height = self._main_fb_dims
             GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb)
             GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
@@ -166,7 +180,7 @@ def _offscreen_renderer(width: int, height: int, n_spot_lights: int):
             depth = np.where(ndc < 1.0, depth, 0.0).astype(np.float32)
             raw = GL.glReadPixels(0, 0, width, height, GL.GL_RGB, GL.GL_UNSIGNED_BYTE)
             color = np.frombuffer(raw, dtype=np.uint8).reshape(height, width, 3)[::-1]
-            return color, depth
+            return np.ascontiguousarray(color), depth
 
     class EndoscopeOffscreenRenderer(pyrender.OffscreenRenderer):
         def _create(self):
@@ -177,8 +191,23 @@ def _offscreen_renderer(width: int, height: int, n_spot_lights: int):
     return EndoscopeOffscreenRenderer(width, height)
 
 
+def chunk_faces(mesh: OrganMesh, chunk_length_m: float) -> list[np.ndarray]:
+    """Split the faces of a tube mesh into chunks of about `chunk_length_m` along the
+    centerline (by the ring of each face's first vertex); returns face-index arrays."""
+    ring = mesh.ring[mesh.faces].max(axis=1)  # cap fans (ring -1) join the end chunks
+    s = mesh.centerline.s
+    s_face = s[np.clip(ring, 0, len(s) - 1)]
+    n_chunks = max(int(np.ceil(s[-1] / chunk_length_m)), 1)
+    which = np.minimum((s_face / s[-1] * n_chunks).astype(int), n_chunks - 1)
+    return [np.nonzero(which == k)[0] for k in range(n_chunks) if np.any(which == k)]
+
+
 class PyrenderEndoscopeRenderer:
-    """pyrender implementation of `Renderer` for one organ mesh and texture."""
+    """pyrender implementation of `Renderer` for one organ mesh and texture.
+
+    The organ is split into chunks along its length; each frame draws only the chunks whose
+    bounding spheres meet the view frustum (lossless: culled geometry is outside the view).
+    """
 
     def __init__(
         self,
@@ -190,8 +219,11 @@ class PyrenderEndoscopeRenderer:
         platform: str = "egl",
         znear: float = 0.0005,
         zfar: float = 2.0,
+        chunk_length_m: float = 0.04,
+        timer: StageTimer | None = None,
     ) -> None:
         self.pinhole = pinhole
+        self.timer = timer if timer is not None else StageTimer()
         self._offscreen = open_context(
             platform, lambda: _offscreen_renderer(pinhole.width, pinhole.height, n_leds)
         )
@@ -212,19 +244,30 @@ class PyrenderEndoscopeRenderer:
             roughnessFactor=texture.roughness,
             baseColorFactor=[1.0, 1.0, 1.0, 1.0],
         )
-        primitive = pyrender.Primitive(
-            positions=mesh.vertices,
-            normals=mesh.normals,
-            tangents=mesh.tangents,
-            texcoord_0=mesh.uv,
-            indices=mesh.faces,
-            material=material,
-        )
         light_cfg = lighting
         self.scene = pyrender.Scene(
             bg_color=[0.0, 0.0, 0.0, 1.0], ambient_light=[light_cfg.ambient] * 3
         )
-        self.scene.add(pyrender.Mesh([primitive]))
+        self._chunks, centres, radii = [], [], []
+        for k, faces in enumerate(chunk_faces(mesh, chunk_length_m)):
+            used, local_faces = np.unique(mesh.faces[faces], return_inverse=True)
+            primitive = pyrender.Primitive(
+                positions=mesh.vertices[used],
+                normals=mesh.normals[used],
+                tangents=mesh.tangents[used],
+                texcoord_0=mesh.uv[used],
+                indices=local_faces.reshape(-1, 3).astype(np.int32),
+                material=material,
+            )
+            chunk = pyrender.Mesh([primitive], name=f"chunk{k:04d}")
+            self._chunks.append(self.scene.add(chunk, name=chunk.name))
+            pts = mesh.vertices[used].astype(np.float64)
+            centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+            centres.append(centre)
+            radii.append(np.linalg.norm(pts - centre, axis=1).max())
+        self._chunk_centres, self._chunk_radii = np.array(centres), np.array(radii)
+        self._planes = frustum_planes(pinhole.width, pinhole.height, pinhole.f, pinhole.cx, pinhole.cy)
+        self._znear, self._zfar = znear, zfar
         # pyrender's pixel grid has pixel centres at +0.5; ours (OpenCV) at integers.
         camera = pyrender.IntrinsicsCamera(
             fx=pinhole.f, fy=pinhole.f, cx=pinhole.cx + 0.5, cy=pinhole.cy + 0.5,
@@ -250,14 +293,34 @@ class PyrenderEndoscopeRenderer:
             "SPECULAR": repr(float(texture.specular)),
             "F0": "0.02",
         }
-        self._offscreen._renderer._program_cache = _shader_cache(defines)
-        self._offscreen._renderer.led_nodes = led_nodes
+        gl_renderer = self._offscreen._renderer
+        gl_renderer._program_cache = _shader_cache(defines)
+        gl_renderer.led_nodes = led_nodes
+        gl_renderer.timer = self.timer
         self._flags = pyrender.RenderFlags.NONE
 
+    def visible_chunks(self, pose_c2w: np.ndarray) -> np.ndarray:
+        """Mask of the chunks that may be visible from `pose_c2w`."""
+        return spheres_in_frustum(self._chunk_centres, self._chunk_radii, pose_c2w,
+                                  self._planes, self._znear, self._zfar)
+
     def render(self, pose_c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        self.scene.set_pose(self._camera_node, cv_pose_to_gl(pose_c2w))
+        with self.timer("scene_update"):
+            self.scene.set_pose(self._camera_node, cv_pose_to_gl(pose_c2w))
+            visible = self.visible_chunks(pose_c2w)
+            for node, vis in zip(self._chunks, visible, strict=True):
+                node.mesh.is_visible = bool(vis)
+            dist = np.linalg.norm(self._chunk_centres - pose_c2w[:3, 3], axis=1)
+            order = np.lexsort((np.arange(len(dist)), dist))
+            self._offscreen._renderer.draw_order = [self._chunks[k] for k in order if visible[k]]
+        readback_before = self.timer.seconds["readback"]
+        start = time.perf_counter()
         color, depth = self._offscreen.render(self.scene, flags=self._flags)
-        return np.ascontiguousarray(color), depth.astype(np.float32, copy=False)
+        elapsed = time.perf_counter() - start
+        self.timer.add("gl_draw", elapsed - (self.timer.seconds["readback"] - readback_before))
+        return color, depth
 
     def close(self) -> None:
-        self._offscreen.delete()
+        if self._offscreen is not None:
+            self._offscreen.delete()
+            self._offscreen = None
