@@ -253,25 +253,24 @@ def _lp_threads(workers: int) -> str:
     return str(max(1, (os.cpu_count() or 1) // workers))
 
 
-def _worker(cfg_dict: dict, root: str, indices: list[int], workers: int, queue) -> None:
-    """Worker process: its own scene copy and GL context; reports frames and its timer."""
+def _worker(scene: Scene, root: str, indices: list[int], workers: int, queue) -> None:
+    """Worker process: the parent's scene (pickled), its own GL context; reports frames and
+    its stage timer."""
     os.environ["LP_NUM_THREADS"] = _lp_threads(workers)  # before the GL context exists
     try:
-        cfg = config_from_dict(cfg_dict)
-        scene = build_scene(cfg)
         timer = StageTimer()
-        render_frames(scene, SequenceLayout(Path(root), cfg.organ), indices, timer, lambda i: queue.put(("frame", i)))
+        layout = SequenceLayout(Path(root), scene.config.organ)
+        render_frames(scene, layout, indices, timer, lambda i: queue.put(("frame", i)))
         queue.put(("done", dict(timer.seconds)))
     except BaseException as exc:  # noqa: BLE001 - reported to the parent, which raises
         queue.put(("error", f"{type(exc).__name__}: {exc}"))
 
 
-def _render_parallel(cfg: RenderConfig, layout: SequenceLayout, todo: list[int], workers: int,
+def _render_parallel(scene: Scene, layout: SequenceLayout, todo: list[int], workers: int,
                      bar: tqdm, timer: StageTimer) -> None:
     ctx = mp.get_context("spawn")  # fresh interpreters: GL contexts are not fork-safe
     queue = ctx.Queue()
-    cfg_dict = cfg.to_dict()
-    procs = [ctx.Process(target=_worker, args=(cfg_dict, str(layout.root), todo[k::workers], workers, queue),
+    procs = [ctx.Process(target=_worker, args=(scene, str(layout.root), todo[k::workers], workers, queue),
                          daemon=True) for k in range(workers) if todo[k::workers]]
     for p in procs:
         p.start()
@@ -356,7 +355,7 @@ def _write_sequence(cfg: RenderConfig, scene: Scene, layout: SequenceLayout, ove
             render_frames(scene, layout, todo, timer, lambda i: bar.update(1), renderer)
         else:
             renderer.close()  # the workers open their own contexts
-            _render_parallel(cfg, layout, todo, min(workers, len(todo)), bar, timer)
+            _render_parallel(scene, layout, todo, min(workers, len(todo)), bar, timer)
     meta["status"] = "complete"
     write_meta_json(layout.meta, meta)
 

@@ -76,7 +76,7 @@ def colon_centerline(params: ColonParams, rng: np.random.Generator) -> Centerlin
     for _ in range(60):
         line = centerline_from_control_points(control, spacing=0.002)
         control *= params.length_m / line.length
-        line = centerline_from_control_points(control, spacing=params.ring_spacing_m)
+        line = centerline_from_control_points(control, spacing=0.002)
         if 1.0 / line.curvature().max() >= params.min_bend_radius_m:
             return line
         # Too tight a bend: relax the control polygon (Laplacian smoothing) and retry.
@@ -84,70 +84,94 @@ def colon_centerline(params: ColonParams, rng: np.random.Generator) -> Centerlin
     raise RuntimeError("could not build a colon centerline with the requested bend radius")
 
 
-def colon_radius(
-    s: np.ndarray, theta: np.ndarray, params: ColonParams, rng: np.random.Generator
-) -> np.ndarray:
-    """Wall radius (len(s), len(theta)) in metres at arc lengths s and angles theta."""
-    length = s[-1]
-    # Base diameter: smooth variation in the anatomical range, wider at the cecum.
-    knots = np.linspace(0.0, length, 12)
+@dataclass(frozen=True)
+class ColonWall:
+    """The random draws that fix one colon's wall; `radius` evaluates it anywhere."""
+
+    params: ColonParams
+    length: float
+    diameter_knots: np.ndarray  # (12,) base diameters at evenly spaced arc lengths
+    taenia_phase: float
+    fold_centres: tuple[np.ndarray, ...]  # per taenia sector, fold arc lengths
+    fold_heights: tuple[np.ndarray, ...]
+
+    def radius(self, s: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """Wall radius (len(s), len(theta)) in metres at arc lengths s and angles theta."""
+        p, length = self.params, self.length
+        knots = np.linspace(0.0, length, len(self.diameter_knots))
+        base = np.interp(s, knots, self.diameter_knots) / 2.0
+        cecum = np.exp(-0.5 * (s / p.cecum_length_m) ** 2)
+        base = base + cecum * np.maximum(p.cecum_diameter_m / 2.0 - base, 0.0)
+
+        n_taeniae = len(self.fold_centres)
+        sector = 2.0 * np.pi / n_taeniae
+        theta0 = self.taenia_phase + p.taenia_twist_rad_per_m * s  # (N,)
+        rel = (theta[None, :] - theta0[:, None]) % sector  # angle inside the sector
+        phi = rel / sector  # 0 and 1 at the taeniae
+        sector_id = ((theta[None, :] - theta0[:, None]) // sector).astype(int) % n_taeniae
+        dist_taenia = np.minimum(rel, sector - rel)
+        taenia = np.exp(-0.5 * (dist_taenia / p.taenia_width_rad) ** 2)
+
+        haustral = (s > 0.03) & (s < length - p.rectum_length_m)
+        fold = np.zeros((s.size, theta.size))
+        sac = np.zeros((s.size, theta.size))
+        span = np.clip(np.sin(np.pi * phi), 0.0, 1.0)
+        # Semilunar folds span the middle part of their sector and fade toward the taeniae.
+        edge = (1.0 - p.fold_span) / 2.0
+        fold_span = np.clip((np.minimum(phi, 1.0 - phi) - edge * 0.5) / max(edge, 1e-6), 0.0, 1.0)
+        fold_span = fold_span**0.7 * span**0.3
+        for k, (centres, heights) in enumerate(zip(self.fold_centres, self.fold_heights, strict=True)):
+            j = np.clip(np.searchsorted(centres, s) - 1, 0, len(centres) - 2)
+            left, right = centres[j], centres[j + 1]
+            frac = np.clip((s - left) / (right - left), 0.0, 1.0)
+            near_left = (s - left) < (right - s)
+            d_fold = np.where(near_left, s - left, right - s)
+            h_fold = np.where(near_left, heights[j], heights[j + 1])
+            ridge = h_fold * np.exp(-0.5 * (d_fold / p.fold_width_m) ** 2) * haustral
+            bulge = np.sin(np.pi * frac) * haustral
+            in_sector = sector_id == k
+            fold = np.where(in_sector, ridge[:, None] * fold_span, fold)
+            sac = np.where(in_sector, bulge[:, None] * span, sac)
+
+        radius = base[:, None] * (1.0 - p.taenia_depth * taenia)
+        radius = radius * (1.0 + p.haustra_bulge * sac) * (1.0 - fold)
+        # Close both ends with domes.
+        cap = p.cecum_length_m * 0.5
+        dist_end = np.minimum(s, length - s)
+        dome = np.sqrt(np.clip(1.0 - (1.0 - np.clip(dist_end / cap, 0, 1)) ** 2, 0.0, 1.0))
+        return radius * np.maximum(dome, 0.02)[:, None]
+
+
+def sample_colon_wall(params: ColonParams, length: float, rng: np.random.Generator) -> ColonWall:
+    """Draw the wall's random parameters (diameters, taenia phase, folds)."""
     lo, hi = params.diameter_m
-    base = np.interp(s, knots, rng.uniform(lo, hi, size=knots.size)) / 2.0
-    cecum = np.exp(-0.5 * (s / params.cecum_length_m) ** 2)
-    base = base + cecum * np.maximum(params.cecum_diameter_m / 2.0 - base, 0.0)
-
+    diameters = rng.uniform(lo, hi, size=12)
     n_taeniae = 3
-    sector = 2.0 * np.pi / n_taeniae
-    theta0 = rng.uniform(0, sector) + params.taenia_twist_rad_per_m * s  # (N,)
-    rel = (theta[None, :] - theta0[:, None]) % sector  # angle inside the sector, [0, sector)
-    phi = rel / sector  # 0 and 1 at the taeniae
-    sector_id = ((theta[None, :] - theta0[:, None]) // sector).astype(int) % n_taeniae
-    dist_taenia = np.minimum(rel, sector - rel)
-    taenia = np.exp(-0.5 * (dist_taenia / params.taenia_width_rad) ** 2)
-
-    haustral = (s > 0.03) & (s < length - params.rectum_length_m)
-    fold = np.zeros((s.size, theta.size))
-    sac = np.zeros((s.size, theta.size))
-    span = np.clip(np.sin(np.pi * phi), 0.0, 1.0)
-    # Semilunar folds span the middle part of their sector and fade toward the taeniae.
-    edge = (1.0 - params.fold_span) / 2.0
-    fold_span = np.clip((np.minimum(phi, 1.0 - phi) - edge * 0.5) / max(edge, 1e-6), 0.0, 1.0)
-    fold_span = fold_span**0.7 * span**0.3
-    for k in range(n_taeniae):
-        spacing = params.haustra_spacing_m
+    phase = rng.uniform(0, 2.0 * np.pi / n_taeniae)
+    centres, heights = [], []
+    spacing = params.haustra_spacing_m
+    for _ in range(n_taeniae):
         n_folds = int(length / spacing) + 3
         gaps = spacing * (1.0 + params.haustra_spacing_jitter * rng.uniform(-1, 1, n_folds))
-        centres = rng.uniform(0, spacing) - spacing + np.cumsum(gaps)
-        heights = params.fold_height * rng.uniform(0.4, 1.0, n_folds)
-        # Distance to the nearest fold and position between folds, per ring.
-        j = np.clip(np.searchsorted(centres, s) - 1, 0, n_folds - 2)
-        left, right = centres[j], centres[j + 1]
-        frac = np.clip((s - left) / (right - left), 0.0, 1.0)
-        near_left = (s - left) < (right - s)
-        d_fold = np.where(near_left, s - left, right - s)
-        h_fold = np.where(near_left, heights[j], heights[j + 1])
-        ridge = h_fold * np.exp(-0.5 * (d_fold / params.fold_width_m) ** 2) * haustral
-        bulge = np.sin(np.pi * frac) * haustral
-        in_sector = sector_id == k
-        fold = np.where(in_sector, ridge[:, None] * fold_span, fold)
-        sac = np.where(in_sector, bulge[:, None] * span, sac)
-
-    radius = base[:, None] * (1.0 - params.taenia_depth * taenia)
-    radius = radius * (1.0 + params.haustra_bulge * sac) * (1.0 - fold)
-    # Close both ends with domes.
-    cap = params.cecum_length_m * 0.5
-    dist_end = np.minimum(s, length - s)
-    dome = np.sqrt(np.clip(1.0 - (1.0 - np.clip(dist_end / cap, 0, 1)) ** 2, 0.0, 1.0))
-    return radius * np.maximum(dome, 0.02)[:, None]
+        centres.append(rng.uniform(0, spacing) - spacing + np.cumsum(gaps))
+        heights.append(params.fold_height * rng.uniform(0.4, 1.0, n_folds))
+    return ColonWall(params, length, diameters, phase, tuple(centres), tuple(heights))
 
 
 def build_colon(params: ColonParams, rng: np.random.Generator) -> Colon:
     """Generate a colon mesh from `params` with the generator `rng`."""
     line = colon_centerline(params, rng)
+    wall = sample_colon_wall(params, line.length, rng)
     theta = 2.0 * np.pi * np.arange(params.segments_around) / params.segments_around
-    radius = colon_radius(line.s, theta, params, rng)
-    mesh = tube_mesh(line, radius, params.texture_tile_m)
-    # Free radius: the smallest wall radius within one lumen radius along the axis.
-    window = max(int(np.ceil(0.03 / params.ring_spacing_m)), 1)
-    clear = minimum_filter1d(radius.min(axis=1), size=2 * window + 1, mode="nearest")
-    return Colon(mesh=mesh, radius=radius, clear_radius=clear)
+    s_rings = np.linspace(0.0, line.length, int(np.ceil(line.length / params.ring_spacing_m)) + 1)
+    fine_step = params.ring_spacing_m / 3.0
+    s_fine = np.linspace(0.0, line.length, int(np.ceil(line.length / fine_step)) + 1)
+    r_fine = wall.radius(s_fine, theta)
+    pts, tan, nrm, binormal = line.interpolate(s_rings)
+    rings = Centerline(s_rings, pts, tan, nrm, binormal)
+    radius = wall.radius(s_rings, theta)
+    mesh = tube_mesh(rings, radius, params.texture_tile_m)
+    # Free radius: the smallest wall radius within 3 cm along the axis.
+    window = max(int(np.ceil(0.03 / fine_step)), 1)
+    clear_fine = minimum_filter1d(r_fine.min(axis=1), size=2 * window + 1, mode="nearest")
+    return Colon(mesh=mesh, radius=radius, clear_radius=np.interp(s_rings, s_fine, clear_fine))

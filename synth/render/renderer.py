@@ -191,6 +191,13 @@ def _offscreen_renderer(width: int, height: int, n_spot_lights: int):
     return EndoscopeOffscreenRenderer(width, height)
 
 
+def _lobe_expression(exponent: float) -> str:
+    """GLSL for cos^exponent of `c`, without pow() for the common exponents."""
+    exact = {0.0: "1.0", 0.5: "sqrt(c)", 1.0: "c", 1.5: "c * sqrt(c)", 2.0: "c * c", 3.0: "c * c * c",
+             4.0: "(c * c) * (c * c)"}
+    return exact.get(float(exponent), f"pow(c, {float(exponent)!r})")
+
+
 def chunk_faces(mesh: OrganMesh, chunk_length_m: float) -> list[np.ndarray]:
     """Split the faces of a tube mesh into chunks of about `chunk_length_m` along the
     centerline (by the ring of each face's first vertex); returns face-index arrays."""
@@ -286,7 +293,8 @@ class PyrenderEndoscopeRenderer:
             local[:3, 3] = pos_cv * np.array([1.0, -1.0, -1.0])  # OpenCV -> camera node (GL)
             led_nodes.append(self.scene.add(led, pose=local, parent_node=self._camera_node))
         defines = {
-            "LED_EXPONENT": repr(float(light_cfg.exponent)),
+            "N_LEDS": str(n_leds),
+            "LED_LOBE_EXPR": _lobe_expression(light_cfg.exponent),
             "LED_REF_DIST": "0.01",
             "EXPOSURE": repr(float(light_cfg.exposure)),
             "BLACK_LEVEL": repr(float(light_cfg.black_level)),

@@ -33,6 +33,9 @@ uniform vec3 ambient_light;
 uniform vec3 cam_pos;
 uniform Material material;
 
+// Lobe of one LED, cos(theta)^mu, specialised at compile time.
+float LED_LOBE(float c) { return LED_LOBE_EXPR; }
+
 in vec3 frag_position;
 in vec3 frag_normal;
 #ifdef TANGENT_LOC
@@ -66,31 +69,35 @@ void main()
 #endif
     float alpha = max(material.roughness_factor * material.roughness_factor, 1e-3);
     float a2 = alpha * alpha;
-    float k = alpha / 2.0;
     float ndv = max(dot(n, v), 1e-4);
-    vec3 color = ambient_light * albedo;
-    for (int i = 0; i < n_spot_lights; i++) {
+    // All LEDs share colour, intensity, axis and cone: only their positions differ.
+    vec3 led_axis = spot_lights[0].direction;
+    float las = spot_lights[0].light_angle_scale;
+    float lao = spot_lights[0].light_angle_offset;
+    float diffuse = 0.0;
+    float specular = 0.0;
+    for (int i = 0; i < N_LEDS; i++) {
         vec3 to_light = spot_lights[i].position - frag_position;
-        float d2 = max(dot(to_light, to_light), 1e-10);
-        vec3 l = to_light * inversesqrt(d2);
-        float cos_t = dot(-l, spot_lights[i].direction);
-        float cone = clamp(cos_t * spot_lights[i].light_angle_scale
-                           + spot_lights[i].light_angle_offset, 0.0, 1.0);
-        float lobe = pow(max(cos_t, 0.0), LED_EXPONENT) * cone;
+        float inv_d2 = 1.0 / max(dot(to_light, to_light), 1e-10);
+        vec3 l = to_light * sqrt(inv_d2);
+        float cos_t = max(-dot(l, led_axis), 0.0);
+        float cone = clamp(cos_t * las + lao, 0.0, 1.0);
         float ndl = max(dot(n, l), 0.0);
-        if (lobe <= 0.0 || ndl <= 0.0) continue;
+        float irradiance = LED_LOBE(cos_t) * cone * ndl * inv_d2;
         vec3 h = normalize(l + v);
         float ndh = max(dot(n, h), 0.0);
-        float vdh = max(dot(v, h), 0.0);
-        float denom = ndh * ndh * (a2 - 1.0) + 1.0;
-        float D = a2 / (PI * denom * denom);
-        float G = (ndl / (ndl * (1.0 - k) + k)) * (ndv / (ndv * (1.0 - k) + k));
-        float F = F0 + (1.0 - F0) * pow(1.0 - vdh, 5.0);
-        float spec = D * G * F / (4.0 * ndl * ndv + 1e-4);
-        vec3 radiance = spot_lights[i].color * spot_lights[i].intensity * lobe
-                        * (LED_REF_DIST * LED_REF_DIST / d2);
-        color += radiance * ndl * (albedo * (1.0 - F) + SPECULAR * PI * spec);
+        float vdh = max(dot(v, h), 1e-2);
+        float t = ndh * ndh * (a2 - 1.0) + 1.0;
+        float D = a2 / (PI * t * t);
+        float x = 1.0 - vdh;
+        float x2 = x * x;
+        float F = F0 + (1.0 - F0) * x2 * x2 * x;
+        // Kelemen visibility approximation: G / (4 n.l n.v) ~ 1 / (4 (v.h)^2).
+        diffuse += irradiance * (1.0 - F);
+        specular += irradiance * D * F * 0.25 / (vdh * vdh);
     }
+    vec3 radiance = spot_lights[0].color * spot_lights[0].intensity * (LED_REF_DIST * LED_REF_DIST);
+    vec3 color = ambient_light * albedo + radiance * (albedo * diffuse + SPECULAR * PI * specular);
     color = max(EXPOSURE * color - vec3(BLACK_LEVEL), 0.0) / (1.0 - BLACK_LEVEL);
     color = vec3(1.0) - exp(-color);  // soft shoulder: highlights saturate smoothly
     frag_color = vec4(linear_to_srgb(clamp(color, 0.0, 1.0)), 1.0);
