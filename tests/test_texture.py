@@ -30,7 +30,7 @@ def test_mucosa_is_pink_red_with_vessels():
     no_vessels = make_mucosa(dataclasses.replace(SMALL, vessel_opacity=0.0), np.random.default_rng(0))
     assert 0.005 < vessel_fraction(tex) < 0.3
     assert vessel_fraction(no_vessels) < 0.2 * vessel_fraction(tex)
-    n = tex.normal.astype(float) / 255 * 2 - 1
+    n = tex.normal_map(SMALL.texel_size_m)
     np.testing.assert_allclose(np.linalg.norm(n, axis=-1), 1, atol=0.02)
     assert (n[..., 2] > 0.5).all()
 

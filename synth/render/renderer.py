@@ -105,6 +105,8 @@ def _offscreen_renderer(width: int, height: int, n_spot_lights: int):
         led_nodes: list = []  # spot-light nodes in binding order, set by the owner
         timer = StageTimer()
         draw_order: list = []
+        frame_id = 0
+        _lit: set = set()
 
         def _compute_max_n_lights(self, flags):
             return [1, max(n_spot_lights, 1), 1]
@@ -122,6 +124,12 @@ def _offscreen_renderer(width: int, height: int, n_spot_lights: int):
             super()._update_context(scene, flags)
 
         def _bind_lighting(self, scene, program, node, flags):
+            # pyrender binds lights per primitive; the values only change per frame and
+            # persist in the program, so bind them once per frame and program.
+            key = (id(program), self.frame_id)
+            if key in self._lit:
+                return
+            self._lit = {key}
             program.set_uniform("ambient_light", scene.ambient_light)
             program.set_uniform("n_directional_lights", 0)
             program.set_uniform("n_point_lights", 0)
@@ -242,11 +250,9 @@ class PyrenderEndoscopeRenderer:
             wrapS=pyrender.constants.GLTF.REPEAT,
             wrapT=pyrender.constants.GLTF.REPEAT,
         )
-        albedo = pyrender.Texture(source=texture.albedo, source_channels="RGB", sampler=sampler)
-        normal = pyrender.Texture(source=texture.normal, source_channels="RGB", sampler=sampler)
+        albedo = pyrender.Texture(source=texture.rgba, source_channels="RGBA", sampler=sampler)
         material = pyrender.MetallicRoughnessMaterial(
             baseColorTexture=albedo,
-            normalTexture=normal,
             metallicFactor=0.0,
             roughnessFactor=texture.roughness,
             baseColorFactor=[1.0, 1.0, 1.0, 1.0],
@@ -261,7 +267,6 @@ class PyrenderEndoscopeRenderer:
             primitive = pyrender.Primitive(
                 positions=mesh.vertices[used],
                 normals=mesh.normals[used],
-                tangents=mesh.tangents[used],
                 texcoord_0=mesh.uv[used],
                 indices=local_faces.reshape(-1, 3).astype(np.int32),
                 material=material,
@@ -299,6 +304,7 @@ class PyrenderEndoscopeRenderer:
             "EXPOSURE": repr(float(light_cfg.exposure)),
             "BLACK_LEVEL": repr(float(light_cfg.black_level)),
             "SPECULAR": repr(float(texture.specular)),
+            "HEIGHT_SCALE": repr(float(texture.height_scale_m)),
             "F0": "0.02",
         }
         gl_renderer = self._offscreen._renderer
@@ -321,6 +327,7 @@ class PyrenderEndoscopeRenderer:
             dist = np.linalg.norm(self._chunk_centres - pose_c2w[:3, 3], axis=1)
             order = np.lexsort((np.arange(len(dist)), dist))
             self._offscreen._renderer.draw_order = [self._chunks[k] for k in order if visible[k]]
+        self._offscreen._renderer.frame_id += 1
         readback_before = self.timer.seconds["readback"]
         start = time.perf_counter()
         color, depth = self._offscreen.render(self.scene, flags=self._flags)

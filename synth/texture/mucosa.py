@@ -1,5 +1,5 @@
 """Procedural mucosa: pink-to-red albedo with low-frequency variation, a branching vessel
-network, and a fine height field (as a tangent-space normal map) for the wet, bumpy look.
+network, and a fine height field (bump-mapped in the shader) for the wet, bumpy look.
 
 Texture axes: columns (u) run along the organ, rows (v) around it. Both wrap.
 """
@@ -37,32 +37,47 @@ class MucosaParams:
 
 @dataclass(frozen=True)
 class MucosaTexture:
-    """albedo: (H, W, 3) uint8 sRGB; normal: (H, W, 3) uint8 tangent-space normal map
-    (x along u, y along v, z out of the surface, encoded as 0.5 * n + 0.5)."""
+    """albedo: (H, W, 3) uint8 sRGB; height: (H, W) uint8 relief, metres = height / 255 *
+    height_scale_m (shipped to the GPU as the alpha channel of one RGBA texture)."""
 
     albedo: np.ndarray
-    normal: np.ndarray
+    height: np.ndarray
+    height_scale_m: float
     roughness: float
     specular: float
 
+    @property
+    def rgba(self) -> np.ndarray:
+        """(H, W, 4) uint8: sRGB albedo and relief in alpha."""
+        return np.concatenate([self.albedo, self.height[..., None]], axis=-1)
+
+    def normal_map(self, texel_size_m: float) -> np.ndarray:
+        """(H, W, 3) float unit normals (x along u, y along v, z out) of the relief."""
+        h = self.height.astype(np.float64) / 255.0 * self.height_scale_m
+        dh_dv = (np.roll(h, -1, 0) - np.roll(h, 1, 0)) / (2 * texel_size_m)
+        dh_du = (np.roll(h, -1, 1) - np.roll(h, 1, 1)) / (2 * texel_size_m)
+        n = np.stack([-dh_du, -dh_dv, np.ones_like(h)], axis=-1)
+        return n / np.linalg.norm(n, axis=-1, keepdims=True)
+
 
 def _draw_wrapped(canvas: np.ndarray, pts: np.ndarray, width: float) -> None:
-    """Draw an anti-aliased polyline on a wrapping canvas (float32, values add up to 1)."""
+    """Draw an anti-aliased polyline (value 1) on a canvas that wraps in both axes: the
+    polyline is drawn at each periodic shift whose bounding box meets the canvas."""
     h, w = canvas.shape
     thickness = max(int(round(width)), 1)
     shift = 4
     scale = 1 << shift
-    base = pts.copy()
-    base[:, 0] %= w
-    base[:, 1] %= h
-    offset = pts[0] - base[0]
+    offset = np.floor(pts[0] / [w, h]) * [w, h]
     local = pts - offset
-    layer = np.zeros_like(canvas)
+    lo, hi = local.min(axis=0) - thickness, local.max(axis=0) + thickness
     for dx in (-w, 0, w):
+        if hi[0] + dx < 0 or lo[0] + dx >= w:
+            continue
         for dy in (-h, 0, h):
+            if hi[1] + dy < 0 or lo[1] + dy >= h:
+                continue
             p = np.round((local + [dx, dy]) * scale).astype(np.int32)
-            cv2.polylines(layer, [p], False, 1.0, thickness, cv2.LINE_AA, shift)
-    np.maximum(canvas, layer, out=canvas)
+            cv2.polylines(canvas, [p], False, 1.0, thickness, cv2.LINE_AA, shift)
 
 
 def vessel_network(
@@ -117,13 +132,11 @@ def make_mucosa(params: MucosaParams, rng: np.random.Generator) -> MucosaTexture
     # Height field (metres): mucosal micro-relief plus slightly raised superficial vessels.
     bumps = periodic_noise(rng, shape, beta=1.5, min_wavelength_px=3, max_wavelength_px=60)
     height = params.bump_height_m * (0.6 * bumps + 0.3 * mid + 1.5 * fine)
-    dh_dv = (np.roll(height, -1, 0) - np.roll(height, 1, 0)) / (2 * params.texel_size_m)
-    dh_du = (np.roll(height, -1, 1) - np.roll(height, 1, 1)) / (2 * params.texel_size_m)
-    normal = np.stack([-dh_du, -dh_dv, np.ones_like(height)], axis=-1)
-    normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
+    lo, hi = float(height.min()), float(height.max())
     return MucosaTexture(
         albedo=np.round(np.clip(albedo, 0, 1) * 255).astype(np.uint8),
-        normal=np.round((normal * 0.5 + 0.5) * 255).astype(np.uint8),
+        height=np.round((height - lo) / max(hi - lo, 1e-12) * 255).astype(np.uint8),
+        height_scale_m=hi - lo,
         roughness=params.roughness,
         specular=params.specular,
     )

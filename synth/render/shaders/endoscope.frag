@@ -19,9 +19,6 @@ struct Material {
     vec4 base_color_factor;
     float metallic_factor;
     float roughness_factor;
-#ifdef HAS_NORMAL_TEX
-    sampler2D normal_texture;
-#endif
 #ifdef HAS_BASE_COLOR_TEX
     sampler2D base_color_texture;
 #endif
@@ -38,9 +35,6 @@ float LED_LOBE(float c) { return LED_LOBE_EXPR; }
 
 in vec3 frag_position;
 in vec3 frag_normal;
-#ifdef TANGENT_LOC
-in vec4 frag_tangent;
-#endif
 in vec2 uv_0;
 
 out vec4 frag_color;
@@ -53,19 +47,22 @@ vec3 linear_to_srgb(vec3 c) { return pow(c, vec3(1.0 / 2.2)); }
 void main()
 {
     vec3 albedo = material.base_color_factor.rgb;
-#ifdef HAS_BASE_COLOR_TEX
-    albedo *= srgb_to_linear(texture(material.base_color_texture, uv_0).rgb);
-#endif
     vec3 v = normalize(cam_pos - frag_position);
     vec3 n = normalize(frag_normal);
     if (dot(n, v) < 0.0) n = -n;
-#ifdef HAS_NORMAL_TEX
-#ifdef TANGENT_LOC
-    vec3 t = normalize(frag_tangent.xyz - dot(frag_tangent.xyz, n) * n);
-    vec3 b = cross(n, t) * frag_tangent.w;
-    vec3 nt = texture(material.normal_texture, uv_0).rgb * 2.0 - 1.0;
-    n = normalize(mat3(t, b, n) * nt);
-#endif
+#ifdef HAS_BASE_COLOR_TEX
+    vec4 tex = texture(material.base_color_texture, uv_0);
+    albedo *= srgb_to_linear(tex.rgb);
+    // Bump mapping of the relief in alpha (metres) from screen-space derivatives
+    // (Mikkelsen 2010): no tangents and no second texture fetch needed.
+    float relief = tex.a * HEIGHT_SCALE;
+    vec3 dpdx = dFdx(frag_position);
+    vec3 dpdy = dFdy(frag_position);
+    vec3 r1 = cross(dpdy, n);
+    vec3 r2 = cross(n, dpdx);
+    float det = dot(dpdx, r1);
+    vec3 grad = sign(det) * (dFdx(relief) * r1 + dFdy(relief) * r2);
+    n = normalize(abs(det) * n - grad);
 #endif
     float alpha = max(material.roughness_factor * material.roughness_factor, 1e-3);
     float a2 = alpha * alpha;

@@ -2,9 +2,6 @@
 // Endoscope vertex shader: pyrender's attribute layout, world-space outputs.
 layout(location = 0) in vec3 position;
 layout(location = NORMAL_LOC) in vec3 normal;
-#ifdef TANGENT_LOC
-layout(location = TANGENT_LOC) in vec4 tangent;
-#endif
 #ifdef TEXCOORD_0_LOC
 layout(location = TEXCOORD_0_LOC) in vec2 texcoord_0;
 #endif
@@ -16,9 +13,6 @@ uniform mat4 P;
 
 out vec3 frag_position;
 out vec3 frag_normal;
-#ifdef TANGENT_LOC
-out vec4 frag_tangent;
-#endif
 out vec2 uv_0;
 
 void main()
@@ -29,9 +23,6 @@ void main()
     frag_position = world.xyz;
     mat3 rot = mat3(model);  // rigid model transforms only
     frag_normal = rot * normal;
-#ifdef TANGENT_LOC
-    frag_tangent = vec4(rot * tangent.xyz, tangent.w);
-#endif
 #ifdef TEXCOORD_0_LOC
     uv_0 = texcoord_0;
 #else
