@@ -72,10 +72,13 @@ def _run_synth(frames: int, workers: int, memory: bool, queue) -> None:
     if memory:
         after_100 = [rss for n, rss in trace if n >= 100]
         if after_100:
+            marks = sorted({100, *range(0, frames + 1, max(frames // 10, 1))} - {0})
             result["memory"] = {
                 "rss_mb_at_100_frames": round(after_100[0], 1),
                 "rss_mb_at_end": round(trace[-1][1], 1),
                 "growth_pct": round(100 * (trace[-1][1] / after_100[0] - 1), 2),
+                "rss_mb_by_frame": {m: round(next(r for n, r in trace if n >= m), 1)
+                                    for m in marks if any(n >= m for n, _ in trace)},
             }
     queue.put(result)
 

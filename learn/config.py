@@ -1,0 +1,72 @@
+"""Training configuration and the paper's variants (ablations)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+# variant -> (PoseNet attention, brightness alignment)
+VARIANTS: dict[str, tuple[str | None, str]] = {
+    "endosfm": ("paper", "affine"),
+    "no-attention": (None, "affine"),
+    "no-brightness": ("paper", "none"),
+    "sc-sfmlearner": (None, "none"),
+}
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Defaults as published: Adam 1e-4, batch 4, 3-frame snippets, loss weights 1/0.1/0.5."""
+
+    data: list[str] = field(default_factory=list)
+    out: str = "runs/endosfm"
+    variant: str = "endosfm"
+    attention_impl: str = "paper"  # ESAB form when the variant uses attention: paper | reference
+    brightness: str | None = None  # override the variant's brightness mode: affine | reference | none
+    epochs: int = 200
+    batch_size: int = 4
+    lr: float = 1e-4
+    size: tuple[int, int] | None = None  # (H, W); default: the frames' size rounded down to /32
+    skip: int = 1
+    seed: int = 0
+    device: str = "cpu"
+    photo_weight: float = 1.0
+    smooth_weight: float = 0.1
+    geometry_weight: float = 0.5
+    val_fraction: float = 0.2
+    max_steps_per_epoch: int | None = None
+    num_workers: int = 0
+    pretrained: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise ValueError(f"unknown variant {self.variant!r}; allowed: {', '.join(VARIANTS)}")
+        if self.attention_impl not in ("paper", "reference"):
+            raise ValueError(f"unknown attention {self.attention_impl!r}; allowed: paper, reference")
+        if self.brightness not in (None, "affine", "reference", "none"):
+            raise ValueError(f"unknown brightness {self.brightness!r}; allowed: affine, reference, none")
+        for name in ("epochs", "batch_size", "skip"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.size is not None and any(v <= 0 or v % 32 for v in self.size):
+            raise ValueError(f"size must be positive multiples of 32 (H W), got {self.size}")
+
+    @property
+    def attention(self) -> str | None:
+        return self.attention_impl if VARIANTS[self.variant][0] else None
+
+    @property
+    def brightness_mode(self) -> str:
+        return self.brightness or VARIANTS[self.variant][1]
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["size"] = list(self.size) if self.size else None
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> TrainConfig:
+        d = dict(d)
+        if d.get("size") is not None:
+            d["size"] = tuple(d["size"])
+        return cls(**d)

@@ -1,0 +1,1 @@
+"""Datasets over synth output: sequences, undistortion, 3-frame snippets, augmentation."""

@@ -1,0 +1,190 @@
+"""3-frame training snippets (previous, target, next) with undistortion, resizing and the
+reference augmentations, all updating the intrinsics.
+
+Frames of a distorted camera are undistorted to a pinhole image with the same K (and the
+same size) before anything else, so the networks' pinhole warp is valid; pixels whose ray
+falls outside the distorted frame are black and masked out of the losses.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from learn.data.sequence import DataError, SequenceInfo
+from synth.geometry.camera import CameraModel
+
+
+@dataclass(frozen=True)
+class Undistorter:
+    """Maps from the pinhole image (camera K, same size) into the distorted frame."""
+
+    map_x: np.ndarray
+    map_y: np.ndarray
+    mask: np.ndarray  # (H, W) float32, 1 where the pinhole pixel sees image content
+
+    @classmethod
+    def for_camera(cls, camera: CameraModel) -> Undistorter:
+        h, w = camera.height, camera.width
+        pix = camera.pixel_grid().reshape(-1, 2)
+        K_inv = np.linalg.inv(camera.K)
+        rays = np.concatenate([pix, np.ones((len(pix), 1))], 1) @ K_inv.T
+        uv, ok = camera.project(rays)
+        uv = uv.reshape(h, w, 2).astype(np.float32)
+        u, v = uv[..., 0], uv[..., 1]
+        inside = ok.reshape(h, w) & (u >= 0) & (u <= w - 1) & (v >= 0) & (v <= h - 1)
+        return cls(uv[..., 0], uv[..., 1], inside.astype(np.float32))
+
+    def image(self, img: np.ndarray) -> np.ndarray:
+        return cv2.remap(img, self.map_x, self.map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+
+    def depth(self, depth: np.ndarray) -> np.ndarray:
+        return cv2.remap(depth, self.map_x, self.map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT)
+
+
+def scale_intrinsics(K: np.ndarray, sx: float, sy: float) -> np.ndarray:
+    """K for an image resized by (sx, sy), OpenCV pixel centres: u' = (u + 0.5) sx - 0.5."""
+    out = K.copy()
+    out[0, 0] *= sx
+    out[0, 1] *= sx
+    out[1, 1] *= sy
+    out[0, 2] = (K[0, 2] + 0.5) * sx - 0.5
+    out[1, 2] = (K[1, 2] + 0.5) * sy - 0.5
+    return out
+
+
+def flip_intrinsics(K: np.ndarray, width: int) -> np.ndarray:
+    """K of a horizontally mirrored image: u' = W - 1 - u."""
+    out = K.copy()
+    out[0, 2] = width - 1 - K[0, 2]
+    out[0, 1] = -K[0, 1]
+    return out
+
+
+def crop_intrinsics(K: np.ndarray, x0: int, y0: int) -> np.ndarray:
+    out = K.copy()
+    out[0, 2] -= x0
+    out[1, 2] -= y0
+    return out
+
+
+def read_image(path) -> np.ndarray:
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise DataError(f"{path}: cannot read image")
+    return bgr[..., ::-1]
+
+
+class SnippetDataset(Dataset):
+    """Snippets (frame i - skip, i, i + skip) from one or more sequences.
+
+    Items are dicts: 'tgt' (3, H, W), 'refs' (2, 3, H, W) float in [0, 1]; 'mask' (1, H, W)
+    and 'ref_masks' (2, 1, H, W) of valid pixels; 'K' (3, 3) float32; 'depth' (1, H, W)
+    ground-truth z-depth when `with_depth` (0 = none); 'seq', 'index'.
+    `frame_ranges` optionally restricts each sequence to [start, stop) frames.
+    """
+
+    def __init__(
+        self,
+        sequences: list[SequenceInfo],
+        size: tuple[int, int],
+        skip: int = 1,
+        augment: bool = False,
+        seed: int = 0,
+        with_depth: bool = False,
+        frame_ranges: list[tuple[int, int]] | None = None,
+        scale_range: tuple[float, float] = (1.0, 1.15),
+    ) -> None:
+        if skip < 1:
+            raise ValueError(f"skip must be >= 1, got {skip}")
+        self.sequences, self.size, self.skip = sequences, size, skip
+        self.augment, self.seed, self.with_depth, self.scale_range = augment, seed, with_depth, scale_range
+        self.epoch = 0
+        self.undistorters = [Undistorter.for_camera(s.camera) if not s.camera.distortion.is_zero else None
+                             for s in sequences]
+        ranges = frame_ranges or [(0, len(s)) for s in sequences]
+        self.samples = [(k, i) for k, (lo, hi) in enumerate(ranges) for i in range(lo + skip, hi - skip)]
+        if not self.samples:
+            raise DataError("no snippets: sequences are shorter than 2 * skip + 1 frames")
+        if with_depth:
+            for s in sequences:
+                if s.depths is None:
+                    raise DataError(f"{s.root}: no depth maps (Pixelwise Depths/depth_*.exr) for evaluation")
+
+    def set_epoch(self, epoch: int) -> None:
+        """Augmentations are a pure function of (seed, epoch, item): resuming is exact."""
+        self.epoch = epoch
+
+    def __len__(self) -> int:
+        return len(self.samples)
+
+    def _load(self, k: int, i: int) -> tuple[np.ndarray, np.ndarray]:
+        seq, und = self.sequences[k], self.undistorters[k]
+        img = read_image(seq.frames[i])
+        if img.shape[:2] != (seq.camera.height, seq.camera.width):
+            raise DataError(f"{seq.frames[i]}: size {img.shape[1]}x{img.shape[0]} differs from the sequence")
+        mask = np.ones(img.shape[:2], np.float32)
+        if und is not None:
+            img, mask = und.image(img), und.mask
+        return img, mask
+
+    def __getitem__(self, index: int) -> dict:
+        k, i = self.samples[index]
+        seq = self.sequences[k]
+        h, w = self.size
+        idx = [i - self.skip, i, i + self.skip]
+        loaded = [self._load(k, j) for j in idx]
+        K = scale_intrinsics(seq.camera.K, w / seq.camera.width, h / seq.camera.height)
+        imgs = [cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA) for img, _ in loaded]
+        masks = [cv2.resize(m, (w, h), interpolation=cv2.INTER_NEAREST) for _, m in loaded]
+        depth = None
+        if self.with_depth:
+            from synth.io.images import read_depth_exr
+
+            d = read_depth_exr(seq.depths[i])
+            if self.undistorters[k] is not None:
+                d = self.undistorters[k].depth(d)
+            depth = cv2.resize(d, (w, h), interpolation=cv2.INTER_NEAREST)
+        if self.augment:
+            rng = np.random.default_rng([self.seed, self.epoch, index])
+            if rng.random() < 0.5:
+                imgs, masks = [im[:, ::-1] for im in imgs], [m[:, ::-1] for m in masks]
+                depth = depth[:, ::-1] if depth is not None else None
+                K = flip_intrinsics(K, w)
+            s = rng.uniform(*self.scale_range)
+            sw, sh = int(round(w * s)), int(round(h * s))
+            x0, y0 = int(rng.integers(0, sw - w + 1)), int(rng.integers(0, sh - h + 1))
+
+            def scale_crop(a: np.ndarray, interp: int) -> np.ndarray:
+                return cv2.resize(np.ascontiguousarray(a), (sw, sh), interpolation=interp)[y0:y0 + h, x0:x0 + w]
+
+            imgs = [scale_crop(im, cv2.INTER_LINEAR) for im in imgs]
+            masks = [scale_crop(m, cv2.INTER_NEAREST) for m in masks]
+            depth = scale_crop(depth, cv2.INTER_NEAREST) if depth is not None else None
+            K = crop_intrinsics(scale_intrinsics(K, sw / w, sh / h), x0, y0)
+        t = [torch.from_numpy(np.ascontiguousarray(im)).permute(2, 0, 1).float() / 255.0 for im in imgs]
+        m = [torch.from_numpy(np.ascontiguousarray(x))[None].float() for x in masks]
+        item = {
+            "tgt": t[1], "refs": torch.stack([t[0], t[2]]), "mask": m[1], "ref_masks": torch.stack([m[0], m[2]]),
+            "K": torch.from_numpy(K).float(), "seq": k, "index": i,
+        }
+        if depth is not None:
+            item["depth"] = torch.from_numpy(np.ascontiguousarray(depth))[None].float()
+        return item
+
+
+def split_train_val(sequences: list[SequenceInfo], val_fraction: float = 0.2):
+    """Split by sequence (the last ceil(val_fraction * n) sequences validate); a single
+    sequence is split into a leading training block and a trailing validation block.
+    Returns (train sequences, train ranges, val sequences, val ranges)."""
+    if len(sequences) >= 2:
+        n_val = max(1, int(np.ceil(val_fraction * len(sequences))))
+        train, val = sequences[:-n_val], sequences[-n_val:]
+        return train, [(0, len(s)) for s in train], val, [(0, len(s)) for s in val]
+    seq = sequences[0]
+    cut = int(round(len(seq) * (1 - val_fraction)))
+    return [seq], [(0, cut)], [seq], [(cut, len(seq))]

@@ -1,0 +1,73 @@
+"""Inference: depth maps and the chained trajectory of a sequence from a checkpoint."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from learn.checkpoint import load_checkpoint
+from learn.config import TrainConfig
+from learn.data.sequence import load_sequence
+from learn.data.snippets import Undistorter, read_image, scale_intrinsics
+from learn.geometry import pose_vec_to_matrix
+from learn.models import DispNet, PoseNet
+from synth.io.atomic import atomic_write_bytes
+from synth.io.images import encode_depth_exr, encode_rgb_png
+from synth.io.poses import write_tum
+
+
+def load_models(checkpoint: str | Path, device: str = "cpu") -> tuple[DispNet, PoseNet, TrainConfig]:
+    ckpt = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    cfg = TrainConfig.from_dict(ckpt["config"])
+    disp_net, pose_net = DispNet(), PoseNet(attention=cfg.attention)
+    load_checkpoint(checkpoint, disp_net, pose_net)
+    return disp_net.to(device).eval(), pose_net.to(device).eval(), cfg
+
+
+def colorize_depth(depth: np.ndarray) -> np.ndarray:
+    """(H, W) depth -> (H, W, 3) uint8 RGB (near = bright), scaled by the 2nd-98th percentile."""
+    lo, hi = np.percentile(depth, [2, 98])
+    inv = 1.0 - np.clip((depth - lo) / max(hi - lo, 1e-12), 0, 1)
+    return cv2.applyColorMap((inv * 255).astype(np.uint8), cv2.COLORMAP_MAGMA)[..., ::-1].copy()
+
+
+@torch.no_grad()
+def infer_sequence(checkpoint: str, data: str, out: str, device: str = "cpu", progress: bool = True) -> Path:
+    """Write depth_NNNNNN.exr (network depth, metres up to an unknown scale), depth_NNNNNN.png
+    (colour) and trajectory_tum.txt (poses chained from consecutive frames) under `out`."""
+    disp_net, pose_net, cfg = load_models(checkpoint, device)
+    seq = load_sequence(data)
+    cam = seq.camera
+    size = cfg.size or tuple(32 * (v // 32) for v in (cam.height, cam.width))
+    und = Undistorter.for_camera(cam) if not cam.distortion.is_zero else None
+    out_dir = Path(out)
+    (out_dir / "depth").mkdir(parents=True, exist_ok=True)
+
+    def tensor(i: int) -> torch.Tensor:
+        img = read_image(seq.frames[i])
+        img = und.image(img) if und is not None else img
+        img = cv2.resize(img, (size[1], size[0]), interpolation=cv2.INTER_AREA)
+        return torch.from_numpy(np.ascontiguousarray(img)).permute(2, 0, 1).float()[None].to(device) / 255.0
+
+    poses = [np.eye(4)]
+    prev = None
+    for i in tqdm(range(len(seq)), desc="infer", unit="frame", disable=not progress):
+        cur = tensor(i)
+        depth = (1.0 / disp_net(cur)[0])[0, 0].cpu().numpy().astype(np.float32)
+        stem = f"depth_{i:06d}"
+        atomic_write_bytes(out_dir / "depth" / f"{stem}.exr", encode_depth_exr(depth))
+        atomic_write_bytes(out_dir / "depth" / f"{stem}.png", encode_rgb_png(colorize_depth(depth)))
+        if prev is not None:
+            # PoseNet(prev, cur) maps points of frame i-1 into frame i: T_{i <- i-1}.
+            t_cur_prev = pose_vec_to_matrix(pose_net(prev, cur))[0].double().cpu().numpy()
+            poses.append(poses[-1] @ np.linalg.inv(t_cur_prev))
+        prev = cur
+    times = np.arange(len(seq)) / float(getattr(cam, "fps", 1.0) or 1.0)
+    write_tum(out_dir / "trajectory_tum.txt", times, np.stack(poses))
+    K = scale_intrinsics(cam.K, size[1] / cam.width, size[0] / cam.height)
+    (out_dir / "cam.txt").write_text("\n".join(" ".join(f"{v:.9g}" for v in row) for row in K) + "\n")
+    return out_dir

@@ -1,0 +1,189 @@
+"""Training Endo-SfMLearner (and its ablations) on synth sequences.
+
+Small functions rather than one trainer class: `build_models`, `snippet_losses`,
+`train_epoch`, `validate`, `train` (the loop with checkpoints, resume and logging).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+from tqdm import tqdm
+
+from learn.checkpoint import load_checkpoint, save_checkpoint
+from learn.config import TrainConfig
+from learn.data.sequence import find_sequences
+from learn.data.snippets import SnippetDataset, split_train_val
+from learn.losses.photometric import photo_geometric_loss
+from learn.losses.smoothness import edge_aware_smoothness
+from learn.models import DispNet, PoseNet, load_imagenet_weights
+
+
+class NonFiniteLossError(RuntimeError):
+    """The loss became NaN or infinite."""
+
+
+def build_models(cfg: TrainConfig) -> tuple[DispNet, PoseNet]:
+    torch.manual_seed(cfg.seed)
+    disp_net, pose_net = DispNet(), PoseNet(attention=cfg.attention)
+    if cfg.pretrained:
+        load_imagenet_weights(disp_net.encoder, cfg.pretrained)
+        load_imagenet_weights(pose_net.encoder, cfg.pretrained)
+    return disp_net.to(cfg.device), pose_net.to(cfg.device)
+
+
+def snippet_losses(disp_net, pose_net, batch: dict, cfg: TrainConfig) -> dict[str, torch.Tensor]:
+    """Losses of a batch of 3-frame snippets, both warp directions, full resolution."""
+    dev = cfg.device
+    tgt, refs, K = batch["tgt"].to(dev), batch["refs"].to(dev), batch["K"].to(dev)
+    mask, ref_masks = batch["mask"].to(dev), batch["ref_masks"].to(dev)
+    tgt_depth = 1.0 / disp_net(tgt)[0]
+    photo = geometry = smooth = torch.zeros((), device=dev)
+    smooth = edge_aware_smoothness(tgt_depth, tgt)
+    for j in range(refs.shape[1]):
+        ref = refs[:, j]
+        ref_depth = 1.0 / disp_net(ref)[0]
+        fwd, bwd = pose_net(tgt, ref), pose_net(ref, tgt)
+        p1, g1 = photo_geometric_loss(tgt, ref, tgt_depth, ref_depth, fwd, K, cfg.brightness_mode,
+                                      tgt_mask=mask, ref_mask=ref_masks[:, j])
+        p2, g2 = photo_geometric_loss(ref, tgt, ref_depth, tgt_depth, bwd, K, cfg.brightness_mode,
+                                      tgt_mask=ref_masks[:, j], ref_mask=mask)
+        photo, geometry = photo + p1 + p2, geometry + g1 + g2
+        smooth = smooth + edge_aware_smoothness(ref_depth, ref)
+    total = cfg.photo_weight * photo + cfg.smooth_weight * smooth + cfg.geometry_weight * geometry
+    return {"total": total, "photo": photo, "smooth": smooth, "geometry": geometry}
+
+
+def depth_errors(pred: torch.Tensor, gt: torch.Tensor) -> dict[str, float]:
+    """Median-scaled depth errors over pixels with ground truth (gt > 0)."""
+    out = {"abs_rel": [], "rmse": []}
+    for p, g in zip(pred, gt, strict=True):
+        valid = g > 0
+        if valid.sum() < 10:
+            continue
+        p, g = p[valid], g[valid]
+        p = p * torch.median(g) / torch.median(p)
+        out["abs_rel"].append(((p - g).abs() / g).mean().item())
+        out["rmse"].append(torch.sqrt(((p - g) ** 2).mean()).item())
+    return {k: float(np.mean(v)) for k, v in out.items() if v}
+
+
+def train_epoch(disp_net, pose_net, loader, optimizer, cfg: TrainConfig, epoch: int, progress: bool = True):
+    disp_net.train()
+    pose_net.train()
+    sums: dict[str, float] = {}
+    n_batches, n_images, start = 0, 0, time.perf_counter()
+    total_steps = min(len(loader), cfg.max_steps_per_epoch or len(loader))
+    bar = tqdm(loader, total=total_steps, desc=f"epoch {epoch}", unit="batch", disable=not progress,
+               dynamic_ncols=True, leave=False)
+    for step, batch in enumerate(bar):
+        if step >= total_steps:
+            break
+        losses = snippet_losses(disp_net, pose_net, batch, cfg)
+        if not torch.isfinite(losses["total"]):
+            raise NonFiniteLossError(f"non-finite loss at epoch {epoch}, step {step}: "
+                                + ", ".join(f"{k}={v.item():.4g}" for k, v in losses.items()))
+        optimizer.zero_grad(set_to_none=True)
+        losses["total"].backward()
+        optimizer.step()
+        for k, v in losses.items():
+            sums[k] = sums.get(k, 0.0) + v.item()
+        n_batches += 1
+        n_images += batch["tgt"].shape[0]
+        bar.set_postfix(loss=f"{losses['total'].item():.4f}", img_s=f"{n_images / (time.perf_counter() - start):.1f}")
+    metrics = {f"train/{k}": v / max(n_batches, 1) for k, v in sums.items()}
+    metrics["train/images_per_s"] = n_images / max(time.perf_counter() - start, 1e-9)
+    return metrics
+
+
+@torch.no_grad()
+def validate(disp_net, pose_net, loader, cfg: TrainConfig) -> tuple[dict[str, float], dict]:
+    """Validation losses (no augmentation) and, where ground truth exists, depth errors.
+    Also returns a few (image, predicted depth) pairs for logging."""
+    disp_net.eval()
+    pose_net.eval()
+    sums: dict[str, float] = {}
+    errs: dict[str, list[float]] = {}
+    n, sample = 0, {}
+    for batch in loader:
+        losses = snippet_losses(disp_net, pose_net, batch, cfg)
+        for k, v in losses.items():
+            sums[k] = sums.get(k, 0.0) + v.item()
+        n += 1
+        if "depth" in batch:
+            pred = 1.0 / disp_net(batch["tgt"].to(cfg.device))[0]
+            for k, v in depth_errors(pred.cpu(), batch["depth"]).items():
+                errs.setdefault(k, []).append(v)
+            if not sample:
+                sample = {"image": batch["tgt"][:4], "depth": pred[:4].cpu()}
+    metrics = {f"val/{k}": v / max(n, 1) for k, v in sums.items()}
+    metrics.update({f"val/depth_{k}": float(np.mean(v)) for k, v in errs.items()})
+    return metrics, sample
+
+
+def _loaders(cfg: TrainConfig):
+    sequences = find_sequences(cfg.data)
+    size = cfg.size or tuple(32 * (v // 32) for v in (sequences[0].camera.height, sequences[0].camera.width))
+    train_seqs, train_ranges, val_seqs, val_ranges = split_train_val(sequences, cfg.val_fraction)
+    train_set = SnippetDataset(train_seqs, size, cfg.skip, augment=True, seed=cfg.seed, frame_ranges=train_ranges)
+    with_depth = all(s.depths is not None for s in val_seqs)
+    val_set = SnippetDataset(val_seqs, size, cfg.skip, augment=False, with_depth=with_depth, frame_ranges=val_ranges)
+    return train_set, val_set, size
+
+
+def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
+    """Train per `cfg`; checkpoints `last.pt` every epoch (and `best.pt` by validation loss)
+    in cfg.out, with config.json and TensorBoard scalars. Returns the last epoch's metrics."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    out = Path(cfg.out)
+    train_set, val_set, size = _loaders(cfg)
+    disp_net, pose_net = build_models(cfg)
+    optimizer = torch.optim.Adam(list(disp_net.parameters()) + list(pose_net.parameters()), lr=cfg.lr)
+    start_epoch, best = 0, math.inf
+    if resume:
+        ckpt = load_checkpoint(out / "last.pt", disp_net, pose_net, optimizer)
+        if TrainConfig.from_dict(ckpt["config"]) != cfg:
+            raise ValueError(f"cannot --resume {out}: it was trained with a different configuration")
+        start_epoch, best = ckpt["epoch"] + 1, ckpt["metrics"].get("best_val", math.inf)
+    elif (out / "last.pt").exists():
+        raise FileExistsError(f"{out} already holds a run; use --resume or another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps(dict(cfg.to_dict(), resolved_size=list(size)), indent=2) + "\n")
+    writer = SummaryWriter(str(out / "tensorboard"))
+    val_loader = DataLoader(val_set, batch_size=cfg.batch_size, shuffle=False, num_workers=cfg.num_workers)
+    metrics: dict = {}
+    try:
+        for epoch in range(start_epoch, cfg.epochs):
+            train_set.set_epoch(epoch)
+            gen = torch.Generator().manual_seed(cfg.seed * 100_003 + epoch)
+            loader = DataLoader(train_set, batch_size=cfg.batch_size, shuffle=True, generator=gen,
+                                num_workers=cfg.num_workers, drop_last=len(train_set) > cfg.batch_size)
+            torch.manual_seed(cfg.seed * 100_003 + epoch)
+            metrics = train_epoch(disp_net, pose_net, loader, optimizer, cfg, epoch, progress)
+            val_metrics, sample = validate(disp_net, pose_net, val_loader, cfg)
+            metrics.update(val_metrics)
+            for k, v in metrics.items():
+                writer.add_scalar(k, v, epoch)
+            if sample:
+                writer.add_images("val/image", sample["image"], epoch)
+                d = sample["depth"]
+                writer.add_images("val/depth", d / d.amax((1, 2, 3), keepdim=True), epoch)
+            best = min(best, metrics["val/photo"])
+            metrics["best_val"] = best
+            save_checkpoint(out / "last.pt", disp_net, pose_net, optimizer, epoch, cfg.to_dict(), metrics)
+            if metrics["val/photo"] <= best:
+                save_checkpoint(out / "best.pt", disp_net, pose_net, None, epoch, cfg.to_dict(), metrics)
+            with open(out / "metrics.jsonl", "a") as f:
+                f.write(json.dumps(dict(epoch=epoch, **metrics)) + "\n")
+            if progress:
+                tqdm.write(f"epoch {epoch}: " + ", ".join(f"{k}={v:.4f}" for k, v in sorted(metrics.items())))
+    finally:
+        writer.close()
+    return metrics

@@ -1,0 +1,96 @@
+import numpy as np
+import pytest
+import torch
+
+from learn.geometry import euler_to_matrix, inverse_warp, pose_vec_to_matrix
+from learn.losses import SSIM, PhotoGeometricLoss, align_brightness, edge_aware_smoothness, photo_geometric_loss
+from learn.losses.ssim import ssim
+
+torch.manual_seed(0)
+K = torch.tensor([[[60.0, 0.0, 31.5], [0.0, 60.0, 23.5], [0.0, 0.0, 1.0]]])
+
+
+def test_euler_matrix_is_rotation_and_matches_axis_order():
+    ang = torch.tensor([[0.3, -0.2, 0.5]])
+    R = euler_to_matrix(ang)[0]
+    torch.testing.assert_close(R @ R.T, torch.eye(3), atol=1e-6, rtol=0)
+    rx = euler_to_matrix(torch.tensor([[0.3, 0.0, 0.0]]))[0]
+    ry = euler_to_matrix(torch.tensor([[0.0, -0.2, 0.0]]))[0]
+    rz = euler_to_matrix(torch.tensor([[0.0, 0.0, 0.5]]))[0]
+    torch.testing.assert_close(R, rx @ ry @ rz)
+
+
+def test_identity_warp_returns_input():
+    img = torch.rand(2, 3, 48, 64)
+    depth = torch.rand(2, 1, 48, 64) + 0.5
+    warped, valid, computed, projected = inverse_warp(img, depth, depth, torch.zeros(2, 6), K.repeat(2, 1, 1))
+    torch.testing.assert_close(warped, img, atol=1e-4, rtol=0)
+    assert valid.all()
+    torch.testing.assert_close(computed, depth, atol=1e-5, rtol=0)
+    torch.testing.assert_close(projected, depth, atol=1e-5, rtol=0)
+
+
+def test_known_translation_on_a_plane_moves_pixels_as_geometry_says():
+    # Plane at z = 2; reference camera 0.1 to the right of the target camera: target points
+    # have x_ref = x - 0.1, so a target pixel u samples the reference at u - f * 0.1 / 2 = u - 3.
+    h, w = 48, 64
+    ref = torch.zeros(1, 1, h, w)
+    ref[..., 20] = 1.0  # a bright column at u = 20 in the reference
+    depth = torch.full((1, 1, h, w), 2.0)
+    pose = torch.tensor([[-0.1, 0.0, 0.0, 0.0, 0.0, 0.0]])
+    warped, valid, _, _ = inverse_warp(ref, depth, depth, pose, K)
+    col = warped[0, 0, 10].argmax().item()
+    assert col == 23
+    assert valid[0, 0, :, :3].sum() == 0 and valid[0, 0, :, 3:].all()  # left columns leave the image
+
+
+def test_ssim_of_image_with_itself_is_one():
+    x = torch.rand(1, 3, 32, 32)
+    torch.testing.assert_close(ssim(x, x), torch.ones_like(x), atol=1e-5, rtol=0)
+    assert SSIM()(x, x).abs().max() < 1e-5
+    assert SSIM()(x, torch.rand_like(x)).mean() > 0.2
+
+
+@pytest.mark.parametrize("a, c", [(0.6, 0.1), (1.4, -0.2)])
+def test_affine_brightness_alignment_removes_a_known_change_exactly(a, c):
+    target = torch.rand(2, 3, 16, 16)
+    warped = (target - c) / a  # target = a * warped + c
+    valid = torch.ones(2, 1, 16, 16)
+    torch.testing.assert_close(align_brightness(warped, target, valid, "affine"), target, atol=1e-5, rtol=0)
+    assert (align_brightness(warped, target, valid, "none") - target).abs().mean() > 0.01
+    with pytest.raises(ValueError, match="allowed"):
+        align_brightness(warped, target, valid, "magic")
+
+
+def test_smoothness_zero_for_constant_depth_and_has_gradient():
+    img = torch.rand(1, 3, 16, 16)
+    assert edge_aware_smoothness(torch.ones(1, 1, 16, 16), img) == 0
+    d = torch.rand(1, 1, 16, 16, requires_grad=True)
+    edge_aware_smoothness(d, img).backward()
+    assert d.grad is not None and d.grad.abs().sum() > 0
+    with pytest.raises(ValueError):
+        edge_aware_smoothness(torch.ones(1, 2, 16, 16), img)
+
+
+def test_photometric_loss_shapes_gradient_and_module():
+    tgt, ref = torch.rand(2, 3, 32, 32), torch.rand(2, 3, 32, 32)
+    depth = (torch.rand(2, 1, 32, 32) + 1.0).requires_grad_()
+    pose = torch.zeros(2, 6, requires_grad=True)
+    k = K.repeat(2, 1, 1)
+    photo, geo = photo_geometric_loss(tgt, ref, depth, depth.detach(), pose, k)
+    assert photo.ndim == 0 and geo.ndim == 0
+    (photo + geo).backward()
+    assert depth.grad is not None and pose.grad is not None
+    p2, g2 = PhotoGeometricLoss("none")(tgt, ref, depth.detach(), depth.detach(), pose.detach(), k)
+    assert torch.isfinite(p2) and torch.isfinite(g2)
+
+
+def test_pose_matrix_round_trip():
+    vec = torch.tensor([[0.01, -0.02, 0.03, 0.1, -0.05, 0.2]])
+    T = pose_vec_to_matrix(vec)
+    assert T.shape == (1, 4, 4)
+    torch.testing.assert_close(T[0, :3, 3], vec[0, :3])
+    torch.testing.assert_close(torch.linalg.det(T[0, :3, :3]), torch.tensor(1.0))
+    with pytest.raises(ValueError):
+        pose_vec_to_matrix(torch.zeros(1, 5))
+    assert np.isfinite(T.numpy()).all()

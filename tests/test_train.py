@@ -1,0 +1,101 @@
+"""Short CPU training runs: checkpoints, exact resume, NaN guard, inference, CLI errors."""
+
+import json
+import shutil
+
+import pytest
+import torch
+
+import learn.train as train_mod
+from learn.checkpoint import load_checkpoint
+from learn.cli import main as learn_main
+from learn.config import TrainConfig
+from learn.models import DispNet, PoseNet
+from synth.io.poses import read_tum
+
+
+@pytest.fixture(scope="module")
+def two_sequences(small_sequence, tmp_path_factory):
+    root = tmp_path_factory.mktemp("data")
+    for name in ("a", "b"):
+        shutil.copytree(small_sequence, root / name)
+    return root
+
+
+def cfg(data, out, **kw):
+    base = dict(data=[str(data)], out=str(out), epochs=2, batch_size=2, size=(64, 64), max_steps_per_epoch=1)
+    return TrainConfig(**{**base, **kw})
+
+
+def test_train_writes_checkpoints_logs_and_resumes_exactly(two_sequences, tmp_path):
+    full = cfg(two_sequences, tmp_path / "full")
+    train_mod.train(full, progress=False)
+    for name in ("last.pt", "best.pt", "config.json", "metrics.jsonl"):
+        assert (tmp_path / "full" / name).is_file()
+    assert any((tmp_path / "full" / "tensorboard").iterdir())
+    lines = (tmp_path / "full" / "metrics.jsonl").read_text().splitlines()
+    assert [json.loads(line)["epoch"] for line in lines] == [0, 1]
+    assert "val/depth_rmse" in json.loads(lines[-1])
+
+    part = cfg(two_sequences, tmp_path / "part", epochs=1)
+    train_mod.train(part, progress=False)
+    with pytest.raises(FileExistsError):
+        train_mod.train(part, progress=False)
+    # Same run, continued to 2 epochs: the config must match, so rewrite epochs in last.pt.
+    ckpt = torch.load(tmp_path / "part" / "last.pt", weights_only=True)
+    ckpt["config"]["epochs"] = 2
+    torch.save(ckpt, tmp_path / "part" / "last.pt")
+    train_mod.train(cfg(two_sequences, tmp_path / "part"), resume=True, progress=False)
+    a = torch.load(tmp_path / "full" / "last.pt", weights_only=True)
+    b = torch.load(tmp_path / "part" / "last.pt", weights_only=True)
+    assert a["epoch"] == b["epoch"] == 1
+    for key in a["disp_net"]:
+        torch.testing.assert_close(a["disp_net"][key], b["disp_net"][key], atol=1e-6, rtol=1e-5)
+    for key in a["pose_net"]:
+        torch.testing.assert_close(a["pose_net"][key], b["pose_net"][key], atol=1e-6, rtol=1e-5)
+
+
+def test_checkpoint_keys_are_strict(two_sequences, tmp_path):
+    train_mod.train(cfg(two_sequences, tmp_path / "r", epochs=1), progress=False)
+    with pytest.raises(RuntimeError, match="Missing key|Unexpected key"):
+        load_checkpoint(tmp_path / "r" / "last.pt", DispNet(), PoseNet(attention=None))
+    load_checkpoint(tmp_path / "r" / "last.pt", DispNet(), PoseNet(attention="paper"))
+
+
+def test_non_finite_loss_stops_and_keeps_last_good_checkpoint(two_sequences, tmp_path, monkeypatch, capsys):
+    real = train_mod.snippet_losses
+    calls = {"n": 0}
+
+    def flaky(*args, **kwargs):
+        out = real(*args, **kwargs)
+        calls["n"] += 1
+        if calls["n"] > 2:  # epoch 0: one train + one val batch; then NaN
+            out["total"] = out["total"] * float("nan")
+        return out
+
+    monkeypatch.setattr(train_mod, "snippet_losses", flaky)
+    code = learn_main(["train", "--data", str(two_sequences), "--out", str(tmp_path / "n"), "--epochs", "3",
+                       "--batch-size", "2", "--size", "64", "64", "--steps-per-epoch", "1", "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 1 and "non-finite loss at epoch 1" in err and "last.pt" in err
+    assert torch.load(tmp_path / "n" / "last.pt", weights_only=True)["epoch"] == 0
+
+
+def test_infer_writes_depth_and_trajectory(two_sequences, tmp_path):
+    train_mod.train(cfg(two_sequences, tmp_path / "r", epochs=1, variant="sc-sfmlearner"), progress=False)
+    code = learn_main(["infer", "--checkpoint", str(tmp_path / "r" / "last.pt"), "--data",
+                       str(two_sequences / "a"), "--out", str(tmp_path / "inf"), "--no-progress"])
+    assert code == 0
+    assert len(list((tmp_path / "inf" / "depth").glob("*.exr"))) == 4
+    assert len(list((tmp_path / "inf" / "depth").glob("*.png"))) == 4
+    times, poses = read_tum(tmp_path / "inf" / "trajectory_tum.txt")
+    assert poses.shape == (4, 4, 4)
+    torch.testing.assert_close(torch.from_numpy(poses[0]), torch.eye(4, dtype=torch.float64))
+
+
+def test_cli_bad_data_is_a_one_line_error(tmp_path, capsys):
+    code = learn_main(["train", "--data", str(tmp_path / "nope"), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and "nope" in err
+    code = learn_main(["train", "--data", str(tmp_path), "--out", str(tmp_path / "o"), "--size", "100", "100"])
+    assert code == 2 and "multiples of 32" in capsys.readouterr().err
