@@ -41,7 +41,7 @@ def test_snippets_shapes_and_augmentation_is_deterministic(small_sequence):
     assert not torch.equal(ds[0]["K"], item["K"])  # new epoch, new scale-crop
 
 
-def test_undistortion_masks_and_keeps_K(small_sequence):
+def test_undistortion_mask_covers_the_frame(small_sequence):
     seq = load_sequence(small_sequence)
     und = Undistorter.for_camera(seq.camera)
     assert und.mask.shape == (320, 320) and und.mask.mean() > 0.95
