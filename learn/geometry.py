@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import torch
 import torch.nn.functional as F
+from torch import nn
 
 
 def euler_to_matrix(angles: torch.Tensor) -> torch.Tensor:
@@ -88,3 +89,10 @@ def inverse_warp(
     inside = (grid.abs() <= 1.0).all(dim=-1, keepdim=True).permute(0, 3, 1, 2)
     valid = (inside & (z.view(b, 1, h, w) > 1e-7)).to(ref_img.dtype)
     return warped, valid, z.view(b, 1, h, w), projected_depth
+
+
+class InverseWarp(nn.Module):
+    """Module form of `inverse_warp`."""
+
+    def forward(self, ref_img, tgt_depth, ref_depth, pose, K):
+        return inverse_warp(ref_img, tgt_depth, ref_depth, pose, K)

@@ -24,5 +24,5 @@ def render_small(out: Path, frames: int = 4, seed: int = 3, extra: list[str] | N
 @pytest.fixture(scope="session")
 def small_sequence(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("render")
-    assert render_small(out) == 0
+    assert render_small(out, extra=["--workers", "2"]) == 0
     return out / "colon_mirocam_seed0003"

@@ -2,8 +2,15 @@ import numpy as np
 import pytest
 import torch
 
-from learn.geometry import euler_to_matrix, inverse_warp, pose_vec_to_matrix
-from learn.losses import SSIM, PhotoGeometricLoss, align_brightness, edge_aware_smoothness, photo_geometric_loss
+from learn.geometry import InverseWarp, euler_to_matrix, inverse_warp, pose_vec_to_matrix
+from learn.losses import (
+    SSIM,
+    BrightnessAlignment,
+    PhotoGeometricLoss,
+    align_brightness,
+    edge_aware_smoothness,
+    photo_geometric_loss,
+)
 from learn.losses.ssim import ssim
 
 torch.manual_seed(0)
@@ -26,6 +33,7 @@ def test_identity_warp_returns_input():
     warped, valid, computed, projected = inverse_warp(img, depth, depth, torch.zeros(2, 6), K.repeat(2, 1, 1))
     torch.testing.assert_close(warped, img, atol=1e-4, rtol=0)
     assert valid.all()
+    torch.testing.assert_close(InverseWarp()(img, depth, depth, torch.zeros(2, 6), K.repeat(2, 1, 1))[0], warped)
     torch.testing.assert_close(computed, depth, atol=1e-5, rtol=0)
     torch.testing.assert_close(projected, depth, atol=1e-5, rtol=0)
 
@@ -58,6 +66,7 @@ def test_affine_brightness_alignment_removes_a_known_change_exactly(a, c):
     valid = torch.ones(2, 1, 16, 16)
     torch.testing.assert_close(align_brightness(warped, target, valid, "affine"), target, atol=1e-5, rtol=0)
     assert (align_brightness(warped, target, valid, "none") - target).abs().mean() > 0.01
+    torch.testing.assert_close(BrightnessAlignment()(warped, target, valid), target, atol=1e-5, rtol=0)
     with pytest.raises(ValueError, match="allowed"):
         align_brightness(warped, target, valid, "magic")
 

@@ -163,6 +163,16 @@ def test_same_seed_gives_identical_files_and_resume_completes_identically(small_
         assert filecmp.cmp(seq / rel, small_sequence / rel, shallow=False), rel
 
 
+def test_one_worker_writes_the_same_bytes_as_two(small_sequence, tmp_path):
+    out = tmp_path / "w1"
+    assert render_small(out, frames=4, extra=["--workers", "1"]) == 0  # the fixture used 2 workers
+    seq = out / small_sequence.name
+    ref = sorted(p.relative_to(small_sequence) for p in small_sequence.rglob("*") if p.is_file())
+    assert sorted(p.relative_to(seq) for p in seq.rglob("*") if p.is_file()) == ref
+    for rel in ref:
+        assert filecmp.cmp(seq / rel, small_sequence / rel, shallow=False), rel
+
+
 def test_non_empty_folder_refused_and_resume_checks_settings(small_sequence, tmp_path, capsys):
     out = tmp_path / "o"
     assert render_small(out, frames=1) == 0

@@ -1,11 +1,11 @@
 """Self-supervised losses: SSIM, brightness-aware photometric, smoothness, geometry."""
 
-from learn.losses.brightness import BRIGHTNESS_MODES, align_brightness
+from learn.losses.brightness import BRIGHTNESS_MODES, BrightnessAlignment, align_brightness
 from learn.losses.photometric import PhotoGeometricLoss, photo_geometric_loss
 from learn.losses.smoothness import EdgeAwareSmoothness, edge_aware_smoothness
 from learn.losses.ssim import SSIM, ssim_dissimilarity
 
 __all__ = [
-    "BRIGHTNESS_MODES", "align_brightness", "PhotoGeometricLoss", "photo_geometric_loss",
+    "BRIGHTNESS_MODES", "BrightnessAlignment", "align_brightness", "PhotoGeometricLoss", "photo_geometric_loss",
     "EdgeAwareSmoothness", "edge_aware_smoothness", "SSIM", "ssim_dissimilarity",
 ]

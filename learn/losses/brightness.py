@@ -12,6 +12,7 @@ Modes (selectable for ablations):
 from __future__ import annotations
 
 import torch
+from torch import nn
 
 BRIGHTNESS_MODES = ("affine", "reference", "none")
 
@@ -38,3 +39,16 @@ def align_brightness(
     a = torch.sqrt(var_t + eps**2) / torch.sqrt(var_w + eps**2)
     c = mean_t - a * mean_w
     return a * warped + c
+
+
+class BrightnessAlignment(nn.Module):
+    """Module form of `align_brightness` with a fixed mode."""
+
+    def __init__(self, mode: str = "affine") -> None:
+        super().__init__()
+        if mode not in BRIGHTNESS_MODES:
+            raise ValueError(f"unknown brightness mode {mode!r}; allowed: {', '.join(BRIGHTNESS_MODES)}")
+        self.mode = mode
+
+    def forward(self, warped: torch.Tensor, target: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+        return align_brightness(warped, target, valid, self.mode)
