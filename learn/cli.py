@@ -37,12 +37,20 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--out", required=True)
     i.add_argument("--device", default="cpu")
     i.add_argument("--no-progress", action="store_true")
+    from learn.metrics.cli import add_arguments
+
+    add_arguments(sub.add_parser("metrics", help="ATE / RPE of a trajectory file against ground truth (JSON)"))
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     from learn.data.sequence import DataError
+
+    if args.command == "metrics":
+        from learn.metrics.cli import run
+
+        return run(args)
 
     try:
         if args.command == "train":

@@ -99,3 +99,11 @@ def test_cli_bad_data_is_a_one_line_error(tmp_path, capsys):
     assert code == 2 and len(err.splitlines()) == 1 and "nope" in err
     code = learn_main(["train", "--data", str(tmp_path), "--out", str(tmp_path / "o"), "--size", "100", "100"])
     assert code == 2 and "multiples of 32" in capsys.readouterr().err
+
+
+def test_learn_metrics_subcommand(small_sequence, capsys):
+    tum = small_sequence / "Poses" / "trajectory_tum.txt"
+    csv = small_sequence / "Poses" / "colon_position_rotation.csv"
+    assert learn_main(["metrics", "--gt", str(tum), "--est", str(csv)]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["ate"]["rmse"] < 1e-9 and result["frames"] == 4
