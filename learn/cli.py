@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 
 from learn.config import VARIANTS, TrainConfig
@@ -37,6 +38,13 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--out", required=True)
     i.add_argument("--device", default="cpu")
     i.add_argument("--no-progress", action="store_true")
+    e = sub.add_parser("eval", help="depth and trajectory metrics on sequences with ground truth")
+    e.add_argument("--checkpoint", required=True)
+    e.add_argument("--data", action="append", required=True, metavar="SEQ")
+    e.add_argument("--out", required=True)
+    e.add_argument("--max-depth", type=float, help="depth cap in metres for the depth metrics")
+    e.add_argument("--device", default="cpu")
+    e.add_argument("--no-progress", action="store_true")
     from learn.metrics.cli import add_arguments
 
     add_arguments(sub.add_parser("metrics", help="ATE / RPE of a trajectory file against ground truth (JSON)"))
@@ -68,6 +76,11 @@ def main(argv: list[str] | None = None) -> int:
             except NonFiniteLossError as exc:
                 print(f"learn: error: {exc}; the last good checkpoint is {args.out}/last.pt", file=sys.stderr)
                 return 1
+        elif args.command == "eval":
+            from learn.evaluate import evaluate
+
+            result = evaluate(args.checkpoint, args.data, args.out, args.device, args.max_depth, not args.no_progress)
+            print(json.dumps(result["mean"]))
         else:
             from learn.infer import infer_sequence
 

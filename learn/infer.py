@@ -35,38 +35,50 @@ def colorize_depth(depth: np.ndarray) -> np.ndarray:
     return cv2.applyColorMap((inv * 255).astype(np.uint8), cv2.COLORMAP_MAGMA)[..., ::-1].copy()
 
 
-@torch.no_grad()
-def infer_sequence(checkpoint: str, data: str, out: str, device: str = "cpu", progress: bool = True) -> Path:
-    """Write depth_NNNNNN.exr (network depth, metres up to an unknown scale), depth_NNNNNN.png
-    (colour) and trajectory_tum.txt (poses chained from consecutive frames) under `out`."""
-    disp_net, pose_net, cfg = load_models(checkpoint, device)
-    seq = load_sequence(data)
-    cam = seq.camera
-    size = cfg.size or tuple(32 * (v // 32) for v in (cam.height, cam.width))
-    und = Undistorter.for_camera(cam) if not cam.distortion.is_zero else None
-    out_dir = Path(out)
-    (out_dir / "depth").mkdir(parents=True, exist_ok=True)
+def model_size(cfg: TrainConfig, camera) -> tuple[int, int]:
+    """The network input size (H, W) of a run: its --size or the frames' size rounded to /32."""
+    return cfg.size or tuple(32 * (v // 32) for v in (camera.height, camera.width))
 
-    def tensor(i: int) -> torch.Tensor:
+
+@torch.no_grad()
+def predict_sequence(disp_net, pose_net, seq, size: tuple[int, int], device: str = "cpu", progress: bool = True):
+    """Yield (index, image (h, w, 3) uint8 as fed to the nets, depth (h, w) float32, camera-to-world
+    pose (4, 4) chained from consecutive PoseNet predictions, first pose = identity) per frame."""
+    cam = seq.camera
+    und = Undistorter.for_camera(cam) if not cam.distortion.is_zero else None
+    pose = np.eye(4)
+    prev = None
+    for i in tqdm(range(len(seq)), desc=f"predict {seq.name}", unit="frame", disable=not progress):
         img = read_image(seq.frames[i])
         img = und.image(img) if und is not None else img
-        img = cv2.resize(img, (size[1], size[0]), interpolation=cv2.INTER_AREA)
-        return torch.from_numpy(np.ascontiguousarray(img)).permute(2, 0, 1).float()[None].to(device) / 255.0
-
-    poses = [np.eye(4)]
-    prev = None
-    for i in tqdm(range(len(seq)), desc="infer", unit="frame", disable=not progress):
-        cur = tensor(i)
+        img = np.ascontiguousarray(cv2.resize(img, (size[1], size[0]), interpolation=cv2.INTER_AREA))
+        cur = torch.from_numpy(img).permute(2, 0, 1).float()[None].to(device) / 255.0
         depth = (1.0 / disp_net(cur)[0])[0, 0].cpu().numpy().astype(np.float32)
-        stem = f"depth_{i:06d}"
-        atomic_write_bytes(out_dir / "depth" / f"{stem}.exr", encode_depth_exr(depth))
-        atomic_write_bytes(out_dir / "depth" / f"{stem}.png", encode_rgb_png(colorize_depth(depth)))
         if prev is not None:
             # PoseNet(prev, cur) maps points of frame i-1 into frame i: T_{i <- i-1}.
             t_cur_prev = pose_vec_to_matrix(pose_net(prev, cur))[0].double().cpu().numpy()
-            poses.append(poses[-1] @ np.linalg.inv(t_cur_prev))
+            pose = pose @ np.linalg.inv(t_cur_prev)
         prev = cur
-    times = np.arange(len(seq)) / float(getattr(cam, "fps", 1.0) or 1.0)
+        yield i, img, depth, pose.copy()
+
+
+def infer_sequence(checkpoint: str, data: str, out: str, device: str = "cpu", progress: bool = True) -> Path:
+    """Write depth/depth_NNNNNN.exr (network depth, metres up to an unknown scale),
+    depth/depth_NNNNNN.png (colour), trajectory_tum.txt (poses chained from consecutive
+    frames) and cam.txt (K of the network input) under `out`."""
+    disp_net, pose_net, cfg = load_models(checkpoint, device)
+    seq = load_sequence(data)
+    cam = seq.camera
+    size = model_size(cfg, cam)
+    out_dir = Path(out)
+    (out_dir / "depth").mkdir(parents=True, exist_ok=True)
+    poses = []
+    for i, _, depth, pose in predict_sequence(disp_net, pose_net, seq, size, device, progress):
+        stem = f"depth_{i:06d}"
+        atomic_write_bytes(out_dir / "depth" / f"{stem}.exr", encode_depth_exr(depth))
+        atomic_write_bytes(out_dir / "depth" / f"{stem}.png", encode_rgb_png(colorize_depth(depth)))
+        poses.append(pose)
+    times = np.arange(len(seq)) / float(cam.fps or 1.0)
     write_tum(out_dir / "trajectory_tum.txt", times, np.stack(poses))
     K = scale_intrinsics(cam.K, size[1] / cam.width, size[0] / cam.height)
     (out_dir / "cam.txt").write_text("\n".join(" ".join(f"{v:.9g}" for v in row) for row in K) + "\n")

@@ -1,0 +1,85 @@
+"""`learn eval`: depth and trajectory metrics of a checkpoint on sequences with ground truth,
+with a trajectory plot, depth/error panels and a Markdown table."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from learn.data.sequence import DataError, SequenceInfo, find_sequences
+from learn.data.snippets import Undistorter
+from learn.infer import load_models, model_size, predict_sequence
+from learn.metrics import align_trajectory, ate, depth_metrics, rpe
+from learn.report import depth_panels, markdown_table, plot_trajectory
+from synth.io.images import read_depth_exr
+from synth.io.poses import read_vrcaps_csv
+
+TABLE_COLUMNS = ["abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "ate_rmse", "rpe_trans_mean", "rpe_rot_mean_deg"]
+
+
+def _gt_depth(seq: SequenceInfo, i: int, size: tuple[int, int], und: Undistorter | None) -> np.ndarray:
+    d = read_depth_exr(seq.depths[i])
+    d = und.depth(d) if und is not None else d
+    return cv2.resize(d, (size[1], size[0]), interpolation=cv2.INTER_NEAREST)
+
+
+def evaluate_sequence(disp_net, pose_net, seq: SequenceInfo, size, device: str, max_depth: float | None,
+                      figures: Path | None, progress: bool) -> dict[str, float]:
+    """Metrics for one sequence; writes its figures under `figures` when given."""
+    if seq.depths is None and seq.poses_csv is None:
+        raise DataError(f"{seq.root}: no ground truth (no depth maps and no pose file)")
+    und = Undistorter.for_camera(seq.camera) if not seq.camera.distortion.is_zero else None
+    images, preds, poses = [], [], []
+    for _, img, depth, pose in predict_sequence(disp_net, pose_net, seq, size, device, progress):
+        images.append(img)
+        preds.append(depth)
+        poses.append(pose)
+    metrics: dict[str, float] = {"frames": len(seq)}
+    if seq.depths is not None:
+        gts = [_gt_depth(seq, i, size, und) for i in range(len(seq))]
+        metrics.update(depth_metrics(np.stack(preds), np.stack(gts), max_depth=max_depth, scaling="median"))
+        if figures is not None:
+            pick = np.linspace(0, len(seq) - 1, min(4, len(seq))).round().astype(int)
+            depth_panels([images[k] for k in pick], [gts[k] for k in pick], [preds[k] for k in pick],
+                         figures / f"{seq.name}_depth.png", max_depth)
+    if seq.poses_csv is not None:
+        _, gt_poses = read_vrcaps_csv(seq.poses_csv)
+        est = np.stack(poses)
+        a = ate(gt_poses, est, with_scale=True)
+        r = rpe(gt_poses, est, delta=1, align_scale=True)
+        metrics.update({"ate_rmse": a["rmse"], "ate_scale": a["scale"]})
+        metrics.update({f"rpe_{k}": v for k, v in r.items()})
+        if figures is not None:
+            plot_trajectory(gt_poses, align_trajectory(est, gt_poses, with_scale=True),
+                            figures / f"{seq.name}_trajectory.png", title=seq.name)
+    return metrics
+
+
+def evaluate(checkpoint: str, data: list[str], out: str, device: str = "cpu", max_depth: float | None = None,
+             progress: bool = True) -> dict:
+    """Evaluate `checkpoint` on every sequence under `data`; writes metrics.json, report.md and
+    figures/ under `out`. Returns the metrics dict."""
+    disp_net, pose_net, cfg = load_models(checkpoint, device)
+    sequences = find_sequences(data)
+    out_dir = Path(out)
+    figures = out_dir / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    per_seq = {}
+    for seq in sequences:
+        size = model_size(cfg, seq.camera)
+        per_seq[seq.name] = evaluate_sequence(disp_net, pose_net, seq, size, device, max_depth, figures, progress)
+    keys = sorted({k for m in per_seq.values() for k in m})
+    mean = {k: float(np.mean([m[k] for m in per_seq.values() if k in m])) for k in keys}
+    result = {"checkpoint": str(checkpoint), "variant": cfg.variant, "max_depth_m": max_depth,
+              "depth_scaling": "per-image median", "trajectory_alignment": "Sim(3) Umeyama",
+              "sequences": per_seq, "mean": mean}
+    (out_dir / "metrics.json").write_text(json.dumps(result, indent=2) + "\n")
+    table = markdown_table({**per_seq, "**mean**": mean}, TABLE_COLUMNS)
+    (out_dir / "report.md").write_text(
+        f"# Evaluation of `{checkpoint}` ({cfg.variant})\n\nDepth: per-image median scaling"
+        f"{f', capped at {max_depth} m' if max_depth else ''}; trajectory: Sim(3) alignment, RPE at delta = 1 "
+        f"with the alignment scale.\n\n{table}\nFigures: `figures/`.\n")
+    return result

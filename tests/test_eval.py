@@ -1,0 +1,52 @@
+"""`learn eval` and the report writers."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+import learn.train as train_mod
+from learn.cli import main as learn_main
+from learn.config import TrainConfig
+from learn.report import depth_panels, markdown_table, plot_trajectory
+
+
+@pytest.fixture(scope="module")
+def trained(small_sequence, tmp_path_factory):
+    root = tmp_path_factory.mktemp("evaldata")
+    for name in ("a", "b"):
+        shutil.copytree(small_sequence, root / name)
+    run = root / "run"
+    train_mod.train(TrainConfig(data=[str(root / "a"), str(root / "b")], out=str(run), epochs=1, batch_size=2,
+                                size=(64, 64), max_steps_per_epoch=1), progress=False)
+    return root, run / "last.pt"
+
+
+def test_eval_writes_metrics_figures_and_table(trained, tmp_path, capsys):
+    root, ckpt = trained
+    out = tmp_path / "eval"
+    assert learn_main(["eval", "--checkpoint", str(ckpt), "--data", str(root / "a"), "--data", str(root / "b"),
+                       "--out", str(out), "--max-depth", "0.2", "--no-progress"]) == 0
+    mean = json.loads(capsys.readouterr().out)
+    result = json.loads((out / "metrics.json").read_text())
+    assert set(result["sequences"]) == {"a", "b"}
+    for key in ("abs_rel", "rmse", "a1", "ate_rmse", "rpe_trans_mean", "rpe_rot_mean_deg"):
+        assert np.isfinite(result["mean"][key]) and key in mean
+    assert result["mean"]["abs_rel"] == pytest.approx(
+        np.mean([result["sequences"][s]["abs_rel"] for s in "ab"]))
+    for name in ("a_depth.png", "a_trajectory.png", "b_depth.png"):
+        assert (out / "figures" / name).stat().st_size > 10_000
+    report = (out / "report.md").read_text()
+    assert "| a |" in report and "| **mean** |" in report
+
+
+def test_markdown_table_and_plots(tmp_path):
+    table = markdown_table({"s1": {"rmse": 0.123456, "a1": 0.9}}, ["rmse", "a1", "missing"])
+    assert table.splitlines()[2] == "| s1 | 0.1235 | 0.9 | - |"
+    poses = np.tile(np.eye(4), (5, 1, 1))
+    poses[:, 0, 3] = np.arange(5) * 0.01
+    plot_trajectory(poses, poses, tmp_path / "t.png")
+    gt = np.full((16, 16), 0.05, np.float32)
+    depth_panels([np.zeros((16, 16, 3), np.uint8)], [gt], [gt * 2], tmp_path / "d.png")
+    assert (tmp_path / "t.png").stat().st_size > 1000 and (tmp_path / "d.png").stat().st_size > 1000
