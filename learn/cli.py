@@ -45,6 +45,10 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--max-depth", type=float, help="depth cap in metres for the depth metrics")
     e.add_argument("--device", default="cpu")
     e.add_argument("--no-progress", action="store_true")
+    x = sub.add_parser("experiment", help="render, train and evaluate as an experiment YAML says; one report")
+    x.add_argument("config", help="e.g. experiments/smoke.yaml")
+    x.add_argument("--out", required=True, help="report folder, e.g. reports/smoke")
+    x.add_argument("--no-progress", action="store_true")
     from learn.metrics.cli import add_arguments
 
     add_arguments(sub.add_parser("metrics", help="ATE / RPE of a trajectory file against ground truth (JSON)"))
@@ -76,6 +80,11 @@ def main(argv: list[str] | None = None) -> int:
             except NonFiniteLossError as exc:
                 print(f"learn: error: {exc}; the last good checkpoint is {args.out}/last.pt", file=sys.stderr)
                 return 1
+        elif args.command == "experiment":
+            from learn.experiment import run_experiment
+
+            run_experiment(args.config, args.out, progress=not args.no_progress)
+            print(f"{args.out}/report.md")
         elif args.command == "eval":
             from learn.evaluate import evaluate
 
@@ -85,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
             from learn.infer import infer_sequence
 
             print(infer_sequence(args.checkpoint, args.data, args.out, args.device, not args.no_progress))
-    except (DataError, ValueError, FileExistsError, FileNotFoundError) as exc:
+    except (DataError, ValueError, FileExistsError, FileNotFoundError) as exc:  # incl. ExperimentError
         print(f"learn: error: {exc}", file=sys.stderr)
         return 2
     return 0

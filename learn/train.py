@@ -130,7 +130,7 @@ def validate(disp_net, pose_net, loader, cfg: TrainConfig) -> tuple[dict[str, fl
 def _loaders(cfg: TrainConfig):
     sequences = find_sequences(cfg.data)
     size = cfg.size or tuple(32 * (v // 32) for v in (sequences[0].camera.height, sequences[0].camera.width))
-    train_seqs, train_ranges, val_seqs, val_ranges = split_train_val(sequences, cfg.val_fraction)
+    train_seqs, train_ranges, val_seqs, val_ranges = split_train_val(sequences, cfg.val_fraction, 2 * cfg.skip + 1)
     train_set = SnippetDataset(train_seqs, size, cfg.skip, augment=True, seed=cfg.seed, frame_ranges=train_ranges)
     with_depth = all(s.depths is not None for s in val_seqs)
     val_set = SnippetDataset(val_seqs, size, cfg.skip, augment=False, with_depth=with_depth, frame_ranges=val_ranges)

@@ -177,14 +177,15 @@ class SnippetDataset(Dataset):
         return item
 
 
-def split_train_val(sequences: list[SequenceInfo], val_fraction: float = 0.2):
+def split_train_val(sequences: list[SequenceInfo], val_fraction: float = 0.2, min_frames: int = 3):
     """Split by sequence (the last ceil(val_fraction * n) sequences validate); a single
     sequence is split into a leading training block and a trailing validation block.
+    The validation block keeps at least `min_frames` frames (one snippet).
     Returns (train sequences, train ranges, val sequences, val ranges)."""
     if len(sequences) >= 2:
         n_val = max(1, int(np.ceil(val_fraction * len(sequences))))
         train, val = sequences[:-n_val], sequences[-n_val:]
         return train, [(0, len(s)) for s in train], val, [(0, len(s)) for s in val]
     seq = sequences[0]
-    cut = int(round(len(seq) * (1 - val_fraction)))
+    cut = min(int(round(len(seq) * (1 - val_fraction))), len(seq) - min_frames)
     return [seq], [(0, cut)], [seq], [(cut, len(seq))]

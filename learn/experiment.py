@@ -1,0 +1,148 @@
+"""`learn experiment CONFIG.yaml --out reports/NAME`: render the listed sequences (cached),
+train the listed variants, evaluate each on each test set next to trivial baselines, and
+write one report (report.md, results.json, figures).
+
+Config keys: name; render.train: list of sequence specs; render.test: {test-set name: list
+of specs}; a spec is {organ, camera, seed, frames} plus optional `set: {dotted.key: value}`
+scenes.yaml overrides; train: TrainConfig fields (epochs, max_steps_per_epoch, size,
+batch_size, lr, skip, seed, device); variants: list of variant names; max_depth_m.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import fields
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from learn.config import VARIANTS, TrainConfig
+from learn.data.sequence import find_sequences
+from learn.data.snippets import Undistorter
+from learn.metrics import ate, constant_velocity_baseline, depth_metrics, zero_motion_baseline
+from learn.report import markdown_table
+from synth.io.images import read_depth_exr
+from synth.io.poses import read_vrcaps_csv
+
+SPEC_KEYS = {"organ", "camera", "seed", "frames", "set"}
+TOP_KEYS = {"name", "render", "train", "variants", "max_depth_m", "description"}
+
+
+class ExperimentError(ValueError):
+    """The experiment config is invalid (one-line message)."""
+
+
+def load_experiment(path: str | Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise ExperimentError(f"experiment config not found: {path}")
+    cfg = yaml.safe_load(path.read_text()) or {}
+    unknown = set(cfg) - TOP_KEYS
+    if unknown:
+        raise ExperimentError(f"{path}: unknown keys {sorted(unknown)}; allowed: {', '.join(sorted(TOP_KEYS))}")
+    for v in cfg.get("variants", []):
+        if v not in VARIANTS:
+            raise ExperimentError(f"{path}: unknown variant {v!r}; allowed: {', '.join(VARIANTS)}")
+    train_keys = {f.name for f in fields(TrainConfig)} - {"data", "out", "variant"}
+    bad = set(cfg.get("train", {})) - train_keys
+    if bad:
+        raise ExperimentError(f"{path}: unknown train keys {sorted(bad)}; allowed: {', '.join(sorted(train_keys))}")
+    specs = list(cfg.get("render", {}).get("train", []))
+    for test in cfg.get("render", {}).get("test", {}).values():
+        specs += test
+    for spec in specs:
+        if set(spec) - SPEC_KEYS:
+            raise ExperimentError(f"{path}: unknown sequence keys {sorted(set(spec) - SPEC_KEYS)}")
+    if not cfg.get("variants") or not cfg.get("render", {}).get("train") or not cfg.get("render", {}).get("test"):
+        raise ExperimentError(f"{path}: needs variants, render.train and render.test")
+    return cfg
+
+
+def _render(spec: dict, out: Path, progress: bool) -> Path:
+    from synth.config import load_config, parse_assignment
+    from synth.pipeline import render_sequence
+
+    overrides = [parse_assignment(f"{k}={v}") for k, v in spec.get("set", {}).items()]
+    name = f"{spec.get('organ', 'colon')}_{spec.get('camera', 'mirocam')}_seed{int(spec.get('seed', 0)):04d}"
+    overrides.append({k: spec[k] for k in ("organ", "camera", "seed", "frames") if k in spec} | {
+        "out": str(out), "name": name})
+    cfg = load_config(None, overrides)
+    root = out / name
+    meta = root / "meta.json"
+    if meta.is_file() and json.loads(meta.read_text()).get("status") == "complete":
+        return root
+    return render_sequence(cfg, resume=root.exists(), progress=progress)
+
+
+def baselines(seq_root: Path, max_depth: float | None) -> dict[str, float]:
+    """Best constant depth (one value per image, i.e. the per-image median after median
+    scaling) and zero-motion / constant-velocity trajectories."""
+    seq = find_sequences([seq_root])[0]
+    und = Undistorter.for_camera(seq.camera) if not seq.camera.distortion.is_zero else None
+    gts = []
+    for path in seq.depths:
+        d = read_depth_exr(path)
+        gts.append(und.depth(d) if und is not None else d)
+    gts = np.stack(gts)
+    const = depth_metrics(np.ones_like(gts), gts, max_depth=max_depth, scaling="median")
+    _, gt_poses = read_vrcaps_csv(seq.poses_csv)
+    return {
+        "constant_depth_rmse": const["rmse"], "constant_depth_abs_rel": const["abs_rel"],
+        "zero_motion_ate": ate(gt_poses, zero_motion_baseline(gt_poses))["rmse"],
+        "constant_velocity_ate": ate(gt_poses, constant_velocity_baseline(gt_poses))["rmse"],
+    }
+
+
+def run_experiment(config: str | Path, out: str | Path, progress: bool = True) -> dict:
+    from learn.evaluate import evaluate
+    from learn.train import train
+
+    cfg = load_experiment(config)
+    out = Path(out)
+    data = out / "data"
+    train_roots = [_render(s, data / "train", progress) for s in cfg["render"]["train"]]
+    tests = {name: [_render(s, data / "test" / name, progress) for s in specs]
+             for name, specs in cfg["render"]["test"].items()}
+    max_depth = cfg.get("max_depth_m")
+    results: dict = {"name": cfg.get("name", Path(config).stem), "config": cfg, "variants": {}, "baselines": {}}
+    for name, roots in tests.items():
+        per = [baselines(r, max_depth) for r in roots]
+        results["baselines"][name] = {k: float(np.mean([p[k] for p in per])) for k in per[0]}
+    train_kw = dict(cfg.get("train", {}))
+    if "size" in train_kw:
+        train_kw["size"] = tuple(train_kw["size"])
+    for variant in cfg["variants"]:
+        run_dir = out / "runs" / variant
+        tcfg = TrainConfig(data=[str(r) for r in train_roots], out=str(run_dir), variant=variant, **train_kw)
+        if not (run_dir / "last.pt").exists():
+            train(tcfg, progress=progress)
+        elif json.loads((run_dir / "metrics.jsonl").read_text().splitlines()[-1])["epoch"] + 1 < tcfg.epochs:
+            train(tcfg, resume=True, progress=progress)
+        results["variants"][variant] = {}
+        for name, roots in tests.items():
+            ev = evaluate(str(run_dir / "last.pt"), [str(r) for r in roots], str(out / "eval" / variant / name),
+                          max_depth=max_depth, progress=progress)
+            results["variants"][variant][name] = ev["mean"]
+    (out / "results.json").write_text(json.dumps(results, indent=2, default=str) + "\n")
+    (out / "report.md").write_text(_report(results))
+    return results
+
+
+def _report(results: dict) -> str:
+    lines = [f"# Experiment: {results['name']}\n"]
+    cols = ["rmse", "abs_rel", "a1", "ate_rmse", "rpe_trans_mean", "rpe_rot_mean_deg"]
+    for test, base in results["baselines"].items():
+        rows = {v: r[test] for v, r in results["variants"].items()}
+        rows["baseline: best constant depth"] = {"rmse": base["constant_depth_rmse"],
+                                                 "abs_rel": base["constant_depth_abs_rel"]}
+        rows["baseline: zero motion"] = {"ate_rmse": base["zero_motion_ate"]}
+        rows["baseline: constant velocity"] = {"ate_rmse": base["constant_velocity_ate"]}
+        lines.append(f"## Test set `{test}`\n")
+        lines.append(markdown_table(rows, cols))
+        for v, r in results["variants"].items():
+            gain = 1 - r[test]["rmse"] / base["constant_depth_rmse"]
+            lines.append(f"- {v}: depth RMSE {100 * gain:+.1f}% vs the constant baseline (positive = better)")
+        lines.append("")
+    lines.append("Depth: per-image median scaling; trajectories: Sim(3) alignment. Figures under `eval/`.\n")
+    return "\n".join(lines)

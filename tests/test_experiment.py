@@ -1,0 +1,56 @@
+"""`learn experiment` end to end on a tiny config, and its config validation."""
+
+import json
+
+import pytest
+import yaml
+
+from learn.cli import main as learn_main
+from learn.experiment import ExperimentError, load_experiment
+
+SMALL = {"texture.height_px": 256, "texture.width_px": 512, "texture.texel_size_m": 0.00064}
+
+
+def write(tmp_path, cfg):
+    path = tmp_path / "exp.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    return path
+
+
+def test_tiny_experiment_writes_one_report(tmp_path):
+    cfg = {
+        "name": "tiny",
+        "render": {"train": [{"seed": 5, "frames": 12, "set": SMALL}],
+                   "test": {"held_out": [{"seed": 6, "frames": 4, "set": SMALL}]}},
+        "train": {"epochs": 1, "max_steps_per_epoch": 1, "size": [64, 64], "batch_size": 2},
+        "variants": ["sc-sfmlearner"],
+        "max_depth_m": 0.2,
+    }
+    out = tmp_path / "report"
+    assert learn_main(["experiment", str(write(tmp_path, cfg)), "--out", str(out), "--no-progress"]) == 0
+    results = json.loads((out / "results.json").read_text())
+    base = results["baselines"]["held_out"]
+    assert base["constant_depth_rmse"] > 0 and base["zero_motion_ate"] > 0
+    assert "rmse" in results["variants"]["sc-sfmlearner"]["held_out"]
+    report = (out / "report.md").read_text()
+    assert "baseline: best constant depth" in report and "sc-sfmlearner" in report
+    # A second call reuses the rendered data and the finished run.
+    assert learn_main(["experiment", str(write(tmp_path, cfg)), "--out", str(out), "--no-progress"]) == 0
+
+
+@pytest.mark.parametrize("bad, needle", [
+    ({"wibble": 1}, "unknown keys"),
+    ({"variants": ["nope"]}, "unknown variant"),
+    ({"train": {"colour": 1}}, "unknown train keys"),
+])
+def test_config_errors(tmp_path, bad, needle):
+    cfg = {"render": {"train": [{"frames": 3}], "test": {"t": [{"frames": 3}]}}, "variants": ["endosfm"], **bad}
+    with pytest.raises(ExperimentError, match=needle):
+        load_experiment(write(tmp_path, cfg))
+
+
+def test_shipped_configs_validate():
+    from pathlib import Path
+
+    for path in sorted((Path(__file__).parents[1] / "experiments").glob("*.yaml")):
+        load_experiment(path)
