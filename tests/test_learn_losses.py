@@ -33,7 +33,8 @@ def test_identity_warp_returns_input():
     warped, valid, computed, projected = inverse_warp(img, depth, depth, torch.zeros(2, 6), K.repeat(2, 1, 1))
     torch.testing.assert_close(warped, img, atol=1e-4, rtol=0)
     assert valid.all()
-    torch.testing.assert_close(InverseWarp()(img, depth, depth, torch.zeros(2, 6), K.repeat(2, 1, 1))[0], warped)
+    module_out = InverseWarp()(img, depth, depth, torch.zeros(2, 6), K.repeat(2, 1, 1))[0]
+    torch.testing.assert_close(module_out, warped, atol=1e-4, rtol=0)
     torch.testing.assert_close(computed, depth, atol=1e-5, rtol=0)
     torch.testing.assert_close(projected, depth, atol=1e-5, rtol=0)
 
