@@ -35,8 +35,9 @@ def test_identity_warp_returns_input():
     assert valid.all()
     module_out = InverseWarp()(img, depth, depth, torch.zeros(2, 6), K.repeat(2, 1, 1))[0]
     torch.testing.assert_close(module_out, warped, atol=1e-4, rtol=0)
-    torch.testing.assert_close(computed, depth, atol=1e-5, rtol=0)
-    torch.testing.assert_close(projected, depth, atol=1e-5, rtol=0)
+    # float32 K^-1 then K round trip: errors of a few 1e-5 pixels / metres
+    torch.testing.assert_close(computed, depth, atol=1e-4, rtol=0)
+    torch.testing.assert_close(projected, depth, atol=1e-4, rtol=0)
 
 
 def test_known_translation_on_a_plane_moves_pixels_as_geometry_says():
