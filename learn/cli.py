@@ -43,6 +43,10 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--data", action="append", required=True, metavar="SEQ")
     e.add_argument("--out", required=True)
     e.add_argument("--max-depth", type=float, help="depth cap in metres for the depth metrics")
+    e.add_argument("--layout", default="synth", choices=["synth", "endoslam", "unitycam", "simcol"],
+                   help="dataset layout of --data (endoslam: .../Cameras/<cam>/<organ>/<trajectory>)")
+    e.add_argument("--depth-scale", type=float, metavar="M",
+                   help="UnityCam: metres per unit of the 8-bit depth (VR-Caps depth has no known unit)")
     e.add_argument("--device", default="cpu")
     e.add_argument("--no-progress", action="store_true")
     x = sub.add_parser("experiment", help="render, train and evaluate as an experiment YAML says; one report")
@@ -88,7 +92,8 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "eval":
             from learn.evaluate import evaluate
 
-            result = evaluate(args.checkpoint, args.data, args.out, args.device, args.max_depth, not args.no_progress)
+            result = evaluate(args.checkpoint, args.data, args.out, args.device, args.max_depth,
+                              not args.no_progress, args.layout, args.depth_scale)
             print(json.dumps(result["mean"]))
         else:
             from learn.infer import infer_sequence

@@ -9,6 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from learn.data.eval_sequence import EvalSequence
 from learn.data.sequence import DataError, SequenceInfo, find_sequences
 from learn.data.snippets import Undistorter
 from learn.infer import load_models, model_size, predict_sequence
@@ -18,19 +19,56 @@ from synth.io.images import read_depth_exr
 from synth.io.poses import read_vrcaps_csv
 
 TABLE_COLUMNS = ["abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "ate_rmse", "rpe_trans_mean", "rpe_rot_mean_deg"]
+LAYOUTS = ("synth", "endoslam", "unitycam", "simcol")
 
 
-def _gt_depth(seq: SequenceInfo, i: int, size: tuple[int, int], und: Undistorter | None) -> np.ndarray:
-    d = read_depth_exr(seq.depths[i])
+def from_synth(info: SequenceInfo) -> EvalSequence:
+    """Our own sequence folder as an EvalSequence (EXR depth, VR-Caps-style pose CSV)."""
+    poses = times = None
+    if info.poses_csv is not None:
+        times, poses = read_vrcaps_csv(info.poses_csv)
+    return EvalSequence(info.name, info.frames, info.camera, poses, times, info.depths,
+                        read_depth_exr if info.depths is not None else None)
+
+
+def load_eval_sequences(paths: list[str], layout: str = "synth", depth_scale_m: float | None = None
+                        ) -> list[EvalSequence]:
+    """Sequences to evaluate. synth: sequence folders or folders of them; endoslam: trajectory
+    folders <root>/Cameras/<camera>/<organ>/<trajectory>; unitycam: organ folders with
+    Frames/, Pixelwise Depths/, Poses/; simcol: Frames_* folders."""
+    if layout not in LAYOUTS:
+        raise DataError(f"unknown layout {layout!r}; allowed: {', '.join(LAYOUTS)}")
+    if layout == "synth":
+        return [from_synth(s) for s in find_sequences(paths)]
+    out = []
+    for path in map(Path, paths):
+        if layout == "unitycam":
+            from learn.data.unitycam import load_unitycam
+
+            out.append(load_unitycam(path, depth_scale_m=depth_scale_m))
+        elif layout == "simcol":
+            from learn.data.simcol import load_simcol
+
+            out.append(load_simcol(path))
+        else:
+            from learn.data.endoslam import load_endoslam
+
+            traj, organ, cam = path.name, path.parent.name, path.parent.parent.name
+            out.append(load_endoslam(path.parents[2], cam, organ, traj))
+    return out
+
+
+def _gt_depth(seq: EvalSequence, i: int, size: tuple[int, int], und: Undistorter | None) -> np.ndarray:
+    d = seq.read_depth(seq.depths[i]).astype(np.float32)
     d = und.depth(d) if und is not None else d
     return cv2.resize(d, (size[1], size[0]), interpolation=cv2.INTER_NEAREST)
 
 
-def evaluate_sequence(disp_net, pose_net, seq: SequenceInfo, size, device: str, max_depth: float | None,
+def evaluate_sequence(disp_net, pose_net, seq: EvalSequence, size, device: str, max_depth: float | None,
                       figures: Path | None, progress: bool) -> dict[str, float]:
     """Metrics for one sequence; writes its figures under `figures` when given."""
-    if seq.depths is None and seq.poses_csv is None:
-        raise DataError(f"{seq.root}: no ground truth (no depth maps and no pose file)")
+    if seq.depths is None and seq.poses is None:
+        raise DataError(f"{seq.name}: no ground truth (no depth maps and no poses)")
     und = Undistorter.for_camera(seq.camera) if not seq.camera.distortion.is_zero else None
     images, preds, poses = [], [], []
     for _, img, depth, pose in predict_sequence(disp_net, pose_net, seq, size, device, progress):
@@ -45,8 +83,8 @@ def evaluate_sequence(disp_net, pose_net, seq: SequenceInfo, size, device: str, 
             pick = np.linspace(0, len(seq) - 1, min(4, len(seq))).round().astype(int)
             depth_panels([images[k] for k in pick], [gts[k] for k in pick], [preds[k] for k in pick],
                          figures / f"{seq.name}_depth.png", max_depth)
-    if seq.poses_csv is not None:
-        _, gt_poses = read_vrcaps_csv(seq.poses_csv)
+    if seq.poses is not None:
+        gt_poses = seq.poses
         est = np.stack(poses)
         a = ate(gt_poses, est, with_scale=True)
         r = rpe(gt_poses, est, delta=1, align_scale=True)
@@ -59,11 +97,11 @@ def evaluate_sequence(disp_net, pose_net, seq: SequenceInfo, size, device: str, 
 
 
 def evaluate(checkpoint: str, data: list[str], out: str, device: str = "cpu", max_depth: float | None = None,
-             progress: bool = True) -> dict:
-    """Evaluate `checkpoint` on every sequence under `data`; writes metrics.json, report.md and
-    figures/ under `out`. Returns the metrics dict."""
+             progress: bool = True, layout: str = "synth", depth_scale_m: float | None = None) -> dict:
+    """Evaluate `checkpoint` on every sequence under `data` (in `layout`); writes metrics.json,
+    report.md and figures/ under `out`. Returns the metrics dict."""
     disp_net, pose_net, cfg = load_models(checkpoint, device)
-    sequences = find_sequences(data)
+    sequences = load_eval_sequences(data, layout, depth_scale_m)
     out_dir = Path(out)
     figures = out_dir / "figures"
     figures.mkdir(parents=True, exist_ok=True)
@@ -73,7 +111,7 @@ def evaluate(checkpoint: str, data: list[str], out: str, device: str = "cpu", ma
         per_seq[seq.name] = evaluate_sequence(disp_net, pose_net, seq, size, device, max_depth, figures, progress)
     keys = sorted({k for m in per_seq.values() for k in m})
     mean = {k: float(np.mean([m[k] for m in per_seq.values() if k in m])) for k in keys}
-    result = {"checkpoint": str(checkpoint), "variant": cfg.variant, "max_depth_m": max_depth,
+    result = {"checkpoint": str(checkpoint), "variant": cfg.variant, "layout": layout, "max_depth_m": max_depth,
               "depth_scaling": "per-image median", "trajectory_alignment": "Sim(3) Umeyama",
               "sequences": per_seq, "mean": mean}
     (out_dir / "metrics.json").write_text(json.dumps(result, indent=2) + "\n")

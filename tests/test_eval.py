@@ -50,3 +50,18 @@ def test_markdown_table_and_plots(tmp_path):
     gt = np.full((16, 16), 0.05, np.float32)
     depth_panels([np.zeros((16, 16, 3), np.uint8)], [gt], [gt * 2], tmp_path / "d.png")
     assert (tmp_path / "t.png").stat().st_size > 1000 and (tmp_path / "d.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("layout", ["unitycam", "simcol"])
+def test_eval_on_public_layouts(trained, tmp_path, layout):
+    from tests.test_loaders import _simcol, _unity_folder
+
+    _, ckpt = trained
+    data = _unity_folder(tmp_path) if layout == "unitycam" else _simcol(tmp_path, size=64)
+    extra = ["--depth-scale", "0.1"] if layout == "unitycam" else []
+    out = tmp_path / "eval"
+    assert learn_main(["eval", "--checkpoint", str(ckpt), "--data", str(data), "--layout", layout, "--out", str(out),
+                       "--no-progress", *extra]) == 0
+    result = json.loads((out / "metrics.json").read_text())
+    (metrics,) = result["sequences"].values()
+    assert result["layout"] == layout and np.isfinite(metrics["ate_rmse"]) and np.isfinite(metrics["abs_rel"])
