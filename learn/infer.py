@@ -16,6 +16,7 @@ from learn.data.snippets import Undistorter, read_image, scale_intrinsics
 from learn.geometry import pose_vec_to_matrix
 from learn.models import DispNet, PoseNet
 from synth.io.atomic import atomic_write_bytes
+from synth.io.camera_files import write_cam_txt
 from synth.io.images import encode_depth_exr, encode_rgb_png
 from synth.io.poses import write_tum
 
@@ -81,5 +82,5 @@ def infer_sequence(checkpoint: str, data: str, out: str, device: str = "cpu", pr
     times = np.arange(len(seq)) / float(cam.fps or 1.0)
     write_tum(out_dir / "trajectory_tum.txt", times, np.stack(poses))
     K = scale_intrinsics(cam.K, size[1] / cam.width, size[0] / cam.height)
-    (out_dir / "cam.txt").write_text("\n".join(" ".join(f"{v:.9g}" for v in row) for row in K) + "\n")
+    write_cam_txt(out_dir / "cam.txt", K)
     return out_dir

@@ -18,12 +18,11 @@ import re
 import warnings
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from learn.data.eval_sequence import EvalSequence
 from learn.data.sequence import DataError
-from learn.data.unitycam import camera_from_matrix, frame_size, unity_to_opencv_poses
+from learn.data.unitycam import camera_from_matrix, frame_size, read_depth_image, unity_to_opencv_poses
 
 # The published SimCol3D camera (pixels): 475x475 pinhole, no distortion. The dataset's
 # cam.txt stores these numbers in an undocumented order, so it is not parsed; pass K to override.
@@ -43,13 +42,7 @@ RGB_RE = re.compile(r"^FrameBuffer_(\d+)\.png$")
 
 def read_simcol_depth(path: Path) -> np.ndarray:
     """(H, W) float32 z-depth in metres from a SimCol3D 16-bit Depth_NNNN.png."""
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise DataError(f"{path}: cannot read depth image")
-    if img.dtype != np.uint16:
-        raise DataError(f"{path}: expected a 16-bit depth PNG, got {img.dtype}")
-    if img.ndim == 3:
-        img = img[..., 0]
+    img = read_depth_image(path, np.uint16)
     return (img.astype(np.float64) / SIMCOL_DEPTH_DIVISOR * SIMCOL_DEPTH_FULL_SCALE_M).astype(np.float32)
 
 

@@ -59,6 +59,16 @@ def unity_to_opencv_poses(positions: np.ndarray, quats: np.ndarray) -> np.ndarra
     return UNITY_FLIP @ poses_from_tq(positions, quats) @ UNITY_FLIP
 
 
+def read_depth_image(path: Path, dtype: type) -> np.ndarray:
+    """First channel of an integer depth image of `dtype` (np.uint8 or np.uint16), (H, W)."""
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise DataError(f"{path}: cannot read depth image")
+    if img.dtype != dtype:
+        raise DataError(f"{path}: expected a {np.dtype(dtype).itemsize * 8}-bit depth PNG, got {img.dtype}")
+    return img[..., 0] if img.ndim == 3 else img
+
+
 def frame_size(path: Path) -> tuple[int, int]:
     """(width, height) in pixels of an image file (PNG from its header, others decoded)."""
     if path.suffix.lower() == ".png":
@@ -196,13 +206,7 @@ def load_unitycam(folder: str | Path, depth_scale_m: float | None = None, K: np.
         """(H, W) float32 depth in metres: 8-bit value / 255 * depth_scale_m."""
         if depth_scale_m is None:
             raise DataError(f"{path}: UnityCam depth has no known unit; pass depth_scale_m")
-        img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-        if img is None:
-            raise DataError(f"{path}: cannot read depth image")
-        if img.dtype != np.uint8:
-            raise DataError(f"{path}: expected 8-bit depth, got {img.dtype}")
-        if img.ndim == 3:
-            img = img[..., 0]
+        img = read_depth_image(path, np.uint8)
         return (img.astype(np.float32) / 255.0 * np.float32(depth_scale_m)).astype(np.float32)
 
     return EvalSequence(f"unitycam_{folder.name}", frames, camera, poses, times, depths, read_depth)

@@ -61,9 +61,9 @@ class Renderer(Protocol):
     def render(self, pose_c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(4, 4) OpenCV camera-to-world pose -> RGB (H, W, 3) uint8, z-depth (H, W) float32
         metres (0 where no surface)."""
-        ...
 
-    def close(self) -> None: ...
+    def close(self) -> None:
+        """Release the GL context; calling it twice is harmless."""
 
 
 def _shader_cache(defines: dict[str, str]):
