@@ -81,3 +81,15 @@ render:
 output:
   depth_png_unit_m: 1.0e-05
   write_exr: true
+polyps:
+  count: 0
+  pedunculated_fraction: 0.3
+  diameter_mm: [4.0, 14.0]
+  height_ratio: [0.35, 0.8]
+  stalk_length_mm: [4.0, 10.0]
+  stalk_diameter_mm: [2.0, 3.5]
+  max_tilt_deg: 30.0
+  lobulation: 0.12
+  end_margin_m: 0.08
+  max_protrusion_fraction: 0.5
+  tint: [1.0, 0.82, 0.8]

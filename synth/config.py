@@ -16,6 +16,7 @@ from typing import Any
 import yaml
 
 from synth.organs.colon import ColonParams
+from synth.organs.polyps import PolypParams
 from synth.render.gl_platform import PLATFORMS
 from synth.render.renderer import LightingParams
 from synth.resources import camera_names, default_scenes_path
@@ -61,6 +62,7 @@ class RenderConfig:
     out: str = "synth/out"
     name: str | None = None
     colon: ColonParams = field(default_factory=ColonParams)
+    polyps: PolypParams = field(default_factory=PolypParams)
     texture: MucosaParams = field(default_factory=MucosaParams)
     lighting: LightingParams = field(default_factory=LightingParams)
     trajectory: TrajectoryParams = field(default_factory=TrajectoryParams)
@@ -92,7 +94,7 @@ _POSITIVE = {
     "trajectory.speed_tau_s", "trajectory.jitter_tau_s", "trajectory.lateral_tau_s",
     "trajectory.yaw_pitch_tau_s", "trajectory.roll_tau_s", "lighting.exposure",
 }
-_MINIMUM = {"colon.segments_around": 8, "texture.height_px": 16, "texture.width_px": 16}
+_MINIMUM = {"colon.segments_around": 8, "texture.height_px": 16, "texture.width_px": 16, "polyps.count": 0}
 _CHOICES = {"organ": lambda: ORGANS, "camera": camera_names, "gl": lambda: PLATFORMS}
 
 

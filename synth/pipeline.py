@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.metadata
 import multiprocessing as mp
 import os
@@ -15,21 +16,23 @@ from tqdm import tqdm
 
 from synth import __version__
 from synth.config import ConfigError, RenderConfig, config_from_dict
-from synth.geometry.camera import CameraModel, DistortionMaps, PinholeRender, plan_pinhole_render
+from synth.geometry.render_plan import RenderPlan, plan_render
 from synth.io.atomic import TMP_PREFIX, atomic_write_bytes
 from synth.io.camera_files import read_meta_json, write_cam_txt, write_meta_json
-from synth.io.images import encode_depth_exr, encode_depth_png16, encode_rgb_png
+from synth.io.images import encode_depth_exr, encode_depth_png16, encode_mask_png, encode_rgb_png
 from synth.io.poses import write_tum, write_vrcaps_csv
 from synth.organs.colon import Colon, build_colon
+from synth.organs.polyps import Polyp, clear_radius_with_polyps, merge_surfaces, sample_polyps
 from synth.profiling import StageTimer
-from synth.render.distortion import distort_depth, distort_rgb
+from synth.render.distortion import distort_depth, distort_labels, distort_rgb
 from synth.render.renderer import PyrenderEndoscopeRenderer, Renderer
-from synth.resources import load_camera
+from synth.resources import Rig, load_camera, load_rig
 from synth.sequence import FORMAT, FORMAT_VERSION, INDEX_WIDTH, SequenceLayout
 from synth.texture.mucosa import MucosaTexture, make_mucosa
 from synth.trajectory import Trajectory, min_wall_distance, motion_statistics, sample_trajectory
 
 MESH_FORMATS = (".ply", ".obj")
+BACK_STREAM_DIR = "BackCamera"
 
 
 @dataclass(frozen=True)
@@ -37,33 +40,70 @@ class Scene:
     """Everything a sequence is rendered from, generated deterministically from the seed."""
 
     config: RenderConfig
-    camera: CameraModel
-    colon: Colon
+    camera: object  # CameraModel, KannalaBrandtCamera or ScaramuzzaCamera
+    organ: Colon
+    polyps: tuple[Polyp, ...]
     texture: MucosaTexture
     trajectory: Trajectory
-    pinhole: PinholeRender
-    maps: DistortionMaps
+    plan: RenderPlan
+    # capsule-to-camera transform (4, 4): identity unless the camera sits on a two-camera rig
+    offset: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(4))
+    rig: Rig | None = None
+    back: Scene | None = None  # the rig's second (backward-looking) stream
+
+    @property
+    def clear_radius(self) -> np.ndarray:
+        """Free radius around the centerline (N,), reduced next to polyps."""
+        if not self.polyps:
+            return self.organ.clear_radius
+        line = self.organ.mesh.centerline
+        return clear_radius_with_polyps(line.s, self.organ.clear_radius, self.organ.radius.min(axis=1),
+                                        list(self.polyps))
+
+    @property
+    def surface_vertices(self) -> np.ndarray:
+        """Every rendered vertex (organ and polyps), for wall-distance checks."""
+        return np.concatenate([self.organ.mesh.vertices, *(p.mesh.vertices for p in self.polyps)])
 
 
 def _streams(seed: int) -> list[np.random.SeedSequence]:
-    """Independent seed streams for the organ, the texture and the trajectory."""
-    return np.random.SeedSequence(seed).spawn(3)
+    """Independent seed streams for the organ, the texture, the trajectory and the polyps
+    (the first three as in format version 1, so earlier sequences reproduce)."""
+    return np.random.SeedSequence(seed).spawn(4)
 
 
 def build_scene(cfg: RenderConfig) -> Scene:
-    """Organ, texture and trajectory each draw from their own stream of the seed."""
-    organ_seq, texture_seq, traj_seq = _streams(cfg.seed)
+    """Organ, texture, trajectory and polyps each draw from their own stream of the seed."""
+    organ_seq, texture_seq, traj_seq, polyp_seq = _streams(cfg.seed)
     camera = load_camera(cfg.camera)
-    colon = build_colon(cfg.colon, np.random.default_rng(organ_seq))
+    organ = build_colon(cfg.colon, np.random.default_rng(organ_seq))
+    polyps = tuple(sample_polyps(organ.mesh, organ.radius, cfg.polyps, np.random.default_rng(polyp_seq)))
     texture = make_mucosa(cfg.texture, np.random.default_rng(texture_seq))
-    trajectory = sample_trajectory(
-        colon.mesh.centerline, colon.clear_radius, cfg.frames, camera.fps, cfg.trajectory,
-        np.random.default_rng(traj_seq),
-    )
-    pinhole, maps = plan_pinhole_render(
-        camera, oversample=cfg.render.oversample, density_quantile=cfg.render.density_quantile
-    )
-    return Scene(cfg, camera, colon, texture, trajectory, pinhole, maps)
+    plan = plan_render(camera, oversample=cfg.render.oversample, density_quantile=cfg.render.density_quantile)
+    rig = load_rig(cfg.camera)
+    offset = rig.front_offset if rig else np.eye(4)
+    scene = Scene(cfg, camera, organ, polyps, texture, None, plan, offset, rig)  # type: ignore[arg-type]
+    capsule = _sample_capsule_trajectory(scene, cfg.frames, camera.fps)
+    scene = dataclasses.replace(scene, trajectory=Trajectory(capsule.times, capsule.poses @ offset))
+    if rig is None:
+        return scene
+    back_camera = load_camera(rig.back_camera)
+    back_plan = plan_render(back_camera, oversample=cfg.render.oversample,
+                            density_quantile=cfg.render.density_quantile)
+    back = dataclasses.replace(scene, camera=back_camera, plan=back_plan, offset=rig.back_offset,
+                               trajectory=Trajectory(capsule.times, capsule.poses @ rig.back_offset))
+    return dataclasses.replace(scene, back=back)
+
+
+def _sample_capsule_trajectory(scene: Scene, n: int, rate_hz: float) -> Trajectory:
+    """The capsule's motion from the seed's trajectory stream; on a rig the capsule centre
+    keeps the clearance plus half the rig's baseline from the wall."""
+    cfg = scene.config
+    params = cfg.trajectory
+    if scene.rig is not None:
+        params = dataclasses.replace(params, clearance_m=params.clearance_m + 0.5 * scene.rig.baseline_m)
+    return sample_trajectory(scene.organ.mesh.centerline, scene.clear_radius, n, rate_hz, params,
+                             np.random.default_rng(_streams(cfg.seed)[2]))
 
 
 def _trajectory_at_rate(scene: Scene, rate_hz: float) -> Trajectory | None:
@@ -72,18 +112,17 @@ def _trajectory_at_rate(scene: Scene, rate_hz: float) -> Trajectory | None:
     n = int(scene.trajectory.times[-1] * rate_hz) + 1
     if n < 3:
         return None
-    return sample_trajectory(
-        scene.colon.mesh.centerline, scene.colon.clear_radius, n, rate_hz,
-        scene.config.trajectory, np.random.default_rng(_streams(scene.config.seed)[2]),
-    )
+    capsule = _sample_capsule_trajectory(scene, n, rate_hz)
+    return Trajectory(capsule.times, capsule.poses @ scene.offset)
 
 
 def make_renderer(scene: Scene, timer: StageTimer | None = None) -> Renderer:
     cfg = scene.config
     return PyrenderEndoscopeRenderer(
-        scene.colon.mesh, scene.texture, scene.pinhole, cfg.lighting, scene.camera.leds,
+        scene.organ.mesh, scene.texture, scene.plan.views, cfg.lighting, scene.camera.leds,
         platform=cfg.gl, znear=cfg.render.znear_m, zfar=cfg.render.zfar_m,
         chunk_length_m=cfg.render.chunk_length_m, timer=timer,
+        extra_surfaces=[p.mesh for p in scene.polyps], extra_tint=cfg.polyps.tint,
     )
 
 
@@ -133,13 +172,14 @@ def build_meta(scene: Scene, layout: SequenceLayout, status: str, gl: dict[str, 
         "camera": {
             "preset": cam.name,
             "description": cam.description,
-            "model": "opencv",
+            **cam.meta_dict(),
             "width": cam.width,
             "height": cam.height,
-            "K": cam.K.tolist(),
-            "distortion": cam.distortion.as_dict(),
             "fps": cam.fps,
             "leds": cam.leds,
+            "image_circle": (None if cam.image_circle is None else
+                             {"cx": cam.image_circle.cx, "cy": cam.image_circle.cy, "radius": cam.image_circle.radius}),
+            "depth_of_field_m": list(cam.depth_of_field_m) if cam.depth_of_field_m else None,
             "source": cam.source,
         },
         "units": {"length": "m", "time": "s", "angle": "rad (degrees only where a key ends in _deg)"},
@@ -151,23 +191,36 @@ def build_meta(scene: Scene, layout: SequenceLayout, status: str, gl: dict[str, 
             "pixels": "0-based, pixel centres at integer coordinates (OpenCV)",
             "depth": "z-depth (along the optical axis) in metres per pixel of the distorted image, "
                      "aligned with the RGB frame; 0 = no surface",
-            "distortion": "OpenCV radial-tangential model applied to RGB (bilinear) and depth "
-                          "(nearest) with the same map; pixels outside the model's valid range are 0",
+            "distortion": "the camera model (camera.model: opencv radial-tangential, kannala-brandt or "
+                          "scaramuzza) applied to RGB (bilinear) and depth (nearest) with the same map; "
+                          "pixels outside the model's valid range or the image circle are 0 in RGB and depth",
+            "masks": "Masks/mask_NNNNNN.png: 8-bit, 255 = polyp, 0 = wall or no surface (only with polyps)",
             "pose_rows": "row i of the pose files is frame i (time = i / fps)",
         },
         "depth_png": {"dtype": "uint16", "unit_m": unit, "max_m": 65535 * unit,
                       "saturated": 65535, "no_surface": 0},
         "depth_exr": {"channel": "Z", "dtype": "float32", "unit": "m"} if cfg.output.write_exr else None,
         "render": {
-            "pinhole": {"width": scene.pinhole.width, "height": scene.pinhole.height,
-                        "f": scene.pinhole.f, "cx": scene.pinhole.cx, "cy": scene.pinhole.cy},
+            "views": [{"name": v.name, "rotation_camera_from_view": v.rotation.tolist(),
+                       "width": v.pinhole.width, "height": v.pinhole.height,
+                       "f": v.pinhole.f, "cx": v.pinhole.cx, "cy": v.pinhole.cy} for v in scene.plan.views],
             "gl": gl,
         },
+        "polyps": [{"kind": p.kind, "base_m": p.base.tolist(), "normal": p.normal.tolist(), "s_m": p.s,
+                    "protrusion_m": p.protrusion_m} for p in scene.polyps],
         "motion_statistics": {
             "at_frame_rate": motion_statistics(traj.times, pos),
             "at_20hz": motion_statistics(fine.times, fine.poses[:, :3, 3]) if fine else {},
         },
-        "min_wall_distance_m": float(min_wall_distance(scene.colon.mesh.vertices, pos).min()),
+        "min_wall_distance_m": float(min_wall_distance(scene.surface_vertices, pos).min()),
+        "rig": None if scene.rig is None else {
+            "stream": "front" if scene.back is not None else "back",
+            "cameras": {"front": cfg.camera, "back": scene.rig.back_camera},
+            "baseline_m": scene.rig.baseline_m,
+            "capsule_to_camera": scene.offset.tolist(),
+            "back_stream": "BackCamera/" if scene.back is not None else None,
+            "synchronized": "frame i of both streams is taken at the same time i / fps",
+        },
         "config": _config_key(cfg.to_dict()),
         "versions": _versions(),
     }
@@ -212,11 +265,13 @@ def prepare_sequence_dir(cfg: RenderConfig, overwrite: bool, resume: bool) -> Se
     return layout
 
 
-def _frame_blobs(scene: Scene, rgb: np.ndarray, depth: np.ndarray) -> list[tuple[str, bytes]]:
+def _frame_blobs(scene: Scene, rgb: np.ndarray, depth: np.ndarray, labels: np.ndarray) -> list[tuple[str, bytes]]:
     out = scene.config.output
     blobs = [("depth_png", encode_depth_png16(depth, out.depth_png_unit_m)), ("rgb", encode_rgb_png(rgb))]
     if out.write_exr:
         blobs.insert(0, ("depth_exr", encode_depth_exr(depth)))
+    if scene.polyps:
+        blobs.insert(0, ("mask", encode_mask_png(labels > 0)))
     return blobs
 
 
@@ -232,14 +287,16 @@ def render_frames(
     (`renderer`, or a new one that is closed at the end)."""
     own = renderer is None
     renderer = renderer or make_renderer(scene, timer)
-    paths = {"rgb": layout.rgb, "depth_png": layout.depth_png, "depth_exr": layout.depth_exr}
+    paths = {"rgb": layout.rgb, "depth_png": layout.depth_png, "depth_exr": layout.depth_exr, "mask": layout.mask}
+    maps = scene.plan.maps
     try:
         for i in indices:
-            pinhole_rgb, pinhole_depth = renderer.render(scene.trajectory.poses[i])
+            atlas_rgb, atlas_depth, atlas_labels = renderer.render(scene.trajectory.poses[i])
             with timer("distortion"):
-                rgb, depth = distort_rgb(pinhole_rgb, scene.maps), distort_depth(pinhole_depth, scene.maps)
+                rgb, depth = distort_rgb(atlas_rgb, maps), distort_depth(atlas_depth, maps)
+                labels = distort_labels(atlas_labels, maps) if scene.polyps else None
             with timer("encoding"):
-                blobs = _frame_blobs(scene, rgb, depth)
+                blobs = _frame_blobs(scene, rgb, depth, labels)
             with timer("disk"):
                 for kind, data in blobs:
                     atomic_write_bytes(paths[kind](i), data)
@@ -334,11 +391,25 @@ def _write_sequence(cfg: RenderConfig, scene: Scene, layout: SequenceLayout, ove
     root = layout.root
     if overwrite and root.exists():
         shutil.rmtree(root)
-    for d in (layout.frames_dir, layout.depth_dir, layout.poses_dir):
-        d.mkdir(parents=True, exist_ok=True)
+    root.mkdir(parents=True, exist_ok=True)
     _clear_temp_files(root)
     if export_mesh is not None:
-        scene.colon.mesh.to_trimesh().export(export_mesh)
+        export_organ_mesh(scene, export_mesh)
+    _write_stream(cfg, scene, layout, gl, workers, progress, timer, renderer)
+    if scene.back is not None:
+        back_layout = SequenceLayout(root / BACK_STREAM_DIR, cfg.organ)
+        back_renderer = make_renderer(scene.back, timer) if workers == 1 else None
+        try:
+            _write_stream(cfg, scene.back, back_layout, gl, workers, progress, timer, back_renderer)
+        finally:
+            if back_renderer is not None:
+                back_renderer.close()
+
+
+def _write_stream(cfg: RenderConfig, scene: Scene, layout: SequenceLayout, gl: dict, workers: int,
+                  progress: bool, timer: StageTimer, renderer: Renderer | None) -> None:
+    for d in (layout.frames_dir, layout.depth_dir, layout.poses_dir) + ((layout.masks_dir,) if scene.polyps else ()):
+        d.mkdir(parents=True, exist_ok=True)
     write_cam_txt(layout.cam_txt, scene.camera.K)
     write_vrcaps_csv(layout.poses_csv, scene.trajectory.times, scene.trajectory.poses)
     write_tum(layout.tum, scene.trajectory.times, scene.trajectory.poses)
@@ -347,17 +418,33 @@ def _write_sequence(cfg: RenderConfig, scene: Scene, layout: SequenceLayout, ove
         raise RuntimeError(f"trajectory comes {meta['min_wall_distance_m']:.4f} m from the wall")
     write_meta_json(layout.meta, meta)
     with_exr = cfg.output.write_exr
-    todo = [i for i in range(cfg.frames) if not all(p.is_file() for p in layout.frame_files(i, with_exr))]
+    todo = [i for i in range(cfg.frames)
+            if not all(p.is_file() for p in layout.frame_files(i, with_exr, bool(scene.polyps)))]
+    desc = cfg.sequence_name + ("/" + BACK_STREAM_DIR if scene.back is None and scene.rig else "")
     bar = tqdm(total=cfg.frames, initial=cfg.frames - len(todo), unit="frame",
-               desc=cfg.sequence_name, disable=not progress, dynamic_ncols=True)
+               desc=desc, disable=not progress, dynamic_ncols=True)
     with bar:
-        if workers == 1 or len(todo) < 2:
+        if (workers == 1 or len(todo) < 2) and renderer is not None:
             render_frames(scene, layout, todo, timer, lambda i: bar.update(1), renderer)
+        elif workers == 1 or len(todo) < 2:
+            render_frames(scene, layout, todo, timer, lambda i: bar.update(1))
         else:
-            renderer.close()  # the workers open their own contexts
+            if renderer is not None:
+                renderer.close()  # the workers open their own contexts
             _render_parallel(scene, layout, todo, min(workers, len(todo)), bar, timer)
     meta["status"] = "complete"
     write_meta_json(layout.meta, meta)
+
+
+def export_organ_mesh(scene: Scene, path: str | Path) -> None:
+    """Write the organ surface (and its polyps) as PLY or OBJ (format from the suffix)."""
+    import trimesh
+
+    mesh = scene.organ.mesh.to_trimesh()
+    if scene.polyps:
+        polyps = merge_surfaces([p.mesh for p in scene.polyps])
+        mesh = trimesh.util.concatenate([mesh, trimesh.Trimesh(polyps.vertices, polyps.faces, process=False)])
+    mesh.export(str(path))
 
 
 def default_workers() -> int:

@@ -29,6 +29,13 @@ class SequenceLayout:
     def poses_dir(self) -> Path:
         return self.root / "Poses"
 
+    @property
+    def masks_dir(self) -> Path:
+        return self.root / "Masks"
+
+    def mask(self, i: int) -> Path:
+        return self.masks_dir / f"mask_{i:0{INDEX_WIDTH}d}.png"
+
     def rgb(self, i: int) -> Path:
         return self.frames_dir / f"image_{i:0{INDEX_WIDTH}d}.png"
 
@@ -54,9 +61,9 @@ class SequenceLayout:
     def meta(self) -> Path:
         return self.root / "meta.json"
 
-    def frame_files(self, i: int, with_exr: bool = True) -> list[Path]:
+    def frame_files(self, i: int, with_exr: bool = True, with_mask: bool = False) -> list[Path]:
         files = [self.rgb(i), self.depth_png(i)]
-        return files + [self.depth_exr(i)] if with_exr else files
+        return files + [self.depth_exr(i)] * with_exr + [self.mask(i)] * with_mask
 
     def file_patterns(self) -> dict[str, str]:
         w = INDEX_WIDTH
@@ -64,6 +71,7 @@ class SequenceLayout:
             "rgb": f"Frames/image_{{index:0{w}d}}.png",
             "depth_png": f"Pixelwise Depths/aov_image_{{index:0{w}d}}.png",
             "depth_exr": f"Pixelwise Depths/depth_{{index:0{w}d}}.exr",
+            "mask": f"Masks/mask_{{index:0{w}d}}.png",
             "poses_csv": str(self.poses_csv.relative_to(self.root)),
             "tum": str(self.tum.relative_to(self.root)),
             "cam": "cam.txt",

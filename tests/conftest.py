@@ -26,3 +26,11 @@ def small_sequence(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("render")
     assert render_small(out, extra=["--workers", "2"]) == 0
     return out / "colon_mirocam_seed0003"
+
+
+@pytest.fixture(scope="session")
+def small_fisheye_sequence(tmp_path_factory) -> Path:
+    """The same scene seen through the MiroCam fisheye (Kannala-Brandt, cube-face plan)."""
+    out = tmp_path_factory.mktemp("render_fisheye")
+    assert render_small(out, extra=["--camera", "mirocam-fisheye", "--workers", "1"]) == 0
+    return out / "colon_mirocam-fisheye_seed0003"

@@ -92,7 +92,7 @@ def test_pillcam_pinhole_model_folds_back():
     assert 0.2 < maps.valid.mean() < 0.8  # the corners are outside the model
 
 
-@pytest.mark.parametrize("name", camera_names())
+@pytest.mark.parametrize("name", [n for n in camera_names() if load_camera(n).model == "opencv"])
 def test_pinhole_render_covers_frame_and_maps_are_consistent(name):
     cam = load_camera(name)
     render, maps = plan_pinhole_render(cam)

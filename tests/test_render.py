@@ -11,21 +11,14 @@ import pytest
 from scipy.ndimage import map_coordinates
 
 from synth.config import config_from_dict
-from synth.geometry.camera import CameraModel, Distortion
+from synth.geometry.camera import circle_mask
 from synth.geometry.transforms import invert_pose
-from synth.io.camera_files import read_cam_txt, read_meta_json
+from synth.io.camera_files import camera_from_meta, read_cam_txt, read_meta_json
 from synth.io.images import read_depth_exr, read_depth_png16, read_rgb_png
 from synth.io.poses import read_tum, read_vrcaps_csv
 from synth.pipeline import build_scene
 
 from .conftest import render_small
-
-
-def camera_from_meta(meta) -> CameraModel:
-    c = meta["camera"]
-    K = np.array(c["K"])
-    return CameraModel(c["preset"], c["width"], c["height"], K[0, 0], K[1, 1], K[0, 2], K[1, 2],
-                       skew=K[0, 1], distortion=Distortion(**c["distortion"]))
 
 
 def load(seq: Path, i: int):
@@ -52,7 +45,9 @@ def test_sequence_files_and_conventions(small_sequence):
         assert rgb.shape == (320, 320, 3) and depth.shape == (320, 320)
         png = read_depth_png16(seq / "Pixelwise Depths" / f"aov_image_{i:06d}.png", meta["depth_png"]["unit_m"])
         assert np.abs(png - depth).max() <= meta["depth_png"]["unit_m"] / 2 + 1e-7
-        assert (depth > 0).mean() > 0.99  # a closed organ: every pixel sees wall
+        circle = circle_mask(320, 320, camera_from_meta(meta).image_circle)
+        assert (depth[circle] > 0).mean() > 0.99  # a closed organ: every pixel sees wall
+        assert not depth[~circle].any() and not rgb[~circle].any()  # black outside the image circle
         assert 0.003 < depth[depth > 0].min() and depth.max() < 1.0
     assert not list(seq.rglob(".tmp-*"))
 
@@ -86,20 +81,27 @@ def _ray_triangle_depth(origin, direction, tris):
     return np.array(out)
 
 
-def test_depth_matches_ray_cast_through_the_camera_model(small_sequence):
+SEQUENCES = ["small_sequence", "small_fisheye_sequence"]
+
+
+@pytest.mark.parametrize("which", SEQUENCES)
+def test_depth_matches_ray_cast_through_the_camera_model(which, request):
     """Rendered depth at a pixel = distance to the mesh along that pixel's ray (distortion,
-    pixel-centre convention and pose conventions all checked at once)."""
+    pixel-centre convention and pose conventions all checked at once); for the fisheye
+    camera this also checks the cube-face plan and its depth conversion."""
+    small_sequence = request.getfixturevalue(which)
     meta = read_meta_json(small_sequence / "meta.json")
     scene = build_scene(config_from_dict(meta["config"]))
     cam = camera_from_meta(meta)
     _, poses = read_vrcaps_csv(small_sequence / "Poses" / "colon_position_rotation.csv")
     _, depth = load(small_sequence, 1)
     rng = np.random.default_rng(0)
-    uv = rng.integers(0, 320, (60, 2)).astype(float)
-    pts, valid = cam.unproject(uv, np.ones(60))
+    inside = np.argwhere(cam.valid_pixels())[:, ::-1]
+    uv = inside[rng.choice(len(inside), 80, replace=False)].astype(float)
+    pts, valid = cam.unproject(uv, np.ones(len(uv)))
     pose = poses[1]
     dirs = pts @ pose[:3, :3].T  # z = 1 rays in world coordinates
-    mesh = scene.colon.mesh
+    mesh = scene.organ.mesh
     tris = mesh.vertices[mesh.faces].astype(np.float64)
     centre = np.linalg.norm(tris.mean(1) - pose[:3, 3], axis=1) < 0.4
     t = _ray_triangle_depth(pose[:3, 3], dirs, tris[centre])  # t along a z=1 ray = z-depth
@@ -109,9 +111,11 @@ def test_depth_matches_ray_cast_through_the_camera_model(small_sequence):
     assert np.median(rel) < 0.005 and (rel < 0.02).mean() >= 0.9, rel
 
 
-def test_ground_truth_warp_is_consistent(small_sequence):
+@pytest.mark.parametrize("which", SEQUENCES)
+def test_ground_truth_warp_is_consistent(which, request):
     """Frame i's depth moved into frame i+1 matches frame i+1's depth; warping frame i+1's
     RGB into frame i with the true geometry reproduces frame i."""
+    small_sequence = request.getfixturevalue(which)
     meta = read_meta_json(small_sequence / "meta.json")
     cam = camera_from_meta(meta)
     _, poses = read_vrcaps_csv(small_sequence / "Poses" / "colon_position_rotation.csv")
@@ -123,13 +127,14 @@ def test_ground_truth_warp_is_consistent(small_sequence):
         rel = invert_pose(poses[i + 1]) @ poses[i]
         pts1 = pts0 @ rel[:3, :3].T + rel[:3, 3]
         uv1, ok = cam.project(pts1)
-        inside = valid & ok & (uv1[:, 0] >= 0) & (uv1[:, 0] <= 319) & (uv1[:, 1] >= 0) & (uv1[:, 1] <= 319)
+        w, h = cam.width - 1, cam.height - 1
+        inside = valid & ok & (uv1[:, 0] >= 0) & (uv1[:, 0] <= w) & (uv1[:, 1] >= 0) & (uv1[:, 1] <= h)
         ui = np.round(uv1[inside]).astype(int)
         d1_at = d1[ui[:, 1], ui[:, 0]]
         covis = d1_at > 0
         z_moved = pts1[inside, 2][covis]
         agree = np.abs(z_moved - d1_at[covis]) / d1_at[covis] < 0.02
-        assert covis.sum() > 0.3 * d0.size
+        assert covis.sum() > 0.3 * (d0 > 0).sum()
         assert agree.mean() >= 0.9, (i, agree.mean())
         # Photometric check on the co-visible pixels that agree in depth (not occluded).
         map_xy = uv1[inside][covis][agree]
@@ -139,7 +144,7 @@ def test_ground_truth_warp_is_consistent(small_sequence):
         unwarped = rgb1.reshape(-1, 3)[inside][covis][agree]
         err_warp = np.abs(warped - target).mean()
         err_none = np.abs(unwarped - target).mean()
-        assert err_warp < 0.5 * err_none, (i, err_warp, err_none)
+        assert err_warp < 0.6 * err_none, (i, err_warp, err_none)  # view-dependent specular remains
 
 
 def test_same_seed_gives_identical_files_and_resume_completes_identically(small_sequence, tmp_path):

@@ -19,3 +19,4 @@ leds: 6
 fov_deg_spec: 170.0
 depth_of_field_m: [0.007, 0.020]
 source: EndoSLAM dataset Calibration folder (MATLAB pinhole calibration), see DESIGN.md
+image_circle: [159.6, 159.1, 178.0]  # real MiroCam frames: black outside this circle (DESIGN.md)

@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from synth.geometry.camera import CameraModel, Distortion
+from synth.geometry.camera import CameraModel
+from synth.io.camera_files import camera_from_meta
 
 FRAME_RE = re.compile(r"^image_(\d+)\.png$")
 
@@ -57,20 +58,19 @@ def _camera(root: Path, width: int, height: int) -> CameraModel:
         K = np.array(cam_txt.read_text().split(), dtype=float).reshape(3, 3)
     except ValueError as exc:
         raise DataError(f"{cam_txt}: expected 9 numbers") from exc
-    dist = Distortion()
-    fps = 30.0
     meta = root / "meta.json"
-    if meta.is_file():
-        m = json.loads(meta.read_text())
-        cam = m.get("camera", {})
-        dist = Distortion(**{k: float(v) for k, v in cam.get("distortion", {}).items()})
-        fps = float(cam.get("fps", fps))
-        if not np.allclose(np.array(cam.get("K", K)), K, atol=1e-6):
-            raise DataError(f"{cam_txt}: K differs from the camera in {meta}")
-        if (cam.get("width", width), cam.get("height", height)) != (width, height):
-            raise DataError(f"{meta}: camera size {cam.get('width')}x{cam.get('height')} != frames {width}x{height}")
-    return CameraModel(root.name, width, height, K[0, 0], K[1, 1], K[0, 2], K[1, 2], skew=K[0, 1],
-                       distortion=dist, fps=fps)
+    if not meta.is_file():
+        return CameraModel(root.name, width, height, K[0, 0], K[1, 1], K[0, 2], K[1, 2], skew=K[0, 1])
+    m = json.loads(meta.read_text())
+    cam = m.get("camera", {})
+    if not np.allclose(np.array(cam.get("K", K)), K, atol=1e-6):
+        raise DataError(f"{cam_txt}: K differs from the camera in {meta}")
+    if (cam.get("width", width), cam.get("height", height)) != (width, height):
+        raise DataError(f"{meta}: camera size {cam.get('width')}x{cam.get('height')} != frames {width}x{height}")
+    try:
+        return camera_from_meta({"camera": {"preset": root.name, "width": width, "height": height, **cam}})
+    except (KeyError, TypeError, ValueError) as exc:
+        raise DataError(f"{meta}: invalid camera block ({exc})") from exc
 
 
 def load_sequence(root: str | Path) -> SequenceInfo:

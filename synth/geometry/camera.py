@@ -102,6 +102,30 @@ def undistort(
 
 
 @dataclass(frozen=True)
+class ImageCircle:
+    """The lit image circle of a capsule camera: pixels farther than `radius` px from
+    (cx, cy) are black in real frames (and written as 0 in RGB and depth)."""
+
+    cx: float
+    cy: float
+    radius: float
+
+
+def circle_mask(width: int, height: int, circle: ImageCircle | None) -> np.ndarray:
+    """(H, W) bool: True inside `circle` (everywhere if None)."""
+    if circle is None:
+        return np.ones((height, width), dtype=bool)
+    uv = pixel_grid(width, height)
+    return np.hypot(uv[..., 0] - circle.cx, uv[..., 1] - circle.cy) <= circle.radius
+
+
+def pixel_grid(width: int, height: int) -> np.ndarray:
+    """(H, W, 2) pixel-centre coordinates (u, v), OpenCV convention."""
+    u, v = np.meshgrid(np.arange(width, dtype=float), np.arange(height, dtype=float))
+    return np.stack([u, v], axis=-1)
+
+
+@dataclass(frozen=True)
 class CameraModel:
     """A calibrated camera preset: image size, intrinsics, distortion, device facts."""
 
@@ -120,6 +144,9 @@ class CameraModel:
     fov_deg_spec: float | None = None
     depth_of_field_m: tuple[float, float] | None = None
     source: str = ""
+    image_circle: ImageCircle | None = None
+
+    model = "opencv"
 
     @property
     def K(self) -> np.ndarray:  # noqa: N802 - the standard name of the intrinsic matrix
@@ -159,8 +186,23 @@ class CameraModel:
 
     def pixel_grid(self) -> np.ndarray:
         """(H, W, 2) pixel-centre coordinates (u, v)."""
-        u, v = np.meshgrid(np.arange(self.width, dtype=float), np.arange(self.height, dtype=float))
-        return np.stack([u, v], axis=-1)
+        return pixel_grid(self.width, self.height)
+
+    def pixel_rays(self, uv: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Pixels (..., 2) (default: every pixel) -> unit rays (..., 3) and a validity mask."""
+        uv = self.pixel_grid() if uv is None else np.asarray(uv, dtype=float)
+        xy, valid = undistort(self.pixels_to_normalized(uv), self.distortion)
+        rays = np.concatenate([xy, np.ones(xy.shape[:-1] + (1,))], axis=-1)
+        return rays / np.linalg.norm(rays, axis=-1, keepdims=True), valid
+
+    def valid_pixels(self) -> np.ndarray:
+        """(H, W) bool: inside the distortion model's range and the image circle."""
+        _, valid = undistort(self.pixels_to_normalized(self.pixel_grid()), self.distortion)
+        return valid & circle_mask(self.width, self.height, self.image_circle)
+
+    def meta_dict(self) -> dict:
+        """The model's parameters as written into meta.json."""
+        return {"model": self.model, "K": self.K.tolist(), "distortion": self.distortion.as_dict()}
 
 
 @dataclass(frozen=True)
@@ -185,6 +227,9 @@ class DistortionMaps:
     map_x: np.ndarray  # (H, W) render column, -1 where the camera model is invalid
     map_y: np.ndarray  # (H, W) render row, -1 where the camera model is invalid
     valid: np.ndarray  # (H, W) bool
+    # (H, W) float32 factor from the sampled view's z-depth to the camera's z-depth
+    # (None: the render is the camera's own view, factor 1).
+    depth_scale: np.ndarray | None = None
 
 
 def plan_pinhole_render(
@@ -204,6 +249,7 @@ def plan_pinhole_render(
     """
     xy_d = camera.pixels_to_normalized(camera.pixel_grid())
     xy, valid = undistort(xy_d, camera.distortion)
+    valid &= circle_mask(camera.width, camera.height, camera.image_circle)
     if not valid.any():
         raise ValueError(f"camera {camera.name!r}: no pixel inside the distortion model's range")
     # Local magnification of the distortion (largest singular value of its Jacobian).

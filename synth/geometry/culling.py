@@ -17,8 +17,10 @@ def frustum_planes(width: int, height: int, f: float, cx: float, cy: float) -> n
         n = np.cross(a, b)
         planes.append(n / np.linalg.norm(n))
     planes = np.array(planes)
-    # Orient inward: the optical axis is inside.
-    return planes * np.sign(planes @ np.array([0.0, 0.0, 1.0]))[:, None]
+    # Orient inward: the ray through the image centre is inside (for crops that do not
+    # contain the principal point too).
+    centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, 1.0])
+    return planes * np.sign(planes @ centre)[:, None]
 
 
 def spheres_in_frustum(

@@ -38,6 +38,26 @@ def write_rgb_png(path: str | Path, rgb: np.ndarray) -> None:
     atomic_write_bytes(path, encode_rgb_png(rgb))
 
 
+def encode_mask_png(mask: np.ndarray) -> bytes:
+    """(H, W) bool mask -> 8-bit grey PNG bytes (255 = inside, 0 = outside)."""
+    if mask.dtype != np.bool_ or mask.ndim != 2:
+        raise ValueError(f"mask must be (H, W) bool, got {mask.shape} {mask.dtype}")
+    return _png(mask.astype(np.uint8) * 255)
+
+
+def write_mask_png(path: str | Path, mask: np.ndarray) -> None:
+    """(H, W) bool mask -> 8-bit PNG file (255 / 0)."""
+    atomic_write_bytes(path, encode_mask_png(mask))
+
+
+def read_mask_png(path: str | Path) -> np.ndarray:
+    """8-bit mask PNG -> (H, W) bool (pixel >= 128)."""
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None or img.ndim != 2 or img.dtype != np.uint8:
+        raise ValueError(f"{path}: not an 8-bit single-channel mask PNG")
+    return img >= 128
+
+
 def read_rgb_png(path: str | Path) -> np.ndarray:
     """8-bit PNG -> (H, W, 3) uint8 RGB."""
     bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)

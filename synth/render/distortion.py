@@ -19,8 +19,20 @@ def distort_rgb(rgb: np.ndarray, maps: DistortionMaps) -> np.ndarray:
 
 def distort_depth(depth: np.ndarray, maps: DistortionMaps) -> np.ndarray:
     """Resample a pinhole z-depth render (h, w) float32 into the distorted frame (H, W) with
-    nearest-neighbour lookup (never blends across depth edges); 0 where invalid."""
+    nearest-neighbour lookup (never blends across depth edges), converted to the camera's
+    z-depth for cube-face renders; 0 where invalid."""
     out = cv2.remap(depth, maps.map_x, maps.map_y, cv2.INTER_NEAREST,
+                    borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    if maps.depth_scale is not None:
+        out *= maps.depth_scale  # a face's z-depth -> the camera's z-depth
+    out[~maps.valid] = 0
+    return out
+
+
+def distort_labels(labels: np.ndarray, maps: DistortionMaps) -> np.ndarray:
+    """Resample a pinhole label image (h, w) uint8 (e.g. the polyp mask) with
+    nearest-neighbour lookup; 0 where invalid."""
+    out = cv2.remap(labels, maps.map_x, maps.map_y, cv2.INTER_NEAREST,
                     borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     out[~maps.valid] = 0
     return out

@@ -9,15 +9,17 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 
-from synth.geometry.camera import PinholeRender
 from synth.geometry.culling import frustum_planes, spheres_in_frustum
+from synth.geometry.render_plan import PinholeView
 from synth.geometry.transforms import cv_pose_to_gl
+from synth.organs.polyps import SurfaceMesh
 from synth.organs.tube import OrganMesh
 from synth.profiling import StageTimer
 from synth.render.gl_platform import open_context
@@ -58,9 +60,10 @@ def led_positions(n_leds: int, ring_radius_m: float) -> np.ndarray:
 class Renderer(Protocol):
     """Renders undistorted pinhole frames of a fixed scene from camera poses."""
 
-    def render(self, pose_c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(4, 4) OpenCV camera-to-world pose -> RGB (H, W, 3) uint8, z-depth (H, W) float32
-        metres (0 where no surface)."""
+    def render(self, pose_c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(4, 4) OpenCV camera-to-world pose -> the atlas of the plan's views: RGB (H, W, 3)
+        uint8, each view's z-depth (H, W) float32 metres (0 where no surface), surface labels
+        (H, W) uint8 (0 wall, 1 polyp)."""
 
     def close(self) -> None:
         """Release the GL context; calling it twice is harmless."""
@@ -91,7 +94,9 @@ def _offscreen_renderer(width: int, height: int, n_spot_lights: int):
     - renders into one single-sample framebuffer (RGBA8 + 32-bit float depth) instead of
       pyrender's 4x MSAA buffer plus resolve blit: depth is never blended across edges and
       z precision is float32 (anti-aliasing, if wanted, comes from `oversample`);
-    - reads back colour and depth once, linearising depth in float32;
+    - reads back colour (alpha = surface label) and depth once, linearising depth in float32;
+    - keeps one framebuffer of the largest view (`width` x `height`) and renders smaller
+      views into its corner by changing only the viewport;
     - is deterministic: pyrender walks Python sets of lights and textures (ordered by object
       id, which changes from run to run), so LED contributions were summed and textures
       uploaded in a different order each run and llvmpipe's output differed in the last bit.
@@ -146,7 +151,7 @@ def _offscreen_renderer(width: int, height: int, n_spot_lights: int):
                 program.set_uniform(b + "intensity", light.intensity)
 
         def _configure_main_framebuffer(self):
-            dims = (self.viewport_width, self.viewport_height)
+            dims = (width, height)
             if self._main_fb is not None and self._main_fb_dims != dims:
                 self._delete_main_framebuffer()
             if self._main_fb is not None:
@@ -176,7 +181,7 @@ def _offscreen_renderer(width: int, height: int, n_spot_lights: int):
                 return self._read_pixels(scene)
 
         def _read_pixels(self, scene):
-            width, height = self._main_fb_dims
+            width, height = self.viewport_width, self.viewport_height
             GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb)
             GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
             raw = GL.glReadPixels(0, 0, width, height, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT)
@@ -186,13 +191,17 @@ def _offscreen_renderer(width: int, height: int, n_spot_lights: int):
             with np.errstate(divide="ignore"):
                 depth = (2.0 * near * far) / (far + near - (2.0 * ndc - 1.0) * (far - near))
             depth = np.where(ndc < 1.0, depth, 0.0).astype(np.float32)
-            raw = GL.glReadPixels(0, 0, width, height, GL.GL_RGB, GL.GL_UNSIGNED_BYTE)
-            color = np.frombuffer(raw, dtype=np.uint8).reshape(height, width, 3)[::-1]
-            return np.ascontiguousarray(color), depth
+            raw = GL.glReadPixels(0, 0, width, height, GL.GL_RGBA, GL.GL_UNSIGNED_BYTE)
+            rgba = np.frombuffer(raw, dtype=np.uint8).reshape(height, width, 4)[::-1]
+            labels = (rgba[..., 3] > 127).astype(np.uint8)
+            return np.ascontiguousarray(rgba[..., :3]), depth, labels
 
     class EndoscopeOffscreenRenderer(pyrender.OffscreenRenderer):
         def _create(self):
             super()._create()
+            # pyrender reads OSMesa's default framebuffer; we render into our own framebuffer
+            # object on every platform (Mesa supports them), so views can change size freely.
+            self._platform.supports_framebuffers = lambda: True
             self._renderer.delete()
             self._renderer = EndoscopeGLRenderer(self.viewport_width, self.viewport_height)
 
@@ -218,17 +227,20 @@ def chunk_faces(mesh: OrganMesh, chunk_length_m: float) -> list[np.ndarray]:
 
 
 class PyrenderEndoscopeRenderer:
-    """pyrender implementation of `Renderer` for one organ mesh and texture.
+    """pyrender implementation of `Renderer` for one organ mesh and texture, and optional
+    extra surfaces (polyps, label 1 in the label image).
 
-    The organ is split into chunks along its length; each frame draws only the chunks whose
-    bounding spheres meet the view frustum (lossless: culled geometry is outside the view).
+    The organ is split into chunks along its length; each view of each frame draws only the
+    chunks whose bounding spheres meet its frustum (lossless: culled geometry is outside
+    the view). The LEDs ride on the capsule, so the views of a cube-map plan all see the
+    same lighting.
     """
 
     def __init__(
         self,
         mesh: OrganMesh,
         texture: MucosaTexture,
-        pinhole: PinholeRender,
+        views: Sequence[PinholeView],
         lighting: LightingParams,
         n_leds: int,
         platform: str = "egl",
@@ -236,12 +248,14 @@ class PyrenderEndoscopeRenderer:
         zfar: float = 2.0,
         chunk_length_m: float = 0.04,
         timer: StageTimer | None = None,
+        extra_surfaces: Sequence[SurfaceMesh] = (),
+        extra_tint: tuple[float, float, float] = (1.0, 1.0, 1.0),
     ) -> None:
-        self.pinhole = pinhole
+        self.views = tuple(views)
         self.timer = timer if timer is not None else StageTimer()
-        self._offscreen = open_context(
-            platform, lambda: _offscreen_renderer(pinhole.width, pinhole.height, n_leds)
-        )
+        max_w = max(v.pinhole.width for v in self.views)
+        max_h = max(v.pinhole.height for v in self.views)
+        self._offscreen = open_context(platform, lambda: _offscreen_renderer(max_w, max_h, n_leds))
         import pyrender
 
         sampler = pyrender.Sampler(
@@ -252,40 +266,44 @@ class PyrenderEndoscopeRenderer:
         )
         albedo = pyrender.Texture(source=texture.rgba, source_channels="RGBA", sampler=sampler)
         material = pyrender.MetallicRoughnessMaterial(
-            baseColorTexture=albedo,
-            metallicFactor=0.0,
-            roughnessFactor=texture.roughness,
+            baseColorTexture=albedo, metallicFactor=0.0, roughnessFactor=texture.roughness,
             baseColorFactor=[1.0, 1.0, 1.0, 1.0],
         )
         light_cfg = lighting
-        self.scene = pyrender.Scene(
-            bg_color=[0.0, 0.0, 0.0, 1.0], ambient_light=[light_cfg.ambient] * 3
-        )
+        self.scene = pyrender.Scene(bg_color=[0.0, 0.0, 0.0, 0.0], ambient_light=[light_cfg.ambient] * 3)
+        parts = [(mesh.vertices, mesh.normals, mesh.uv, mesh.faces[f], material)
+                 for f in chunk_faces(mesh, chunk_length_m)]
+        if extra_surfaces:
+            label_material = pyrender.MetallicRoughnessMaterial(
+                baseColorTexture=albedo, metallicFactor=0.0, roughnessFactor=texture.roughness,
+                baseColorFactor=[*extra_tint, 1.0], emissiveFactor=[1.0, 0.0, 0.0], doubleSided=True,
+            )
+            parts += [(s.vertices, s.normals, s.uv, s.faces, label_material) for s in extra_surfaces]
         self._chunks, centres, radii = [], [], []
-        for k, faces in enumerate(chunk_faces(mesh, chunk_length_m)):
-            used, local_faces = np.unique(mesh.faces[faces], return_inverse=True)
+        for k, (verts, norms, uvs, faces, mat) in enumerate(parts):
+            used, local_faces = np.unique(faces, return_inverse=True)
             primitive = pyrender.Primitive(
-                positions=mesh.vertices[used],
-                normals=mesh.normals[used],
-                texcoord_0=mesh.uv[used],
-                indices=local_faces.reshape(-1, 3).astype(np.int32),
-                material=material,
+                positions=verts[used], normals=norms[used], texcoord_0=uvs[used],
+                indices=local_faces.reshape(-1, 3).astype(np.int32), material=mat,
             )
             chunk = pyrender.Mesh([primitive], name=f"chunk{k:04d}")
             self._chunks.append(self.scene.add(chunk, name=chunk.name))
-            pts = mesh.vertices[used].astype(np.float64)
+            pts = verts[used].astype(np.float64)
             centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
             centres.append(centre)
             radii.append(np.linalg.norm(pts - centre, axis=1).max())
         self._chunk_centres, self._chunk_radii = np.array(centres), np.array(radii)
-        self._planes = frustum_planes(pinhole.width, pinhole.height, pinhole.f, pinhole.cx, pinhole.cy)
         self._znear, self._zfar = znear, zfar
-        # pyrender's pixel grid has pixel centres at +0.5; ours (OpenCV) at integers.
-        camera = pyrender.IntrinsicsCamera(
-            fx=pinhole.f, fy=pinhole.f, cx=pinhole.cx + 0.5, cy=pinhole.cy + 0.5,
-            znear=znear, zfar=zfar,
-        )
-        self._camera_node = self.scene.add(camera, pose=np.eye(4))
+        self._planes, self._camera_nodes = [], []
+        for view in self.views:
+            pin = view.pinhole
+            self._planes.append(frustum_planes(pin.width, pin.height, pin.f, pin.cx, pin.cy))
+            # pyrender's pixel grid has pixel centres at +0.5; ours (OpenCV) at integers.
+            camera = pyrender.IntrinsicsCamera(fx=pin.f, fy=pin.f, cx=pin.cx + 0.5, cy=pin.cy + 0.5,
+                                               znear=znear, zfar=zfar)
+            self._camera_nodes.append(self.scene.add(camera, pose=np.eye(4), name=f"view_{view.name}"))
+        self._capsule_node = pyrender.Node(name="capsule", matrix=np.eye(4))
+        self.scene.add_node(self._capsule_node)
         outer = math.radians(light_cfg.cone_half_angle_deg)
         inner = max(outer - math.radians(light_cfg.cone_softness_deg), 0.0)
         led_nodes = []
@@ -295,8 +313,8 @@ class PyrenderEndoscopeRenderer:
                 innerConeAngle=inner, outerConeAngle=outer,
             )
             local = np.eye(4)
-            local[:3, 3] = pos_cv * np.array([1.0, -1.0, -1.0])  # OpenCV -> camera node (GL)
-            led_nodes.append(self.scene.add(led, pose=local, parent_node=self._camera_node))
+            local[:3, 3] = pos_cv * np.array([1.0, -1.0, -1.0])  # OpenCV -> GL capsule frame
+            led_nodes.append(self.scene.add(led, pose=local, parent_node=self._capsule_node))
         defines = {
             "N_LEDS": str(n_leds),
             "LED_LOBE_EXPR": _lobe_expression(light_cfg.exponent),
@@ -313,27 +331,47 @@ class PyrenderEndoscopeRenderer:
         gl_renderer.timer = self.timer
         self._flags = pyrender.RenderFlags.NONE
 
-    def visible_chunks(self, pose_c2w: np.ndarray) -> np.ndarray:
-        """Mask of the chunks that may be visible from `pose_c2w`."""
-        return spheres_in_frustum(self._chunk_centres, self._chunk_radii, pose_c2w,
-                                  self._planes, self._znear, self._zfar)
+    def visible_chunks(self, pose_c2w: np.ndarray, view: int = 0) -> np.ndarray:
+        """Mask of the chunks that may be visible in view `view` from `pose_c2w`."""
+        return spheres_in_frustum(self._chunk_centres, self._chunk_radii, self.views[view].pose(pose_c2w),
+                                  self._planes[view], self._znear, self._zfar)
 
-    def render(self, pose_c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _render_view(self, pose_c2w: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        view = self.views[k]
         with self.timer("scene_update"):
-            self.scene.set_pose(self._camera_node, cv_pose_to_gl(pose_c2w))
-            visible = self.visible_chunks(pose_c2w)
+            self.scene.main_camera_node = self._camera_nodes[k]
+            self.scene.set_pose(self._camera_nodes[k], cv_pose_to_gl(view.pose(pose_c2w)))
+            visible = self.visible_chunks(pose_c2w, k)
             for node, vis in zip(self._chunks, visible, strict=True):
                 node.mesh.is_visible = bool(vis)
             dist = np.linalg.norm(self._chunk_centres - pose_c2w[:3, 3], axis=1)
             order = np.lexsort((np.arange(len(dist)), dist))
-            self._offscreen._renderer.draw_order = [self._chunks[k] for k in order if visible[k]]
-        self._offscreen._renderer.frame_id += 1
+            self._offscreen._renderer.draw_order = [self._chunks[j] for j in order if visible[j]]
+            self._offscreen.viewport_width = view.pinhole.width
+            self._offscreen.viewport_height = view.pinhole.height
         readback_before = self.timer.seconds["readback"]
         start = time.perf_counter()
-        color, depth = self._offscreen.render(self.scene, flags=self._flags)
+        out = self._offscreen.render(self.scene, flags=self._flags)
         elapsed = time.perf_counter() - start
         self.timer.add("gl_draw", elapsed - (self.timer.seconds["readback"] - readback_before))
-        return color, depth
+        return out
+
+    def render(self, pose_c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        self.scene.set_pose(self._capsule_node, cv_pose_to_gl(pose_c2w))
+        self._offscreen._renderer.frame_id += 1  # lights are re-bound once per frame
+        if len(self.views) == 1:
+            return self._render_view(pose_c2w, 0)
+        width = max(v.pinhole.width for v in self.views)
+        height = sum(v.pinhole.height for v in self.views)
+        color = np.zeros((height, width, 3), np.uint8)
+        depth = np.zeros((height, width), np.float32)
+        labels = np.zeros((height, width), np.uint8)
+        for k, view in enumerate(self.views):
+            c, d, lab = self._render_view(pose_c2w, k)
+            rows = slice(view.row_offset, view.row_offset + view.pinhole.height)
+            cols = slice(0, view.pinhole.width)
+            color[rows, cols], depth[rows, cols], labels[rows, cols] = c, d, lab
+        return color, depth, labels
 
     def close(self) -> None:
         if self._offscreen is not None:

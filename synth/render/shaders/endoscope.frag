@@ -97,5 +97,6 @@ void main()
     vec3 color = ambient_light * albedo + radiance * (albedo * diffuse + SPECULAR * PI * specular);
     color = max(EXPOSURE * color - vec3(BLACK_LEVEL), 0.0) / (1.0 - BLACK_LEVEL);
     color = vec3(1.0) - exp(-color);  // soft shoulder: highlights saturate smoothly
-    frag_color = vec4(linear_to_srgb(clamp(color, 0.0, 1.0)), 1.0);
+    // Alpha carries the surface label (0 wall, 1 polyp) from the material's emissive factor.
+    frag_color = vec4(linear_to_srgb(clamp(color, 0.0, 1.0)), material.emissive_factor.r);
 }
