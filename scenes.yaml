@@ -93,3 +93,16 @@ polyps:
   end_margin_m: 0.08
   max_protrusion_fraction: 0.5
   tint: [1.0, 0.82, 0.8]
+randomize:
+  enabled: false
+  texture_families: []
+  color_jitter: 0.08
+  vessel_density_scale: [0.5, 1.6]
+  bump_scale: [0.6, 1.5]
+  roughness_scale: [0.7, 1.5]
+  led_intensity_scale: [0.6, 1.6]
+  exposure_scale: [0.75, 1.35]
+  led_counts: []
+  intrinsics_jitter: 0.02
+  principal_point_jitter_px: 3.0
+  effect_strength: [0.5, 1.5]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 
 from synth.config import ORGANS, ConfigError, load_config, parse_assignment
@@ -30,6 +31,12 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override any scenes.yaml key, e.g. --set trajectory.clearance_m=0.005")
     r.add_argument("--workers", type=int, help="parallel render processes (default: one per CPU core)")
+    r.add_argument("--sequences", type=int, default=1, metavar="K",
+                   help="render K sequences with seeds SEED..SEED+K-1 (with randomize.enabled: K different domains)")
+    r.add_argument("--polyps", type=int, metavar="N",
+                   help="number of polyps (writes Masks/; same as --set polyps.count=N)")
+    r.add_argument("--randomize", action="store_true",
+                   help="domain randomization on (same as --set randomize.enabled=true)")
     r.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     return parser
 
@@ -41,12 +48,25 @@ def main(argv: list[str] | None = None) -> int:
         overrides = [parse_assignment(a) for a in args.set]
         flags = {k: getattr(args, k) for k in ("organ", "camera", "frames", "seed", "out", "name", "gl")}
         overrides.append({k: v for k, v in flags.items() if v is not None})
+        if args.polyps is not None:
+            overrides.append({"polyps": {"count": args.polyps}})
+        if args.randomize:
+            overrides.append({"randomize": {"enabled": True}})
         cfg = load_config(args.config, overrides)
-        from synth.pipeline import render_sequence
+        from synth.pipeline import prepare_sequence_dir, render_sequence
 
-        root = render_sequence(cfg, overwrite=args.overwrite, resume=args.resume,
-                               export_mesh=args.export_mesh, progress=not args.no_progress,
-                               workers=args.workers)
+        if args.sequences < 1:
+            raise ConfigError(f"--sequences must be a positive integer, got {args.sequences}")
+        if args.sequences > 1 and args.export_mesh:
+            raise ConfigError("--export-mesh writes one mesh; use it with --sequences 1")
+        cfgs = [dataclasses.replace(cfg, seed=cfg.seed + k,
+                                    name=f"{cfg.name}_{k:03d}" if cfg.name and args.sequences > 1 else cfg.name)
+                for k in range(args.sequences)]
+        for c in cfgs:  # every target checked before anything is written
+            prepare_sequence_dir(c, args.overwrite, args.resume)
+        roots = [render_sequence(c, overwrite=args.overwrite, resume=args.resume,
+                                 export_mesh=args.export_mesh, progress=not args.no_progress,
+                                 workers=args.workers) for c in cfgs]
     except ConfigError as exc:
         print(f"synth: error: {exc}", file=sys.stderr)
         return 2
@@ -56,7 +76,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("synth: interrupted; rerun with --resume to finish", file=sys.stderr)
         return 130
-    print(root)
+    for root in roots:
+        print(root)
     return 0
 
 

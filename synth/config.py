@@ -17,6 +17,7 @@ import yaml
 
 from synth.organs.colon import ColonParams
 from synth.organs.polyps import PolypParams
+from synth.randomize import RandomizeParams
 from synth.render.gl_platform import PLATFORMS
 from synth.render.renderer import LightingParams
 from synth.resources import camera_names, default_scenes_path
@@ -68,6 +69,7 @@ class RenderConfig:
     trajectory: TrajectoryParams = field(default_factory=TrajectoryParams)
     render: RenderQuality = field(default_factory=RenderQuality)
     output: OutputParams = field(default_factory=OutputParams)
+    randomize: RandomizeParams = field(default_factory=RandomizeParams)
 
     @property
     def sequence_name(self) -> str:
@@ -104,6 +106,8 @@ def _type_name(tp: Any) -> str:
         return " or ".join(_type_name(a) for a in typing.get_args(tp))
     if origin is tuple:
         args = typing.get_args(tp)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"a list of {_type_name(args[0]).split(' ', 1)[-1]}s"
         return f"a list of {len(args)} numbers"
     return {int: "an integer", float: "a number", str: "a string", bool: "true/false",
             type(None): "null"}.get(tp, str(tp))
@@ -135,6 +139,8 @@ def _coerce(key: str, value: Any, tp: Any) -> Any:
             return value
     elif origin is tuple:
         args = typing.get_args(tp)
+        if len(args) == 2 and args[1] is Ellipsis and isinstance(value, (list, tuple)):
+            return tuple(_coerce(f"{key}[{i}]", v, args[0]) for i, v in enumerate(value))
         if isinstance(value, (list, tuple)) and len(value) == len(args):
             return tuple(_coerce(f"{key}[{i}]", v, a) for i, (v, a) in enumerate(zip(value, args, strict=True)))
     raise ConfigError(f"{key!r} must be {_type_name(tp)}, got {value!r}")

@@ -24,6 +24,7 @@ from synth.io.poses import write_tum, write_vrcaps_csv
 from synth.organs.colon import Colon, build_colon
 from synth.organs.polyps import Polyp, clear_radius_with_polyps, merge_surfaces, sample_polyps
 from synth.profiling import StageTimer
+from synth.randomize import randomize_camera, randomize_lighting, randomize_texture, sample_randomization
 from synth.render.distortion import distort_depth, distort_labels, distort_rgb
 from synth.render.renderer import PyrenderEndoscopeRenderer, Renderer
 from synth.resources import Rig, load_camera, load_rig
@@ -50,6 +51,12 @@ class Scene:
     offset: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(4))
     rig: Rig | None = None
     back: Scene | None = None  # the rig's second (backward-looking) stream
+    randomization: dict = dataclasses.field(default_factory=dict)  # the sampled values ({}: off)
+
+    @property
+    def lighting(self):
+        """The lighting after domain randomization."""
+        return randomize_lighting(self.config.lighting, self.randomization)
 
     @property
     def clear_radius(self) -> np.ndarray:
@@ -67,27 +74,30 @@ class Scene:
 
 
 def _streams(seed: int) -> list[np.random.SeedSequence]:
-    """Independent seed streams for the organ, the texture, the trajectory and the polyps
-    (the first three as in format version 1, so earlier sequences reproduce)."""
-    return np.random.SeedSequence(seed).spawn(4)
+    """Independent seed streams for the organ, the texture, the trajectory, the polyps and
+    the domain randomization (the first three as in format version 1, so earlier sequences
+    reproduce)."""
+    return np.random.SeedSequence(seed).spawn(5)
 
 
 def build_scene(cfg: RenderConfig) -> Scene:
     """Organ, texture, trajectory and polyps each draw from their own stream of the seed."""
-    organ_seq, texture_seq, traj_seq, polyp_seq = _streams(cfg.seed)
-    camera = load_camera(cfg.camera)
+    organ_seq, texture_seq, traj_seq, polyp_seq, random_seq = _streams(cfg.seed)
+    randomization = sample_randomization(cfg.randomize, np.random.default_rng(random_seq))
+    camera = randomize_camera(load_camera(cfg.camera), randomization)
     organ = build_colon(cfg.colon, np.random.default_rng(organ_seq))
     polyps = tuple(sample_polyps(organ.mesh, organ.radius, cfg.polyps, np.random.default_rng(polyp_seq)))
-    texture = make_mucosa(cfg.texture, np.random.default_rng(texture_seq))
+    texture = make_mucosa(randomize_texture(cfg.texture, randomization), np.random.default_rng(texture_seq))
     plan = plan_render(camera, oversample=cfg.render.oversample, density_quantile=cfg.render.density_quantile)
     rig = load_rig(cfg.camera)
     offset = rig.front_offset if rig else np.eye(4)
-    scene = Scene(cfg, camera, organ, polyps, texture, None, plan, offset, rig)  # type: ignore[arg-type]
+    scene = Scene(cfg, camera, organ, polyps, texture, None, plan, offset, rig,  # type: ignore[arg-type]
+                  randomization=randomization)
     capsule = _sample_capsule_trajectory(scene, cfg.frames, camera.fps)
     scene = dataclasses.replace(scene, trajectory=Trajectory(capsule.times, capsule.poses @ offset))
     if rig is None:
         return scene
-    back_camera = load_camera(rig.back_camera)
+    back_camera = randomize_camera(load_camera(rig.back_camera), randomization)
     back_plan = plan_render(back_camera, oversample=cfg.render.oversample,
                             density_quantile=cfg.render.density_quantile)
     back = dataclasses.replace(scene, camera=back_camera, plan=back_plan, offset=rig.back_offset,
@@ -119,7 +129,7 @@ def _trajectory_at_rate(scene: Scene, rate_hz: float) -> Trajectory | None:
 def make_renderer(scene: Scene, timer: StageTimer | None = None) -> Renderer:
     cfg = scene.config
     return PyrenderEndoscopeRenderer(
-        scene.organ.mesh, scene.texture, scene.plan.views, cfg.lighting, scene.camera.leds,
+        scene.organ.mesh, scene.texture, scene.plan.views, scene.lighting, scene.camera.leds,
         platform=cfg.gl, znear=cfg.render.znear_m, zfar=cfg.render.zfar_m,
         chunk_length_m=cfg.render.chunk_length_m, timer=timer,
         extra_surfaces=[p.mesh for p in scene.polyps], extra_tint=cfg.polyps.tint,
@@ -221,6 +231,7 @@ def build_meta(scene: Scene, layout: SequenceLayout, status: str, gl: dict[str, 
             "back_stream": "BackCamera/" if scene.back is not None else None,
             "synchronized": "frame i of both streams is taken at the same time i / fps",
         },
+        "randomization": scene.randomization or None,
         "config": _config_key(cfg.to_dict()),
         "versions": _versions(),
     }
