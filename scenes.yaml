@@ -81,6 +81,8 @@ render:
 output:
   depth_png_unit_m: 1.0e-05
   write_exr: true
+  write_normals: false
+  write_flow: false
 polyps:
   count: 0
   pedunculated_fraction: 0.3
@@ -106,3 +108,24 @@ randomize:
   intrinsics_jitter: 0.02
   principal_point_jitter_px: 3.0
   effect_strength: [0.5, 1.5]
+# Lens and sensor effects on RGB only (depth, masks, normals, flow stay exact), applied in this
+# order: vignetting, defocus, motion blur, chromatic aberration, noise, exposure (auto-exposure +
+# LED flicker), specular saturation, compression. All off by default; `synth render --effects
+# realistic` switches on the preset in synth/effects/params.py (REALISTIC).
+effects:
+  vignetting: {enabled: false, corner_factor: 0.6}
+  defocus: {enabled: false, coc_at_limits_px: 2.0, max_sigma_px: 5.0, layers: 6}
+  motion_blur: {enabled: false, exposure_fraction: 0.1, samples: 9, max_length_px: 40.0}
+  chromatic_aberration: {enabled: false, k: 0.004}
+  noise: {enabled: false, gain: 0.0003, read_std: 0.004}
+  exposure:
+    enabled: false
+    ae_strength: 0.7
+    target_mean: 0.12
+    min_gain: 0.25
+    max_gain: 4.0
+    flicker_amplitude: 0.05
+    flicker_frequencies_hz: [0.23, 0.71, 1.9]
+    flicker_jitter: 0.02
+  specular: {enabled: false, threshold: 0.9, softness: 0.1, halo_sigma_px: 2.0, halo_strength: 0.3}
+  compression: {enabled: false, quality: 85}

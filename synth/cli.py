@@ -37,13 +37,27 @@ def _parser() -> argparse.ArgumentParser:
                    help="number of polyps (writes Masks/; same as --set polyps.count=N)")
     r.add_argument("--randomize", action="store_true",
                    help="domain randomization on (same as --set randomize.enabled=true)")
+    r.add_argument("--effects", choices=EFFECT_PRESETS,
+                   help="lens and sensor effects preset (realistic: all on; none: all off)")
     r.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    from synth.augment import add_augment_arguments
+    from synth.preview import add_preview_arguments
+    from synth.video import add_video_arguments
+
+    add_augment_arguments(sub.add_parser(
+        "augment", help="new sequence from an existing one with the dataset's augmentations",
+        description="Apply EndoSLAM-style augmentations to sequence SEQ and write a new sequence "
+                    "(intrinsics, poses and meta.json updated consistently)."))
+    add_preview_arguments(sub.add_parser("preview", help="PNG: organ mesh, trajectory, frustums and a contact sheet"))
+    add_video_arguments(sub.add_parser("video", help="MP4 of the frames beside their depth"))
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
+    if args.command in ("preview", "video", "augment"):
+        return _run_tool(args)
     try:
         overrides = [parse_assignment(a) for a in args.set]
         flags = {k: getattr(args, k) for k in ("organ", "camera", "frames", "seed", "out", "name", "gl")}
@@ -52,6 +66,8 @@ def main(argv: list[str] | None = None) -> int:
             overrides.append({"polyps": {"count": args.polyps}})
         if args.randomize:
             overrides.append({"randomize": {"enabled": True}})
+        if args.effects is not None:
+            overrides.append({"effects": _effects_preset(args.effects)})
         cfg = load_config(args.config, overrides)
         from synth.pipeline import prepare_sequence_dir, render_sequence
 
@@ -78,6 +94,34 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     for root in roots:
         print(root)
+    return 0
+
+
+EFFECT_PRESETS = ("realistic", "none")
+
+
+def _effects_preset(name: str) -> dict:
+    from synth.effects.params import REALISTIC
+
+    if name == "realistic":
+        return REALISTIC
+    return {k: {"enabled": False} for k in REALISTIC}
+
+
+def _run_tool(args: argparse.Namespace) -> int:
+    from synth.augment import run_augment
+    from synth.preview import run_preview
+    from synth.video import run_video
+
+    try:
+        out = {"preview": run_preview, "video": run_video, "augment": run_augment}[args.command](args)
+    except ConfigError as exc:
+        print(f"synth: error: {exc}", file=sys.stderr)
+        return 2
+    except GLPlatformError as exc:
+        print(f"synth: error: {exc}", file=sys.stderr)
+        return 3
+    print(out)
     return 0
 
 

@@ -15,6 +15,7 @@ from typing import Any
 
 import yaml
 
+from synth.effects.params import EffectsParams
 from synth.organs.colon import ColonParams
 from synth.organs.polyps import PolypParams
 from synth.randomize import RandomizeParams
@@ -49,6 +50,8 @@ class OutputParams:
 
     depth_png_unit_m: float = 1.0e-5
     write_exr: bool = True
+    write_normals: bool = False  # Normals/normal_NNNNNN.png (16-bit, from the depth map)
+    write_flow: bool = False  # Flow/flow_NNNNNN.png (KITTI 16-bit, frame i -> i + 1)
 
 
 @dataclass(frozen=True)
@@ -69,6 +72,7 @@ class RenderConfig:
     trajectory: TrajectoryParams = field(default_factory=TrajectoryParams)
     render: RenderQuality = field(default_factory=RenderQuality)
     output: OutputParams = field(default_factory=OutputParams)
+    effects: EffectsParams = field(default_factory=EffectsParams)
     randomize: RandomizeParams = field(default_factory=RandomizeParams)
 
     @property

@@ -16,15 +16,25 @@ from tqdm import tqdm
 
 from synth import __version__
 from synth.config import ConfigError, RenderConfig, config_from_dict
+from synth.effects import EffectContext, apply_effects
 from synth.geometry.render_plan import RenderPlan, plan_render
+from synth.geometry.transforms import invert_pose
+from synth.ground_truth import forward_flow, normals_from_depth
 from synth.io.atomic import TMP_PREFIX, atomic_write_bytes
 from synth.io.camera_files import read_meta_json, write_cam_txt, write_meta_json
+from synth.io.gt_files import FLOW_PNG_ENCODING, NORMALS_PNG_ENCODING, encode_flow_png, encode_normals_png
 from synth.io.images import encode_depth_exr, encode_depth_png16, encode_mask_png, encode_rgb_png
 from synth.io.poses import write_tum, write_vrcaps_csv
 from synth.organs.colon import Colon, build_colon
 from synth.organs.polyps import Polyp, clear_radius_with_polyps, merge_surfaces, sample_polyps
 from synth.profiling import StageTimer
-from synth.randomize import randomize_camera, randomize_lighting, randomize_texture, sample_randomization
+from synth.randomize import (
+    randomize_camera,
+    randomize_effects,
+    randomize_lighting,
+    randomize_texture,
+    sample_randomization,
+)
 from synth.render.distortion import distort_depth, distort_labels, distort_rgb
 from synth.render.renderer import PyrenderEndoscopeRenderer, Renderer
 from synth.resources import Rig, load_camera, load_rig
@@ -34,6 +44,8 @@ from synth.trajectory import Trajectory, min_wall_distance, motion_statistics, s
 
 MESH_FORMATS = (".ply", ".obj")
 BACK_STREAM_DIR = "BackCamera"
+EFFECT_SEED_STREAM_OFFSET = 1_000_003  # effect noise of the rig's back stream
+FLOW_MAX_PX = 511.0  # range of the KITTI flow encoding
 
 
 @dataclass(frozen=True)
@@ -52,6 +64,11 @@ class Scene:
     rig: Rig | None = None
     back: Scene | None = None  # the rig's second (backward-looking) stream
     randomization: dict = dataclasses.field(default_factory=dict)  # the sampled values ({}: off)
+
+    @property
+    def effects(self):
+        """The lens and sensor effects after domain randomization."""
+        return randomize_effects(self.config.effects, self.randomization)
 
     @property
     def lighting(self):
@@ -205,11 +222,16 @@ def build_meta(scene: Scene, layout: SequenceLayout, status: str, gl: dict[str, 
                           "scaramuzza) applied to RGB (bilinear) and depth (nearest) with the same map; "
                           "pixels outside the model's valid range or the image circle are 0 in RGB and depth",
             "masks": "Masks/mask_NNNNNN.png: 8-bit, 255 = polyp, 0 = wall or no surface (only with polyps)",
+            "normals": "Normals/normal_NNNNNN.png (output.write_normals): see normals_png",
+            "flow": "Flow/flow_NNNNNN.png (output.write_flow): forward flow frame i -> i + 1 from depth and "
+                    "poses (no occlusion test; last frame has none); see flow_png",
             "pose_rows": "row i of the pose files is frame i (time = i / fps)",
         },
         "depth_png": {"dtype": "uint16", "unit_m": unit, "max_m": 65535 * unit,
                       "saturated": 65535, "no_surface": 0},
         "depth_exr": {"channel": "Z", "dtype": "float32", "unit": "m"} if cfg.output.write_exr else None,
+        "normals_png": NORMALS_PNG_ENCODING if cfg.output.write_normals else None,
+        "flow_png": FLOW_PNG_ENCODING if cfg.output.write_flow else None,
         "render": {
             "views": [{"name": v.name, "rotation_camera_from_view": v.rotation.tolist(),
                        "width": v.pinhole.width, "height": v.pinhole.height,
@@ -276,14 +298,45 @@ def prepare_sequence_dir(cfg: RenderConfig, overwrite: bool, resume: bool) -> Se
     return layout
 
 
-def _frame_blobs(scene: Scene, rgb: np.ndarray, depth: np.ndarray, labels: np.ndarray) -> list[tuple[str, bytes]]:
+def _frame_blobs(scene: Scene, i: int, rgb: np.ndarray, depth: np.ndarray, labels: np.ndarray | None
+                 ) -> list[tuple[str, bytes]]:
     out = scene.config.output
     blobs = [("depth_png", encode_depth_png16(depth, out.depth_png_unit_m)), ("rgb", encode_rgb_png(rgb))]
     if out.write_exr:
         blobs.insert(0, ("depth_exr", encode_depth_exr(depth)))
     if scene.polyps:
         blobs.insert(0, ("mask", encode_mask_png(labels > 0)))
+    if out.write_normals:
+        normals, valid = normals_from_depth(depth, scene.camera)
+        blobs.insert(0, ("normals", encode_normals_png(normals, valid)))
+    if out.write_flow and i + 1 < len(scene.trajectory.poses):
+        poses = scene.trajectory.poses
+        flow, valid = forward_flow(depth, poses[i], poses[i + 1], scene.camera)
+        valid &= np.abs(flow).max(axis=-1) < FLOW_MAX_PX
+        blobs.insert(0, ("flow", encode_flow_png(np.where(valid[..., None], flow, 0.0).astype(np.float32), valid)))
     return blobs
+
+
+def _effect_context(scene: Scene, i: int, depth: np.ndarray) -> EffectContext:
+    """Per-frame inputs of the lens and sensor effects (stateless: any frame alone)."""
+    poses, times = scene.trajectory.poses, scene.trajectory.times
+    stream = 1 if scene.rig is not None and scene.back is None else 0  # the rig's back stream
+    return EffectContext(
+        frame_index=i, time_s=float(times[i]), seed=scene.config.seed + stream * EFFECT_SEED_STREAM_OFFSET,
+        depth=depth, camera=scene.camera,
+        T_prev_from_cur=invert_pose(poses[i - 1]) @ poses[i] if i > 0 else None,
+        mask=scene.plan.maps.valid, depth_of_field_m=scene.camera.depth_of_field_m,
+    )
+
+
+def _expected_files(scene: Scene, layout: SequenceLayout, i: int) -> list[Path]:
+    out = scene.config.output
+    files = layout.frame_files(i, out.write_exr, bool(scene.polyps))
+    if out.write_normals:
+        files.append(layout.normals(i))
+    if out.write_flow and i + 1 < scene.config.frames:
+        files.append(layout.flow(i))
+    return files
 
 
 def render_frames(
@@ -298,16 +351,21 @@ def render_frames(
     (`renderer`, or a new one that is closed at the end)."""
     own = renderer is None
     renderer = renderer or make_renderer(scene, timer)
-    paths = {"rgb": layout.rgb, "depth_png": layout.depth_png, "depth_exr": layout.depth_exr, "mask": layout.mask}
+    paths = {"rgb": layout.rgb, "depth_png": layout.depth_png, "depth_exr": layout.depth_exr, "mask": layout.mask,
+             "normals": layout.normals, "flow": layout.flow}
     maps = scene.plan.maps
+    effects = scene.effects
     try:
         for i in indices:
             atlas_rgb, atlas_depth, atlas_labels = renderer.render(scene.trajectory.poses[i])
             with timer("distortion"):
                 rgb, depth = distort_rgb(atlas_rgb, maps), distort_depth(atlas_depth, maps)
                 labels = distort_labels(atlas_labels, maps) if scene.polyps else None
+            if effects.enabled:
+                with timer("effects"):
+                    rgb = apply_effects(rgb, _effect_context(scene, i, depth), effects)
             with timer("encoding"):
-                blobs = _frame_blobs(scene, rgb, depth, labels)
+                blobs = _frame_blobs(scene, i, rgb, depth, labels)
             with timer("disk"):
                 for kind, data in blobs:
                     atomic_write_bytes(paths[kind](i), data)
@@ -386,6 +444,10 @@ def render_sequence(
     timer = timer if timer is not None else StageTimer()
     with timer("setup"):
         scene = build_scene(cfg)
+        for s in (scene, scene.back):
+            if s is not None and cfg.effects.defocus.enabled and s.camera.depth_of_field_m is None:
+                raise ConfigError(f"effects.defocus needs the camera's depth of field; preset {s.camera.name!r} "
+                                  "has none (depth_of_field_m: null): disable effects.defocus")
         # Starting GL here checks the platform before anything is written.
         renderer = make_renderer(scene, timer)
         gl = _gl_info()
@@ -419,7 +481,10 @@ def _write_sequence(cfg: RenderConfig, scene: Scene, layout: SequenceLayout, ove
 
 def _write_stream(cfg: RenderConfig, scene: Scene, layout: SequenceLayout, gl: dict, workers: int,
                   progress: bool, timer: StageTimer, renderer: Renderer | None) -> None:
-    for d in (layout.frames_dir, layout.depth_dir, layout.poses_dir) + ((layout.masks_dir,) if scene.polyps else ()):
+    out = cfg.output
+    extra = [d for d, on in ((layout.masks_dir, bool(scene.polyps)), (layout.normals_dir, out.write_normals),
+                             (layout.flow_dir, out.write_flow)) if on]
+    for d in (layout.frames_dir, layout.depth_dir, layout.poses_dir, *extra):
         d.mkdir(parents=True, exist_ok=True)
     write_cam_txt(layout.cam_txt, scene.camera.K)
     write_vrcaps_csv(layout.poses_csv, scene.trajectory.times, scene.trajectory.poses)
@@ -428,9 +493,7 @@ def _write_stream(cfg: RenderConfig, scene: Scene, layout: SequenceLayout, gl: d
     if meta["min_wall_distance_m"] < 0.5 * cfg.trajectory.clearance_m:
         raise RuntimeError(f"trajectory comes {meta['min_wall_distance_m']:.4f} m from the wall")
     write_meta_json(layout.meta, meta)
-    with_exr = cfg.output.write_exr
-    todo = [i for i in range(cfg.frames)
-            if not all(p.is_file() for p in layout.frame_files(i, with_exr, bool(scene.polyps)))]
+    todo = [i for i in range(cfg.frames) if not all(p.is_file() for p in _expected_files(scene, layout, i))]
     desc = cfg.sequence_name + ("/" + BACK_STREAM_DIR if scene.back is None and scene.rig else "")
     bar = tqdm(total=cfg.frames, initial=cfg.frames - len(todo), unit="frame",
                desc=desc, disable=not progress, dynamic_ncols=True)

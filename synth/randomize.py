@@ -111,3 +111,25 @@ def randomize_camera(camera, sample: dict[str, Any]):
         changes["image_circle"] = dataclasses.replace(camera.image_circle, cx=camera.image_circle.cx + du,
                                                       cy=camera.image_circle.cy + dv)
     return dataclasses.replace(camera, **changes)
+
+
+def randomize_effects(effects, sample: dict[str, Any]):
+    """EffectsParams with the strengths of the enabled effects multiplied by the sampled
+    `effect_strength` (vignetting depth, defocus blur, motion-blur shutter, chromatic
+    aberration, noise, flicker)."""
+    if not sample:
+        return effects
+    s = sample["effect_strength"]
+    rep = dataclasses.replace
+    return rep(
+        effects,
+        vignetting=rep(effects.vignetting, corner_factor=float(np.clip(1.0 - (1.0 - effects.vignetting.corner_factor)
+                                                                       * s, 0.05, 1.0))),
+        defocus=rep(effects.defocus, coc_at_limits_px=effects.defocus.coc_at_limits_px * s),
+        motion_blur=rep(effects.motion_blur, exposure_fraction=float(min(effects.motion_blur.exposure_fraction * s,
+                                                                         1.0))),
+        chromatic_aberration=rep(effects.chromatic_aberration, k=effects.chromatic_aberration.k * s),
+        noise=rep(effects.noise, gain=effects.noise.gain * s, read_std=effects.noise.read_std * s),
+        exposure=rep(effects.exposure, flicker_amplitude=effects.exposure.flicker_amplitude * s,
+                     flicker_jitter=effects.exposure.flicker_jitter * s),
+    )

@@ -36,6 +36,21 @@ class SequenceLayout:
     def mask(self, i: int) -> Path:
         return self.masks_dir / f"mask_{i:0{INDEX_WIDTH}d}.png"
 
+    @property
+    def normals_dir(self) -> Path:
+        return self.root / "Normals"
+
+    def normals(self, i: int) -> Path:
+        return self.normals_dir / f"normal_{i:0{INDEX_WIDTH}d}.png"
+
+    @property
+    def flow_dir(self) -> Path:
+        return self.root / "Flow"
+
+    def flow(self, i: int) -> Path:
+        """Forward optical flow from frame i to frame i + 1."""
+        return self.flow_dir / f"flow_{i:0{INDEX_WIDTH}d}.png"
+
     def rgb(self, i: int) -> Path:
         return self.frames_dir / f"image_{i:0{INDEX_WIDTH}d}.png"
 
@@ -72,6 +87,8 @@ class SequenceLayout:
             "depth_png": f"Pixelwise Depths/aov_image_{{index:0{w}d}}.png",
             "depth_exr": f"Pixelwise Depths/depth_{{index:0{w}d}}.exr",
             "mask": f"Masks/mask_{{index:0{w}d}}.png",
+            "normals": f"Normals/normal_{{index:0{w}d}}.png",
+            "flow": f"Flow/flow_{{index:0{w}d}}.png",
             "poses_csv": str(self.poses_csv.relative_to(self.root)),
             "tum": str(self.tum.relative_to(self.root)),
             "cam": "cam.txt",

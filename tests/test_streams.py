@@ -67,3 +67,24 @@ def test_pillcam_rig_writes_two_synchronized_streams(tmp_path):
         assert len(list(Path(d, "Frames").glob("*.png"))) == 3
         depth = read_depth_exr(d / "Pixelwise Depths" / "depth_000001.exr")
         assert (depth[camera_from_meta(read_meta_json(d / "meta.json")).valid_pixels()] > 0).mean() > 0.99
+
+
+def test_effects_touch_rgb_only_and_stay_deterministic_across_workers(small_sequence, tmp_path):
+    from synth.io.images import read_rgb_png
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert render_small(a, extra=["--effects", "realistic", "--workers", "1"]) == 0
+    assert render_small(b, extra=["--effects", "realistic", "--workers", "2"]) == 0
+    name = small_sequence.name
+    for i in range(4):
+        d0 = read_depth_exr(small_sequence / "Pixelwise Depths" / f"depth_{i:06d}.exr")
+        d1 = read_depth_exr(a / name / "Pixelwise Depths" / f"depth_{i:06d}.exr")
+        np.testing.assert_array_equal(d0, d1)  # depth exact: effects touch RGB only
+        plain = read_rgb_png(small_sequence / "Frames" / f"image_{i:06d}.png")
+        rgb1 = read_rgb_png(a / name / "Frames" / f"image_{i:06d}.png")
+        rgb2 = read_rgb_png(b / name / "Frames" / f"image_{i:06d}.png")
+        np.testing.assert_array_equal(rgb1, rgb2)  # per-frame randomness: any worker split
+        assert np.abs(rgb1.astype(int) - plain).mean() > 2.0
+        assert not rgb1[d1 == 0].any()  # black outside the image circle after every effect
+    meta = read_meta_json(a / name / "meta.json")
+    assert meta["config"]["effects"]["noise"]["enabled"] is True

@@ -1,0 +1,104 @@
+"""EffectsParams (one nested dataclass per effect, in application order) and presets."""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from dataclasses import dataclass, field
+from typing import Any
+
+from synth.effects.chromatic import ChromaticAberrationParams
+from synth.effects.compression import CompressionParams
+from synth.effects.context import EFFECT_ORDER, fail
+from synth.effects.defocus import DefocusParams
+from synth.effects.exposure import ExposureParams
+from synth.effects.motion_blur import MotionBlurParams
+from synth.effects.noise import NoiseParams
+from synth.effects.specular import SpecularParams
+from synth.effects.vignetting import VignettingParams
+
+
+@dataclass(frozen=True)
+class EffectsParams:
+    """All lens and sensor effects; the field order is the application order (EFFECT_ORDER).
+    Every effect is disabled by default, so the defaults leave frames unchanged."""
+
+    vignetting: VignettingParams = field(default_factory=VignettingParams)
+    defocus: DefocusParams = field(default_factory=DefocusParams)
+    motion_blur: MotionBlurParams = field(default_factory=MotionBlurParams)
+    chromatic_aberration: ChromaticAberrationParams = field(default_factory=ChromaticAberrationParams)
+    noise: NoiseParams = field(default_factory=NoiseParams)
+    exposure: ExposureParams = field(default_factory=ExposureParams)
+    specular: SpecularParams = field(default_factory=SpecularParams)
+    compression: CompressionParams = field(default_factory=CompressionParams)
+
+    @property
+    def enabled(self) -> tuple[str, ...]:
+        """Names of the enabled effects, in application order."""
+        return tuple(name for name in EFFECT_ORDER if getattr(self, name).enabled)
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """Plain nested dict (tuples as lists), e.g. for meta.json."""
+        return {k: {f: list(v) if isinstance(v, tuple) else v for f, v in d.items()}
+                for k, d in dataclasses.asdict(self).items()}
+
+
+
+# A plausible capsule-camera look (MiroCam-like 320x320 sensor, LED lighting, JPEG link).
+# Plain YAML-able values: the `effects:` section of scenes.yaml can hold exactly this.
+REALISTIC: dict[str, dict[str, Any]] = {
+    "vignetting": {"enabled": True, "corner_factor": 0.7},
+    "defocus": {"enabled": True, "coc_at_limits_px": 2.0, "max_sigma_px": 5.0, "layers": 6},
+    "motion_blur": {"enabled": True, "exposure_fraction": 0.05, "samples": 9, "max_length_px": 40.0},
+    "chromatic_aberration": {"enabled": True, "k": 0.004},
+    "noise": {"enabled": True, "gain": 3.0e-4, "read_std": 0.004},
+    "exposure": {"enabled": True, "ae_strength": 0.7, "target_mean": 0.12, "min_gain": 0.25, "max_gain": 4.0,
+                 "flicker_amplitude": 0.05, "flicker_frequencies_hz": [0.23, 0.71, 1.9], "flicker_jitter": 0.02},
+    "specular": {"enabled": True, "threshold": 0.9, "softness": 0.1, "halo_sigma_px": 2.0, "halo_strength": 0.3},
+    "compression": {"enabled": True, "quality": 85},
+}
+
+
+def _value(key: str, value: Any, tp: Any) -> Any:
+    if typing.get_origin(tp) is tuple:
+        n = len(typing.get_args(tp))
+        if isinstance(value, (list, tuple)) and len(value) == n and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            return tuple(float(v) for v in value)
+        fail(f"{key!r} must be a list of {n} numbers, got {value!r}")
+    if tp is bool and isinstance(value, bool):
+        return value
+    if tp is int and isinstance(value, int) and not isinstance(value, bool):
+        return value
+    if tp is float and isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    fail(f"{key!r} must be {tp.__name__}, got {value!r}")
+
+
+def effects_params_from_dict(data: dict[str, Any] | None) -> EffectsParams:
+    """Strictly build EffectsParams from a plain nested dict (unknown keys, wrong types and
+    out-of-range values raise synth.config.ConfigError). Missing keys keep their defaults."""
+    data = data or {}
+    if not isinstance(data, dict):
+        fail(f"'effects' must be a mapping, got {data!r}")
+    hints = typing.get_type_hints(EffectsParams)
+    kwargs = {}
+    for name, sub in data.items():
+        if name not in hints:
+            fail(f"unknown key 'effects.{name}'; allowed: {', '.join(EFFECT_ORDER)}")
+        cls = hints[name]
+        if not isinstance(sub, dict):
+            fail(f"'effects.{name}' must be a mapping, got {sub!r}")
+        sub_hints = typing.get_type_hints(cls)
+        values = {}
+        for key, value in sub.items():
+            if key not in sub_hints:
+                fail(f"unknown key 'effects.{name}.{key}'; allowed: {', '.join(sub_hints)}")
+            values[key] = _value(f"effects.{name}.{key}", value, sub_hints[key])
+        kwargs[name] = cls(**values)
+    return EffectsParams(**kwargs)
+
+
+def realistic_params() -> EffectsParams:
+    """EffectsParams of the REALISTIC preset."""
+    return effects_params_from_dict(REALISTIC)
