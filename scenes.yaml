@@ -129,3 +129,74 @@ effects:
     flicker_jitter: 0.02
   specular: {enabled: false, threshold: 0.9, softness: 0.1, halo_sigma_px: 2.0, halo_strength: 0.3}
   compression: {enabled: false, quality: 85}
+# Shape of the other organs (used with --organ small-intestine / stomach).
+small_intestine:
+  length_m: 0.8
+  diameter_m: [0.025, 0.04]
+  box_m: [0.22, 0.16, 0.22]
+  bend_radius_m: 0.05
+  bend_tau_m: 0.05
+  min_bend_radius_m: 0.025
+  min_separation_m: 0.07
+  fold_spacing_m: [0.005, 0.009]
+  fold_spacing_jitter: 0.25
+  fold_height: [0.32, 0.22]
+  fold_width_m: 0.003
+  fold_span: [0.5, 0.67]
+  fold_wave_m: 0.0015
+  ring_spacing_m: 0.0006
+  segments_around: 72
+  texture_tile_m: 0.2
+stomach:
+  length_m: 0.28
+  fundus_diameter_m: [0.085, 0.1]
+  body_diameter_m: [0.075, 0.09]
+  antrum_diameter_m: [0.04, 0.055]
+  pylorus_diameter_m: 0.006
+  path_jitter_m: 0.005
+  min_bend_radius_m: 0.05
+  max_bend_ratio: 0.8
+  rugae_count: 22
+  rugae_height_m: 0.005
+  rugae_width_m: [0.003, 0.005]
+  rugae_wave_m: 0.003
+  rugae_wavelength_m: 0.05
+  rugae_oblique: 0.15
+  rugae_fundus_gain: 0.3
+  rugae_lesser_gain: 0.3
+  ring_spacing_m: 0.0015
+  segments_around: 320
+  texture_tile_m: 0.56
+texture_family: null  # null: the organ's own family (colon, small-intestine, stomach)
+# Per-organ defaults merged over the top-level sections when that organ is chosen (CLI flags and
+# --set still win): each organ's texture family colours and its motion.
+organ_defaults:
+  small-intestine:
+    texture:
+      base_color: [0.94, 0.58, 0.42]
+      dark_color: [0.86, 0.42, 0.29]
+      pale_color: [0.97, 0.74, 0.54]
+      color_variation: 0.5
+      vessel_density: 0.6
+      vessel_opacity: 0.18
+      bump_height_m: 3.0e-05
+      texel_size_m: 0.0001
+      roughness: 0.22
+      specular: 0.4
+    trajectory: {lateral_fraction: 0.5, yaw_pitch_std_deg: 15.0, clearance_m: 0.004,
+      end_margin_m: 0.05}
+  stomach:
+    texture:
+      base_color: [0.94, 0.56, 0.44]
+      dark_color: [0.86, 0.38, 0.32]
+      pale_color: [0.97, 0.71, 0.6]
+      color_variation: 0.5
+      vessel_density: 0.4
+      vessel_opacity: 0.15
+      texel_size_m: 0.00028
+      roughness: 0.12
+      specular: 0.6
+    trajectory: {speed_median_mm_s: 6.0, lateral_fraction: 1.5, lateral_tau_s: 6.0,
+      yaw_pitch_std_deg: 35.0, yaw_pitch_tau_s: 3.0, clearance_m: 0.006, end_margin_m: 0.05}
+    # walls 4-8 cm away instead of 2-3 cm: the capsule's auto-exposure opens up (measured by eye)
+    lighting: {exposure: 7.0}

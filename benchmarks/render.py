@@ -99,7 +99,7 @@ def _run_baseline(frames: int, queue) -> None:
 
     cfg = load_config(None, [{"frames": frames}])
     scene = build_scene(cfg)
-    mesh, pin = scene.colon.mesh, scene.pinhole
+    mesh, pin = scene.organ.mesh, scene.plan.views[0].pinhole
     material = pyrender.MetallicRoughnessMaterial(
         baseColorTexture=pyrender.Texture(source=scene.texture.albedo, source_channels="RGB"))
     prim = pyrender.Primitive(positions=mesh.vertices, normals=mesh.normals, texcoord_0=mesh.uv,
@@ -117,7 +117,8 @@ def _run_baseline(frames: int, queue) -> None:
         for i in range(frames):
             pr_scene.set_pose(cam, cv_pose_to_gl(scene.trajectory.poses[i]))
             rgb, depth = renderer.render(pr_scene)
-            rgb, depth = distort_rgb(rgb, scene.maps), distort_depth(depth.astype(np.float32), scene.maps)
+            maps = scene.plan.maps
+            rgb, depth = distort_rgb(rgb, maps), distort_depth(depth.astype(np.float32), maps)
             for name, blob in (("d.exr", encode_depth_exr(depth)), ("d.png", encode_depth_png16(depth, 1e-5)),
                                ("c.png", encode_rgb_png(rgb))):
                 atomic_write_bytes(Path(tmp) / f"{i}{name}", blob)

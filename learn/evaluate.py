@@ -69,7 +69,7 @@ def evaluate_sequence(disp_net, pose_net, seq: EvalSequence, size, device: str, 
     """Metrics for one sequence; writes its figures under `figures` when given."""
     if seq.depths is None and seq.poses is None:
         raise DataError(f"{seq.name}: no ground truth (no depth maps and no poses)")
-    und = Undistorter.for_camera(seq.camera) if not seq.camera.distortion.is_zero else None
+    und = Undistorter.needed_for(seq.camera)
     images, preds, poses = [], [], []
     for _, img, depth, pose in predict_sequence(disp_net, pose_net, seq, size, device, progress):
         images.append(img)

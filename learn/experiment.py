@@ -10,6 +10,7 @@ batch_size, lr, skip, seed, device); variants: list of variant names; max_depth_
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import fields
 from pathlib import Path
@@ -65,6 +66,9 @@ def _render(spec: dict, out: Path, progress: bool) -> Path:
 
     overrides = [parse_assignment(f"{k}={v}") for k, v in spec.get("set", {}).items()]
     name = f"{spec.get('organ', 'colon')}_{spec.get('camera', 'mirocam')}_seed{int(spec.get('seed', 0)):04d}"
+    if spec.get("set"):  # different overrides: a different cached sequence
+        digest = hashlib.sha1(json.dumps(spec["set"], sort_keys=True).encode()).hexdigest()[:8]
+        name += f"_{digest}"
     overrides.append({k: spec[k] for k in ("organ", "camera", "seed", "frames") if k in spec} | {
         "out": str(out), "name": name})
     cfg = load_config(None, overrides)
@@ -79,7 +83,7 @@ def baselines(seq_root: Path, max_depth: float | None) -> dict[str, float]:
     """Best constant depth (one value per image, i.e. the per-image median after median
     scaling) and zero-motion / constant-velocity trajectories."""
     seq = find_sequences([seq_root])[0]
-    und = Undistorter.for_camera(seq.camera) if not seq.camera.distortion.is_zero else None
+    und = Undistorter.needed_for(seq.camera)
     gts = []
     for path in seq.depths:
         d = read_depth_exr(path)

@@ -46,7 +46,7 @@ def predict_sequence(disp_net, pose_net, seq, size: tuple[int, int], device: str
     """Yield (index, image (h, w, 3) uint8 as fed to the nets, depth (h, w) float32, camera-to-world
     pose (4, 4) chained from consecutive PoseNet predictions, first pose = identity) per frame."""
     cam = seq.camera
-    und = Undistorter.for_camera(cam) if not cam.distortion.is_zero else None
+    und = Undistorter.needed_for(cam)
     pose = np.eye(4)
     prev = None
     for i in tqdm(range(len(seq)), desc=f"predict {seq.name}", unit="frame", disable=not progress):

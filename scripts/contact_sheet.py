@@ -1,5 +1,6 @@
-"""Render a few frames of the default colon and write docs/contact_sheet.png: RGB frames on
-top, z-depth (0-10 cm, turbo colour map) below. Usage: python scripts/contact_sheet.py"""
+"""Render a few frames of an organ and write a contact sheet: RGB frames on top, z-depth
+(0-10 cm, turbo colour map) below. Usage: python scripts/contact_sheet.py [--organ stomach
+--out docs/stomach.png] [-- extra synth render arguments]"""
 
 from __future__ import annotations
 
@@ -26,12 +27,15 @@ def main() -> None:
     parser.add_argument("--out", default="docs/contact_sheet.png")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--frames", type=int, nargs="+", default=[0, 15, 30, 45, 60, 75])
+    parser.add_argument("--organ", default="colon")
+    parser.add_argument("extra", nargs="*", help="more synth render arguments (after --)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         n = max(args.frames) + 1
-        if synth_main(["render", "--frames", str(n), "--seed", str(args.seed), "--out", tmp, "--no-progress"]):
+        if synth_main(["render", "--frames", str(n), "--seed", str(args.seed), "--out", tmp, "--no-progress",
+                       "--organ", args.organ, *args.extra]):
             raise SystemExit("render failed")
-        seq = next(Path(tmp).iterdir())
+        seq = next(p for p in Path(tmp).iterdir() if p.is_dir())
         tiles = []
         for i in args.frames:
             rgb = read_rgb_png(seq / "Frames" / f"image_{i:06d}.png")

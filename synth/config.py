@@ -18,14 +18,19 @@ import yaml
 from synth.effects.params import EffectsParams
 from synth.organs.colon import ColonParams
 from synth.organs.polyps import PolypParams
+from synth.organs.small_intestine import SmallIntestineParams
+from synth.organs.stomach import StomachParams
 from synth.randomize import RandomizeParams
 from synth.render.gl_platform import PLATFORMS
 from synth.render.renderer import LightingParams
 from synth.resources import camera_names, default_scenes_path
+from synth.texture.families import FAMILIES
 from synth.texture.mucosa import MucosaParams
 from synth.trajectory import TrajectoryParams
 
-ORGANS = ("colon",)
+ORGANS = ("colon", "small-intestine", "stomach")
+# Config section holding each organ's shape parameters.
+ORGAN_SECTIONS = {"colon": "colon", "small-intestine": "small_intestine", "stomach": "stomach"}
 
 
 class ConfigError(ValueError):
@@ -65,7 +70,10 @@ class RenderConfig:
     gl: str = "egl"
     out: str = "synth/out"
     name: str | None = None
+    texture_family: str | None = None  # None: the organ's own (colon, small-intestine, stomach)
     colon: ColonParams = field(default_factory=ColonParams)
+    small_intestine: SmallIntestineParams = field(default_factory=SmallIntestineParams)
+    stomach: StomachParams = field(default_factory=StomachParams)
     polyps: PolypParams = field(default_factory=PolypParams)
     texture: MucosaParams = field(default_factory=MucosaParams)
     lighting: LightingParams = field(default_factory=LightingParams)
@@ -101,7 +109,8 @@ _POSITIVE = {
     "trajectory.yaw_pitch_tau_s", "trajectory.roll_tau_s", "lighting.exposure",
 }
 _MINIMUM = {"colon.segments_around": 8, "texture.height_px": 16, "texture.width_px": 16, "polyps.count": 0}
-_CHOICES = {"organ": lambda: ORGANS, "camera": camera_names, "gl": lambda: PLATFORMS}
+_CHOICES = {"organ": lambda: ORGANS, "camera": camera_names, "gl": lambda: PLATFORMS,
+            "texture_family": lambda: FAMILIES}
 
 
 def _type_name(tp: Any) -> str:
@@ -167,7 +176,7 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
             kwargs[key] = _build(tp, value, f"{dotted}.")
             continue
         coerced = _coerce(dotted, value, tp)
-        if dotted in _CHOICES:
+        if dotted in _CHOICES and coerced is not None:
             allowed = _CHOICES[dotted]()
             if coerced not in allowed:
                 raise ConfigError(f"unknown {dotted} {coerced!r}; allowed: {', '.join(allowed)}")
@@ -218,9 +227,27 @@ def load_config(path: str | Path | None = None, overrides: list[dict] | None = N
         raise ConfigError(f"config file not found: {path}") from exc
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: invalid YAML ({str(exc).splitlines()[0]})") from exc
-    for override in overrides or []:
+    return _build(RenderConfig, resolve_organ_defaults(data, overrides or []), "")
+
+
+def resolve_organ_defaults(data: dict, overrides: list[dict]) -> dict:
+    """scenes.yaml data with the chosen organ's `organ_defaults` block merged in, then the
+    overrides (CLI flags, --set) on top."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"config must be a mapping, got {data!r}")
+    data = dict(data)
+    organ_defaults = data.pop("organ_defaults", None) or {}
+    if not isinstance(organ_defaults, dict) or set(organ_defaults) - set(ORGANS):
+        raise ConfigError(f"'organ_defaults' must map organ names ({', '.join(ORGANS)}) to config blocks")
+    final = data
+    for override in overrides:
+        final = _merge(final, override)
+    block = organ_defaults.get(final.get("organ", "colon"))
+    if block:
+        data = _merge(data, block)
+    for override in overrides:
         data = _merge(data, override)
-    return _build(RenderConfig, data, "")
+    return data
 
 
 def config_from_dict(data: dict) -> RenderConfig:

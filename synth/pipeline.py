@@ -15,7 +15,7 @@ import numpy as np
 from tqdm import tqdm
 
 from synth import __version__
-from synth.config import ConfigError, RenderConfig, config_from_dict
+from synth.config import ORGAN_SECTIONS, ConfigError, RenderConfig, config_from_dict
 from synth.effects import EffectContext, apply_effects
 from synth.geometry.render_plan import RenderPlan, plan_render
 from synth.geometry.transforms import invert_pose
@@ -27,6 +27,8 @@ from synth.io.images import encode_depth_exr, encode_depth_png16, encode_mask_pn
 from synth.io.poses import write_tum, write_vrcaps_csv
 from synth.organs.colon import Colon, build_colon
 from synth.organs.polyps import Polyp, clear_radius_with_polyps, merge_surfaces, sample_polyps
+from synth.organs.small_intestine import build_small_intestine
+from synth.organs.stomach import build_stomach
 from synth.profiling import StageTimer
 from synth.randomize import (
     randomize_camera,
@@ -39,10 +41,12 @@ from synth.render.distortion import distort_depth, distort_labels, distort_rgb
 from synth.render.renderer import PyrenderEndoscopeRenderer, Renderer
 from synth.resources import Rig, load_camera, load_rig
 from synth.sequence import FORMAT, FORMAT_VERSION, INDEX_WIDTH, SequenceLayout
+from synth.texture.families import ORGAN_FAMILY
 from synth.texture.mucosa import MucosaTexture, make_mucosa
 from synth.trajectory import Trajectory, min_wall_distance, motion_statistics, sample_trajectory
 
 MESH_FORMATS = (".ply", ".obj")
+ORGAN_BUILDERS = {"colon": build_colon, "small-intestine": build_small_intestine, "stomach": build_stomach}
 BACK_STREAM_DIR = "BackCamera"
 EFFECT_SEED_STREAM_OFFSET = 1_000_003  # effect noise of the rig's back stream
 FLOW_MAX_PX = 511.0  # range of the KITTI flow encoding
@@ -102,9 +106,12 @@ def build_scene(cfg: RenderConfig) -> Scene:
     organ_seq, texture_seq, traj_seq, polyp_seq, random_seq = _streams(cfg.seed)
     randomization = sample_randomization(cfg.randomize, np.random.default_rng(random_seq))
     camera = randomize_camera(load_camera(cfg.camera), randomization)
-    organ = build_colon(cfg.colon, np.random.default_rng(organ_seq))
+    section = ORGAN_SECTIONS[cfg.organ]
+    organ = ORGAN_BUILDERS[cfg.organ](getattr(cfg, section), np.random.default_rng(organ_seq))
     polyps = tuple(sample_polyps(organ.mesh, organ.radius, cfg.polyps, np.random.default_rng(polyp_seq)))
-    texture = make_mucosa(randomize_texture(cfg.texture, randomization), np.random.default_rng(texture_seq))
+    family = randomization.get("texture_family") or cfg.texture_family or ORGAN_FAMILY[section]
+    texture = make_mucosa(randomize_texture(cfg.texture, randomization), np.random.default_rng(texture_seq),
+                          family=family)
     plan = plan_render(camera, oversample=cfg.render.oversample, density_quantile=cfg.render.density_quantile)
     rig = load_rig(cfg.camera)
     offset = rig.front_offset if rig else np.eye(4)
@@ -510,15 +517,20 @@ def _write_stream(cfg: RenderConfig, scene: Scene, layout: SequenceLayout, gl: d
     write_meta_json(layout.meta, meta)
 
 
-def export_organ_mesh(scene: Scene, path: str | Path) -> None:
-    """Write the organ surface (and its polyps) as PLY or OBJ (format from the suffix)."""
+def organ_trimesh(scene: Scene):
+    """The organ surface with its polyps as one trimesh.Trimesh (world metres)."""
     import trimesh
 
     mesh = scene.organ.mesh.to_trimesh()
     if scene.polyps:
         polyps = merge_surfaces([p.mesh for p in scene.polyps])
         mesh = trimesh.util.concatenate([mesh, trimesh.Trimesh(polyps.vertices, polyps.faces, process=False)])
-    mesh.export(str(path))
+    return mesh
+
+
+def export_organ_mesh(scene: Scene, path: str | Path) -> None:
+    """Write the organ surface (and its polyps) as PLY or OBJ (format from the suffix)."""
+    organ_trimesh(scene).export(str(path))
 
 
 def default_workers() -> int:

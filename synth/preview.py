@@ -139,10 +139,10 @@ def sequence_camera(meta: dict[str, Any]):
 
 
 def _organ_mesh(scene: Any):
-    """The organ surface of a pipeline Scene as a trimesh.Trimesh in world metres
-    (`scene.organ`, or `scene.colon` before that rename)."""
-    organ = getattr(scene, "organ", None) or scene.colon
-    return organ.mesh.to_trimesh()
+    """The organ surface of a pipeline Scene (with its polyps) as a trimesh.Trimesh."""
+    from synth.pipeline import organ_trimesh
+
+    return organ_trimesh(scene)
 
 
 def rebuild_mesh(meta: dict[str, Any]):

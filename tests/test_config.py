@@ -4,7 +4,7 @@ import pytest
 import yaml
 
 from synth.cli import main
-from synth.config import RenderConfig, load_config, parse_assignment
+from synth.config import ORGANS, RenderConfig, load_config, parse_assignment
 from synth.resources import default_scenes_path
 
 
@@ -28,9 +28,27 @@ def flatten(d, prefix=""):
 
 def test_scenes_yaml_lists_every_key_and_loads():
     data = yaml.safe_load(default_scenes_path().read_text())
+    organ_defaults = data.pop("organ_defaults")
     assert flatten(data) == keys(RenderConfig())
     cfg = load_config()
     assert cfg.organ == "colon" and cfg.camera == "mirocam"
+    # Every organ's defaults are valid keys, and they apply only to that organ.
+    assert set(organ_defaults) <= set(ORGANS)
+    for organ, block in organ_defaults.items():
+        assert flatten(block) <= keys(RenderConfig())
+        chosen = load_config(None, [{"organ": organ}])
+        for dotted in flatten(block):
+            section, key = dotted.split(".")
+            value = getattr(getattr(chosen, section), key)
+            expected = block[section][key]
+            assert (list(value) if isinstance(value, tuple) else value) == expected, dotted
+
+
+def test_cli_overrides_win_over_organ_defaults():
+    cfg = load_config(None, [{"organ": "stomach"}, parse_assignment("trajectory.lateral_fraction=0.2")])
+    assert cfg.trajectory.lateral_fraction == 0.2
+    assert cfg.trajectory.speed_median_mm_s == 6.0  # the stomach's default
+    assert load_config(None, [{"organ": "colon"}]).trajectory.speed_median_mm_s == 12.0
 
 
 def test_overrides_apply():
@@ -41,7 +59,8 @@ def test_overrides_apply():
 @pytest.mark.parametrize(
     "args, needle",
     [
-        (["--organ", "liver"], "allowed: colon"),
+        (["--organ", "liver"], "allowed: colon, small-intestine, stomach"),
+        (["--set", "texture_family=skin"], "allowed: colon, small-intestine, stomach"),
         (["--camera", "gopro"], "allowed: high-modified"),
         (["--set", "colon.wibble=1"], "unknown key 'colon.wibble'"),
         (["--set", "frames=abc"], "'frames' must be an integer"),

@@ -28,6 +28,15 @@ class Undistorter:
     mask: np.ndarray  # (H, W) float32, 1 where the pinhole pixel sees image content
 
     @classmethod
+    def needed_for(cls, camera) -> Undistorter | None:
+        """The undistorter of `camera`, or None for an undistorted pinhole without an image
+        circle (frames are used as they are). Fisheye models always need one: they are
+        resampled to the pinhole with the camera's K."""
+        if camera.model == "opencv" and camera.distortion.is_zero and camera.image_circle is None:
+            return None
+        return cls.for_camera(camera)
+
+    @classmethod
     def for_camera(cls, camera: CameraModel) -> Undistorter:
         h, w = camera.height, camera.width
         pix = camera.pixel_grid().reshape(-1, 2)
@@ -37,6 +46,9 @@ class Undistorter:
         uv = uv.reshape(h, w, 2).astype(np.float32)
         u, v = uv[..., 0], uv[..., 1]
         inside = ok.reshape(h, w) & (u >= 0) & (u <= w - 1) & (v >= 0) & (v <= h - 1)
+        circle = getattr(camera, "image_circle", None)
+        if circle is not None:  # black outside the lens's image circle: no content there
+            inside &= np.hypot(u - circle.cx, v - circle.cy) <= circle.radius - 1.0
         return cls(uv[..., 0], uv[..., 1], inside.astype(np.float32))
 
     def image(self, img: np.ndarray) -> np.ndarray:
@@ -104,7 +116,7 @@ class SnippetDataset(Dataset):
         self.sequences, self.size, self.skip = sequences, size, skip
         self.augment, self.seed, self.with_depth, self.scale_range = augment, seed, with_depth, scale_range
         self.epoch = 0
-        self.undistorters = [Undistorter.for_camera(s.camera) if not s.camera.distortion.is_zero else None
+        self.undistorters = [Undistorter.needed_for(s.camera)
                              for s in sequences]
         ranges = frame_ranges or [(0, len(s)) for s in sequences]
         self.samples = [(k, i) for k, (lo, hi) in enumerate(ranges) for i in range(lo + skip, hi - skip)]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,3 +90,25 @@ def centerline_from_control_points(
     s = np.concatenate([[0.0], np.cumsum(seg)])
     normal = rotation_minimizing_frames(points, tangent)
     return Centerline(s, points, tangent, normal, np.cross(tangent, normal))
+
+
+def relaxed_centerline(
+    control: np.ndarray,
+    length_m: float,
+    accept: Callable[[Centerline], bool],
+    what: str = "organ",
+    spacing: float = 0.002,
+    attempts: int = 60,
+) -> Centerline:
+    """A centerline through `control` (K, 3) scaled to `length_m`; while `accept` rejects
+    it (e.g. a bend too tight), the inner control points are relaxed (Laplacian smoothing)
+    and it is rebuilt. Raises RuntimeError after `attempts` tries."""
+    control = np.array(control, dtype=float)
+    for _ in range(attempts):
+        line = centerline_from_control_points(control, spacing=spacing)
+        control *= length_m / line.length
+        line = centerline_from_control_points(control, spacing=spacing)
+        if accept(line):
+            return line
+        control[1:-1] = 0.5 * control[1:-1] + 0.25 * (control[:-2] + control[2:])
+    raise RuntimeError(f"could not build a {what} centerline with the requested bend radius")

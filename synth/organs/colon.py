@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import minimum_filter1d
 
-from synth.geometry.centerline import Centerline, centerline_from_control_points
+from synth.geometry.centerline import Centerline, relaxed_centerline
 from synth.organs.tube import OrganMesh, tube_mesh
 
 # Rough colon path (metres) in the world frame: x to the patient's left, y anterior,
@@ -73,15 +73,8 @@ def colon_centerline(params: ColonParams, rng: np.random.Generator) -> Centerlin
     """A smooth colon centerline of length `params.length_m` with seeded variation."""
     control = _COLON_PATH.copy()
     control[1:-1] += rng.normal(0.0, params.path_jitter_m, size=control[1:-1].shape)
-    for _ in range(60):
-        line = centerline_from_control_points(control, spacing=0.002)
-        control *= params.length_m / line.length
-        line = centerline_from_control_points(control, spacing=0.002)
-        if 1.0 / line.curvature().max() >= params.min_bend_radius_m:
-            return line
-        # Too tight a bend: relax the control polygon (Laplacian smoothing) and retry.
-        control[1:-1] = 0.5 * control[1:-1] + 0.25 * (control[:-2] + control[2:])
-    raise RuntimeError("could not build a colon centerline with the requested bend radius")
+    return relaxed_centerline(control, params.length_m,
+                              lambda line: 1.0 / line.curvature().max() >= params.min_bend_radius_m, "colon")
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from synth.texture.families import FamilyRelief, check_family, gastric_areas, villi_relief
 from synth.texture.noise import periodic_noise
 
 
@@ -111,8 +112,21 @@ def vessel_network(
     return fine, cv2.GaussianBlur(deep, (0, 0), 2.0)
 
 
-def make_mucosa(params: MucosaParams, rng: np.random.Generator) -> MucosaTexture:
-    """Generate the mucosa texture from `params` with the generator `rng`."""
+def make_mucosa(
+    params: MucosaParams,
+    rng: np.random.Generator,
+    family: str = "colon",
+    relief: FamilyRelief | None = None,
+) -> MucosaTexture:
+    """Generate the mucosa texture from `params` with the generator `rng`.
+
+    family: "colon" (the base mucosa), "small-intestine" (adds villi) or "stomach" (adds
+    areae gastricae); see synth.texture.families. The extra layers draw from `rng` after
+    the base mucosa, so the colon family is exactly the base texture. `relief` sets the
+    families' sizes and strengths (default FamilyRelief()); combine with
+    `families.family_params` for the families' colours.
+    """
+    check_family(family)
     shape = (params.height_px, params.width_px)
     low = periodic_noise(rng, shape, beta=3.0, min_wavelength_px=40, max_wavelength_px=1024)
     mid = periodic_noise(rng, shape, beta=2.0, min_wavelength_px=6, max_wavelength_px=120)
@@ -132,6 +146,11 @@ def make_mucosa(params: MucosaParams, rng: np.random.Generator) -> MucosaTexture
     # Height field (metres): mucosal micro-relief plus slightly raised superficial vessels.
     bumps = periodic_noise(rng, shape, beta=1.5, min_wavelength_px=3, max_wavelength_px=60)
     height = params.bump_height_m * (0.6 * bumps + 0.3 * mid + 1.5 * fine)
+    if family != "colon":
+        layer = villi_relief if family == "small-intestine" else gastric_areas
+        extra, shade = layer(rng, shape, params.texel_size_m, relief or FamilyRelief())
+        height = height + extra
+        albedo = albedo * shade[..., None]
     lo, hi = float(height.min()), float(height.max())
     return MucosaTexture(
         albedo=np.round(np.clip(albedo, 0, 1) * 255).astype(np.uint8),
