@@ -2,7 +2,8 @@
 train the listed variants, evaluate each on each test set next to trivial baselines, and
 write one report (report.md, results.json, figures).
 
-Config keys: name; render.train: list of sequence specs; render.test: {test-set name: list
+Config keys: name; render.train: list of sequence specs, or {training-set name: list}
+(each variant is trained on each set); render.test: {test-set name: list
 of specs}; a spec is {organ, camera, seed, frames} plus optional `set: {dotted.key: value}`
 scenes.yaml overrides; train: TrainConfig fields (epochs, max_steps_per_epoch, size,
 batch_size, lr, skip, seed, device); variants: list of variant names; max_depth_m.
@@ -49,15 +50,29 @@ def load_experiment(path: str | Path) -> dict:
     bad = set(cfg.get("train", {})) - train_keys
     if bad:
         raise ExperimentError(f"{path}: unknown train keys {sorted(bad)}; allowed: {', '.join(sorted(train_keys))}")
-    specs = list(cfg.get("render", {}).get("train", []))
+    train_sets = training_sets(cfg)
+    specs = [spec for group in train_sets.values() for spec in group]
     for test in cfg.get("render", {}).get("test", {}).values():
         specs += test
     for spec in specs:
         if set(spec) - SPEC_KEYS:
             raise ExperimentError(f"{path}: unknown sequence keys {sorted(set(spec) - SPEC_KEYS)}")
-    if not cfg.get("variants") or not cfg.get("render", {}).get("train") or not cfg.get("render", {}).get("test"):
+    if not cfg.get("variants") or not all(train_sets.values()) or not train_sets or not cfg.get("render", {}).get(
+            "test"):
         raise ExperimentError(f"{path}: needs variants, render.train and render.test")
     return cfg
+
+
+def training_sets(cfg: dict) -> dict[str, list[dict]]:
+    """render.train as {name: specs}: a list is one unnamed set (""); a mapping names
+    several training sets (e.g. domain randomization off / on), each trained with every
+    variant."""
+    train = cfg.get("render", {}).get("train", [])
+    if isinstance(train, dict):
+        return {str(k): list(v or []) for k, v in train.items()}
+    if not isinstance(train, list):
+        raise ExperimentError("render.train must be a list of sequences or a mapping of named lists")
+    return {"": train}
 
 
 def _render(spec: dict, out: Path, progress: bool) -> Path:
@@ -105,7 +120,8 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True) -
     cfg = load_experiment(config)
     out = Path(out)
     data = out / "data"
-    train_roots = [_render(s, data / "train", progress) for s in cfg["render"]["train"]]
+    train_roots = {ts: [_render(s, data / "train" / ts if ts else data / "train", progress) for s in specs]
+                   for ts, specs in training_sets(cfg).items()}
     tests = {name: [_render(s, data / "test" / name, progress) for s in specs]
              for name, specs in cfg["render"]["test"].items()}
     max_depth = cfg.get("max_depth_m")
@@ -116,18 +132,20 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True) -
     train_kw = dict(cfg.get("train", {}))
     if "size" in train_kw:
         train_kw["size"] = tuple(train_kw["size"])
-    for variant in cfg["variants"]:
-        run_dir = out / "runs" / variant
-        tcfg = TrainConfig(data=[str(r) for r in train_roots], out=str(run_dir), variant=variant, **train_kw)
+    runs = [(ts, variant) for ts in train_roots for variant in cfg["variants"]]
+    for ts, variant in runs:
+        key = f"{variant} [train: {ts}]" if ts else variant
+        run_dir = out / "runs" / (f"{ts}_{variant}" if ts else variant)
+        tcfg = TrainConfig(data=[str(r) for r in train_roots[ts]], out=str(run_dir), variant=variant, **train_kw)
         if not (run_dir / "last.pt").exists():
             train(tcfg, progress=progress)
         elif json.loads((run_dir / "metrics.jsonl").read_text().splitlines()[-1])["epoch"] + 1 < tcfg.epochs:
             train(tcfg, resume=True, progress=progress)
-        results["variants"][variant] = {}
+        results["variants"][key] = {}
         for name, roots in tests.items():
-            ev = evaluate(str(run_dir / "last.pt"), [str(r) for r in roots], str(out / "eval" / variant / name),
+            ev = evaluate(str(run_dir / "last.pt"), [str(r) for r in roots], str(out / "eval" / run_dir.name / name),
                           max_depth=max_depth, progress=progress)
-            results["variants"][variant][name] = ev["mean"]
+            results["variants"][key][name] = ev["mean"]
     (out / "results.json").write_text(json.dumps(results, indent=2, default=str) + "\n")
     (out / "report.md").write_text(_report(results))
     return results

@@ -54,3 +54,23 @@ def test_shipped_configs_validate():
 
     for path in sorted((Path(__file__).parents[1] / "experiments").glob("*.yaml")):
         load_experiment(path)
+
+
+def test_named_training_sets_train_each_variant_on_each(tmp_path):
+    """render.train as a mapping (e.g. domain randomization off / on): one run per set."""
+    randomized = {**SMALL, "randomize.enabled": True, "effects.noise.enabled": True}
+    cfg = {
+        "name": "dr",
+        "render": {"train": {"fixed": [{"seed": 5, "frames": 8, "set": SMALL}],
+                             "randomized": [{"seed": 5, "frames": 8, "set": randomized}]},
+                   "test": {"held_out": [{"seed": 6, "frames": 4, "set": SMALL}]}},
+        "train": {"epochs": 1, "max_steps_per_epoch": 1, "size": [64, 64], "batch_size": 2},
+        "variants": ["sc-sfmlearner"],
+    }
+    out = tmp_path / "report"
+    assert learn_main(["experiment", str(write(tmp_path, cfg)), "--out", str(out), "--no-progress"]) == 0
+    results = json.loads((out / "results.json").read_text())
+    assert set(results["variants"]) == {"sc-sfmlearner [train: fixed]", "sc-sfmlearner [train: randomized]"}
+    assert len(list((out / "data" / "train" / "fixed").iterdir())) == 1
+    meta = json.loads((next((out / "data" / "train" / "randomized").iterdir()) / "meta.json").read_text())
+    assert meta["randomization"] and meta["config"]["effects"]["noise"]["enabled"] is True
