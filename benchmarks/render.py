@@ -7,6 +7,7 @@ mesh, so the speed-up is measured in one run. The last line of output is JSON.
 
     python benchmarks/render.py                       # 300 frames, workers 1 and 2
     python benchmarks/render.py --frames 20000 --workers 1 --memory   # RSS growth check
+    python benchmarks/render.py --set camera=mirocam-fisheye --set effects.noise.enabled=true
 """
 
 from __future__ import annotations
@@ -32,8 +33,8 @@ def _peak_rss_mb(who: int) -> float:
     return resource.getrusage(who).ru_maxrss / 1024.0
 
 
-def _run_synth(frames: int, workers: int, memory: bool, queue) -> None:
-    from synth.config import load_config
+def _run_synth(frames: int, workers: int, memory: bool, sets: list[str], queue) -> None:
+    from synth.config import load_config, parse_assignment
     from synth.pipeline import render_sequence
     from synth.profiling import StageTimer
 
@@ -48,7 +49,7 @@ def _run_synth(frames: int, workers: int, memory: bool, queue) -> None:
 
     sampler = threading.Thread(target=sample, daemon=True)
     with tempfile.TemporaryDirectory() as tmp:
-        cfg = load_config(None, [dict(cfg_over, out=tmp)])
+        cfg = load_config(None, [*(parse_assignment(a) for a in sets), dict(cfg_over, out=tmp)])
         sampler.start()
         start = time.perf_counter()
         render_sequence(cfg, progress=False, workers=workers, timer=timer)
@@ -83,13 +84,13 @@ def _run_synth(frames: int, workers: int, memory: bool, queue) -> None:
     queue.put(result)
 
 
-def _run_baseline(frames: int, queue) -> None:
+def _run_baseline(frames: int, sets: list[str], queue) -> None:
     """Stock pyrender on the same mesh and texture: PBR shader, 4x MSAA, no chunks."""
     os.environ["PYOPENGL_PLATFORM"] = "egl"
     import numpy as np
     import pyrender
 
-    from synth.config import load_config
+    from synth.config import load_config, parse_assignment
     from synth.geometry.transforms import cv_pose_to_gl
     from synth.io.atomic import atomic_write_bytes
     from synth.io.images import encode_depth_exr, encode_depth_png16, encode_rgb_png
@@ -97,8 +98,11 @@ def _run_baseline(frames: int, queue) -> None:
     from synth.render.distortion import distort_depth, distort_rgb
     from synth.render.renderer import led_positions
 
-    cfg = load_config(None, [{"frames": frames}])
+    cfg = load_config(None, [*(parse_assignment(a) for a in sets), {"frames": frames}])
     scene = build_scene(cfg)
+    if len(scene.plan.views) != 1:
+        raise SystemExit("the plain-pyrender baseline renders one pinhole view: use --baseline-frames 0 "
+                         "for cube-face (fisheye) cameras")
     mesh, pin = scene.organ.mesh, scene.plan.views[0].pinhole
     material = pyrender.MetallicRoughnessMaterial(
         baseColorTexture=pyrender.Texture(source=scene.texture.albedo, source_channels="RGB"))
@@ -144,14 +148,16 @@ def main() -> None:
     parser.add_argument("--workers", default="1,2", help="comma-separated worker counts")
     parser.add_argument("--baseline-frames", type=int, default=60, help="0 skips the baseline")
     parser.add_argument("--memory", action="store_true", help="trace RSS (compare frame 100 with the end)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="scenes.yaml override for both runs, e.g. camera=mirocam-fisheye")
     args = parser.parse_args()
-    out = {"cpu_count": os.cpu_count(), "runs": []}
+    out = {"cpu_count": os.cpu_count(), "settings": args.set, "runs": []}
     for w in [int(x) for x in args.workers.split(",")]:
-        run = _in_child(_run_synth, args.frames, w, args.memory)
+        run = _in_child(_run_synth, args.frames, w, args.memory, args.set)
         print(json.dumps(run), file=sys.stderr)
         out["runs"].append(run)
     if args.baseline_frames:
-        out["baseline"] = _in_child(_run_baseline, args.baseline_frames)
+        out["baseline"] = _in_child(_run_baseline, args.baseline_frames, args.set)
         print(json.dumps(out["baseline"]), file=sys.stderr)
         best = max(r["fps_after_setup"] for r in out["runs"])
         out["speedup_vs_baseline"] = round(best / out["baseline"]["fps"], 2)
