@@ -34,3 +34,16 @@ def small_fisheye_sequence(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("render_fisheye")
     assert render_small(out, extra=["--camera", "mirocam-fisheye", "--workers", "1"]) == 0
     return out / "colon_mirocam-fisheye_seed0003"
+
+
+def _organ_fixture(organ: str):
+    @pytest.fixture(scope="session")
+    def fixture(tmp_path_factory) -> Path:
+        out = tmp_path_factory.mktemp(f"render_{organ}")
+        assert render_small(out, extra=["--organ", organ, "--workers", "1"]) == 0
+        return out / f"{organ}_mirocam_seed0003"
+    return fixture
+
+
+small_intestine_sequence = _organ_fixture("small-intestine")
+small_stomach_sequence = _organ_fixture("stomach")

@@ -81,7 +81,7 @@ def _ray_triangle_depth(origin, direction, tris):
     return np.array(out)
 
 
-SEQUENCES = ["small_sequence", "small_fisheye_sequence"]
+SEQUENCES = ["small_sequence", "small_fisheye_sequence", "small_intestine_sequence", "small_stomach_sequence"]
 
 
 @pytest.mark.parametrize("which", SEQUENCES)
@@ -93,7 +93,7 @@ def test_depth_matches_ray_cast_through_the_camera_model(which, request):
     meta = read_meta_json(small_sequence / "meta.json")
     scene = build_scene(config_from_dict(meta["config"]))
     cam = camera_from_meta(meta)
-    _, poses = read_vrcaps_csv(small_sequence / "Poses" / "colon_position_rotation.csv")
+    _, poses = read_vrcaps_csv(small_sequence / "Poses" / f"{meta['organ']}_position_rotation.csv")
     _, depth = load(small_sequence, 1)
     rng = np.random.default_rng(0)
     inside = np.argwhere(cam.valid_pixels())[:, ::-1]
@@ -118,7 +118,7 @@ def test_ground_truth_warp_is_consistent(which, request):
     small_sequence = request.getfixturevalue(which)
     meta = read_meta_json(small_sequence / "meta.json")
     cam = camera_from_meta(meta)
-    _, poses = read_vrcaps_csv(small_sequence / "Poses" / "colon_position_rotation.csv")
+    _, poses = read_vrcaps_csv(small_sequence / "Poses" / f"{meta['organ']}_position_rotation.csv")
     for i in range(3):
         rgb0, d0 = load(small_sequence, i)
         rgb1, d1 = load(small_sequence, i + 1)
@@ -144,7 +144,11 @@ def test_ground_truth_warp_is_consistent(which, request):
         unwarped = rgb1.reshape(-1, 3)[inside][covis][agree]
         err_warp = np.abs(warped - target).mean()
         err_none = np.abs(unwarped - target).mean()
-        assert err_warp < 0.6 * err_none, (i, err_warp, err_none)  # view-dependent specular remains
+        # What the geometry cannot explain remains: view-dependent specular, and the LED falloff
+        # that moves with the capsule. In the stomach the capsule moves ~2 mm per frame at 4-8 cm
+        # from the wall, so the unwarped frames are already close and the lighting change weighs more.
+        bound = 0.75 if meta["organ"] == "stomach" else 0.6
+        assert err_warp < bound * err_none, (i, err_warp, err_none)
 
 
 def test_same_seed_gives_identical_files_and_resume_completes_identically(small_sequence, tmp_path):
