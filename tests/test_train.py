@@ -3,6 +3,7 @@
 import json
 import shutil
 
+import numpy as np
 import pytest
 import torch
 
@@ -107,3 +108,23 @@ def test_learn_metrics_subcommand(small_sequence, capsys):
     assert learn_main(["metrics", "--gt", str(tum), "--est", str(csv)]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["ate"]["rmse"] < 1e-9 and result["frames"] == 4
+
+
+@pytest.mark.parametrize("which", ["small_fisheye_sequence", "small_stomach_sequence"])
+def test_train_and_eval_on_fisheye_and_other_organs(which, request, tmp_path):
+    """Fisheye frames are resampled to the pinhole with the camera's K (image circle masked);
+    every organ's sequences train and evaluate."""
+    from learn.data.sequence import load_sequence
+    from learn.data.snippets import Undistorter
+    from learn.evaluate import evaluate
+
+    seq = request.getfixturevalue(which)
+    info = load_sequence(seq)
+    und = Undistorter.needed_for(info.camera)
+    assert und is not None and 0.3 < und.mask.mean() <= 1.0
+    data = tmp_path / "data"
+    for name in ("a", "b"):
+        shutil.copytree(seq, data / name)
+    train_mod.train(cfg(data, tmp_path / "r", epochs=1, variant="sc-sfmlearner"), progress=False)
+    ev = evaluate(str(tmp_path / "r" / "last.pt"), [str(seq)], str(tmp_path / "ev"), max_depth=0.2, progress=False)
+    assert np.isfinite(ev["mean"]["rmse"]) and np.isfinite(ev["mean"]["ate_rmse"])
