@@ -294,6 +294,8 @@ def prepare_sequence_dir(cfg: RenderConfig, overwrite: bool, resume: bool) -> Se
         meta = read_meta_json(layout.meta)
         if meta.get("format") != FORMAT:
             raise ConfigError(f"refusing to reuse {str(root)!r}: meta.json is not a {FORMAT}")
+        if resume and meta.get("augmentation"):
+            raise ConfigError(f"cannot --resume {str(root)!r}: it was written by synth augment, not rendered")
         if resume:
             old = _config_key(config_from_dict(meta["config"]).to_dict())
             new = _config_key(cfg.to_dict())

@@ -24,3 +24,11 @@ def test_tools_reject_a_missing_sequence_with_one_line(argv, capsys):
     assert synth_main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("synth: error:") and "\n" not in err
+
+
+def test_render_refuses_to_resume_an_augmented_sequence(small_sequence, tmp_path, capsys):
+    aug = tmp_path / "aug"
+    assert synth_main(["augment", str(small_sequence), "--out", str(aug), "--fps", "1.5", "--no-progress"]) == 0
+    capsys.readouterr()
+    code = synth_main(["render", "--out", str(tmp_path), "--name", "aug", "--resume", "--frames", "2"])
+    assert code == 2 and "synth augment" in capsys.readouterr().err
