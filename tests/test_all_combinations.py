@@ -1,4 +1,4 @@
-"""Every organ with every camera preset renders (one small frame each)."""
+"""Every organ with every camera preset renders (two small frames each)."""
 
 import dataclasses
 
@@ -27,14 +27,15 @@ def test_every_camera_renders_every_organ(organ):
                                     config=dataclasses.replace(cfg, camera=name))
         renderer = make_renderer(scene)
         try:
-            rgb, depth, _ = renderer.render(scene.trajectory.poses[1])
+            frames = [renderer.render(scene.trajectory.poses[i]) for i in (0, 2)]
         finally:
             renderer.close()
-        rgb, depth = distort_rgb(rgb, scene.plan.maps), distort_depth(depth, scene.plan.maps)
         valid = camera.valid_pixels()
-        seen = (depth[valid] > 0).mean()
-        lit = (rgb[valid].max(axis=-1) > 10).mean()
-        if rgb.shape != (camera.height, camera.width, 3) or seen < 0.99 or lit < 0.3 or depth[~valid].any():
-            failures.append((name, rgb.shape, round(float(seen), 3), round(float(lit), 3)))
+        for i, (rgb, depth, _) in zip((0, 2), frames, strict=True):
+            rgb, depth = distort_rgb(rgb, scene.plan.maps), distort_depth(depth, scene.plan.maps)
+            seen = (depth[valid] > 0).mean()
+            lit = (rgb[valid].max(axis=-1) > 10).mean()
+            if rgb.shape != (camera.height, camera.width, 3) or seen < 0.99 or lit < 0.3 or depth[~valid].any():
+                failures.append((name, i, rgb.shape, round(float(seen), 3), round(float(lit), 3)))
     assert not failures, failures
     assert np.isfinite(depth).all()
