@@ -23,5 +23,5 @@ render:
           effects.motion_blur.enabled: true, effects.motion_blur.exposure_fraction: 0.4,
           effects.noise.enabled: true}}
 train: {epochs: 20, size: [256, 256], batch_size: 4}
-variants: [endosfm, sc-sfmlearner]
+variants: [endosfm, sc-sfmlearner, supervised]
 max_depth_m: 0.2

@@ -11,7 +11,11 @@ VARIANTS: dict[str, tuple[str | None, str]] = {
     "no-attention": (None, "affine"),
     "no-brightness": ("paper", "none"),
     "sc-sfmlearner": (None, "none"),
+    # Same networks trained on the synthetic ground truth instead of the photometric loss:
+    # scale-invariant log depth loss + relative-pose loss (the sim-to-real upper baseline).
+    "supervised": ("paper", "none"),
 }
+SUPERVISED = ("supervised",)
 
 
 @dataclass(frozen=True)
@@ -33,6 +37,7 @@ class TrainConfig:
     photo_weight: float = 1.0
     smooth_weight: float = 0.1
     geometry_weight: float = 0.5
+    pose_weight: float = 1.0  # supervised variant: relative-pose loss weight (depth loss weight 1)
     val_fraction: float = 0.2
     max_steps_per_epoch: int | None = None
     num_workers: int = 0
@@ -54,6 +59,11 @@ class TrainConfig:
     @property
     def attention(self) -> str | None:
         return self.attention_impl if VARIANTS[self.variant][0] else None
+
+    @property
+    def supervised(self) -> bool:
+        """Trained on ground-truth depth and relative poses (needs them in the data)."""
+        return self.variant in SUPERVISED
 
     @property
     def brightness_mode(self) -> str:

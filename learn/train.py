@@ -22,6 +22,7 @@ from learn.data.sequence import find_sequences
 from learn.data.snippets import SnippetDataset, split_train_val
 from learn.losses.photometric import photo_geometric_loss
 from learn.losses.smoothness import edge_aware_smoothness
+from learn.losses.supervised import relative_pose_loss, scale_invariant_log_loss
 from learn.models import DispNet, PoseNet, load_imagenet_weights
 
 
@@ -39,7 +40,10 @@ def build_models(cfg: TrainConfig) -> tuple[DispNet, PoseNet]:
 
 
 def snippet_losses(disp_net, pose_net, batch: dict, cfg: TrainConfig) -> dict[str, torch.Tensor]:
-    """Losses of a batch of 3-frame snippets, both warp directions, full resolution."""
+    """Losses of a batch of 3-frame snippets, both warp directions, full resolution
+    (the supervised variant: ground-truth depth and pose losses instead)."""
+    if cfg.supervised:
+        return supervised_losses(disp_net, pose_net, batch, cfg)
     dev = cfg.device
     tgt, refs, K = batch["tgt"].to(dev), batch["refs"].to(dev), batch["K"].to(dev)
     mask, ref_masks = batch["mask"].to(dev), batch["ref_masks"].to(dev)
@@ -58,6 +62,19 @@ def snippet_losses(disp_net, pose_net, batch: dict, cfg: TrainConfig) -> dict[st
         smooth = smooth + edge_aware_smoothness(ref_depth, ref)
     total = cfg.photo_weight * photo + cfg.smooth_weight * smooth + cfg.geometry_weight * geometry
     return {"total": total, "photo": photo, "smooth": smooth, "geometry": geometry}
+
+
+def supervised_losses(disp_net, pose_net, batch: dict, cfg: TrainConfig) -> dict[str, torch.Tensor]:
+    """Scale-invariant log depth loss on the target and relative-pose loss both ways."""
+    dev = cfg.device
+    tgt, refs, mask = batch["tgt"].to(dev), batch["refs"].to(dev), batch["mask"].to(dev)
+    depth_loss = scale_invariant_log_loss(1.0 / disp_net(tgt)[0], batch["depth"].to(dev), mask)
+    rel = batch["rel_poses"].to(dev)
+    pose_loss = torch.zeros((), device=dev)
+    for j in range(refs.shape[1]):
+        pose_loss = pose_loss + relative_pose_loss(pose_net(tgt, refs[:, j]), rel[:, j])
+        pose_loss = pose_loss + relative_pose_loss(pose_net(refs[:, j], tgt), torch.linalg.inv(rel[:, j]))
+    return {"total": depth_loss + cfg.pose_weight * pose_loss, "depth": depth_loss, "pose": pose_loss}
 
 
 def depth_errors(pred: torch.Tensor, gt: torch.Tensor) -> dict[str, float]:
@@ -131,9 +148,12 @@ def _loaders(cfg: TrainConfig):
     sequences = find_sequences(cfg.data)
     size = cfg.size or tuple(32 * (v // 32) for v in (sequences[0].camera.height, sequences[0].camera.width))
     train_seqs, train_ranges, val_seqs, val_ranges = split_train_val(sequences, cfg.val_fraction, 2 * cfg.skip + 1)
-    train_set = SnippetDataset(train_seqs, size, cfg.skip, augment=True, seed=cfg.seed, frame_ranges=train_ranges)
-    with_depth = all(s.depths is not None for s in val_seqs)
-    val_set = SnippetDataset(val_seqs, size, cfg.skip, augment=False, with_depth=with_depth, frame_ranges=val_ranges)
+    sup = cfg.supervised
+    train_set = SnippetDataset(train_seqs, size, cfg.skip, augment=True, seed=cfg.seed, frame_ranges=train_ranges,
+                               with_depth=sup, with_poses=sup)
+    with_depth = sup or all(s.depths is not None for s in val_seqs)
+    val_set = SnippetDataset(val_seqs, size, cfg.skip, augment=False, with_depth=with_depth, frame_ranges=val_ranges,
+                             with_poses=sup)
     return train_set, val_set, size
 
 
@@ -175,10 +195,13 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
                 writer.add_images("val/image", sample["image"], epoch)
                 d = sample["depth"]
                 writer.add_images("val/depth", d / d.amax((1, 2, 3), keepdim=True), epoch)
-            best = min(best, metrics["val/photo"])
+            # Model selection: the photometric validation loss (no ground truth needed), or
+            # the supervised variant's total loss.
+            selection = metrics["val/total" if cfg.supervised else "val/photo"]
+            best = min(best, selection)
             metrics["best_val"] = best
             save_checkpoint(out / "last.pt", disp_net, pose_net, optimizer, epoch, cfg.to_dict(), metrics)
-            if metrics["val/photo"] <= best:
+            if selection <= best:
                 save_checkpoint(out / "best.pt", disp_net, pose_net, None, epoch, cfg.to_dict(), metrics)
             with open(out / "metrics.jsonl", "a") as f:
                 f.write(json.dumps(dict(epoch=epoch, **metrics)) + "\n")

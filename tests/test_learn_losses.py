@@ -105,3 +105,32 @@ def test_pose_matrix_round_trip():
     with pytest.raises(ValueError):
         pose_vec_to_matrix(torch.zeros(1, 5))
     assert np.isfinite(T.numpy()).all()
+
+
+def test_scale_invariant_log_loss_ignores_scale_and_invalid_pixels():
+    from learn.losses.supervised import ScaleInvariantLogLoss, scale_invariant_log_loss
+
+    gt = torch.rand(2, 1, 8, 8) * 0.1 + 0.01
+    gt[0, 0, :2] = 0.0  # no ground truth there
+    assert scale_invariant_log_loss(3.0 * gt.clamp_min(1e-3), gt, lam=1.0).abs() < 1e-6
+    pred = (gt.clamp_min(1e-3) * torch.exp(0.3 * torch.randn_like(gt))).requires_grad_(True)
+    loss = ScaleInvariantLogLoss()(pred, gt)
+    assert loss > 0 and loss.shape == ()
+    loss.backward()
+    assert torch.isfinite(pred.grad).all() and (pred.grad[0, 0, :2] == 0).all()
+    with pytest.raises(ValueError, match="same shape"):
+        scale_invariant_log_loss(pred, gt[:, :, :4])
+
+
+def test_relative_pose_loss_is_zero_at_the_truth_and_has_gradients():
+    from learn.geometry import pose_vec_to_matrix
+    from learn.losses.supervised import RelativePoseLoss
+
+    vec = torch.tensor([[0.01, -0.02, 0.005, 0.1, -0.05, 0.2]])
+    gt = pose_vec_to_matrix(vec)
+    loss = RelativePoseLoss()
+    assert loss(vec, gt) < 1e-5
+    pred = (vec + 0.01).requires_grad_(True)
+    value = loss(pred, gt)
+    value.backward()
+    assert value > 0.1 and torch.isfinite(pred.grad).all() and pred.grad.abs().sum() > 0

@@ -128,3 +128,29 @@ def test_train_and_eval_on_fisheye_and_other_organs(which, request, tmp_path):
     train_mod.train(cfg(data, tmp_path / "r", epochs=1, variant="sc-sfmlearner"), progress=False)
     ev = evaluate(str(tmp_path / "r" / "last.pt"), [str(seq)], str(tmp_path / "ev"), max_depth=0.2, progress=False)
     assert np.isfinite(ev["mean"]["rmse"]) and np.isfinite(ev["mean"]["ate_rmse"])
+
+
+def test_supervised_variant_trains_on_ground_truth(two_sequences, tmp_path):
+    """Ground-truth relative poses in the snippets (mirrored with flipped frames) and a
+    supervised run with checkpoints and metrics."""
+    from learn.data.sequence import find_sequences
+    from learn.data.snippets import SnippetDataset
+    from synth.io.poses import read_vrcaps_csv
+
+    seqs = find_sequences([two_sequences])
+    _, poses = read_vrcaps_csv(seqs[0].poses_csv)
+    plain = SnippetDataset(seqs[:1], (64, 64), with_depth=True, with_poses=True)[0]
+    i = plain["index"]
+    expected = np.stack([np.linalg.inv(poses[i - 1]) @ poses[i], np.linalg.inv(poses[i + 1]) @ poses[i]])
+    np.testing.assert_allclose(plain["rel_poses"].numpy(), expected, atol=1e-6)
+    aug = SnippetDataset(seqs[:1], (64, 64), augment=True, with_poses=True, scale_range=(1.0, 1.0))
+    flip = np.diag([-1.0, 1.0, 1.0, 1.0])
+    for epoch in range(6):  # some epochs flip, some do not
+        aug.set_epoch(epoch)
+        item = aug[0]
+        rel = item["rel_poses"].numpy()
+        flipped = item["K"][0, 2].item() != plain["K"][0, 2].item()
+        np.testing.assert_allclose(rel, flip @ expected @ flip if flipped else expected, atol=1e-6)
+    metrics = train_mod.train(cfg(two_sequences, tmp_path / "sup", epochs=1, variant="supervised"), progress=False)
+    assert {"train/depth", "train/pose", "val/total"} <= set(metrics) and np.isfinite(metrics["val/total"])
+    assert (tmp_path / "sup" / "best.pt").is_file()

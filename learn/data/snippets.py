@@ -96,7 +96,9 @@ class SnippetDataset(Dataset):
 
     Items are dicts: 'tgt' (3, H, W), 'refs' (2, 3, H, W) float in [0, 1]; 'mask' (1, H, W)
     and 'ref_masks' (2, 1, H, W) of valid pixels; 'K' (3, 3) float32; 'depth' (1, H, W)
-    ground-truth z-depth when `with_depth` (0 = none); 'seq', 'index'.
+    ground-truth z-depth when `with_depth` (0 = none); 'rel_poses' (2, 4, 4) float32 ground-truth
+    transforms mapping target-camera points into each reference camera when `with_poses`
+    (mirrored with the image under flip augmentation); 'seq', 'index'.
     `frame_ranges` optionally restricts each sequence to [start, stop) frames.
     """
 
@@ -110,6 +112,7 @@ class SnippetDataset(Dataset):
         with_depth: bool = False,
         frame_ranges: list[tuple[int, int]] | None = None,
         scale_range: tuple[float, float] = (1.0, 1.15),
+        with_poses: bool = False,
     ) -> None:
         if skip < 1:
             raise ValueError(f"skip must be >= 1, got {skip}")
@@ -126,6 +129,14 @@ class SnippetDataset(Dataset):
             for s in sequences:
                 if s.depths is None:
                     raise DataError(f"{s.root}: no depth maps (Pixelwise Depths/depth_*.exr) for evaluation")
+        self.poses = None
+        if with_poses:
+            from synth.io.poses import read_vrcaps_csv
+
+            for s in sequences:
+                if s.poses_csv is None:
+                    raise DataError(f"{s.root}: no pose file (Poses/*_position_rotation.csv) for supervision")
+            self.poses = [read_vrcaps_csv(s.poses_csv)[1] for s in sequences]
 
     def set_epoch(self, epoch: int) -> None:
         """Augmentations are a pure function of (seed, epoch, item): resuming is exact."""
@@ -161,12 +172,19 @@ class SnippetDataset(Dataset):
             if self.undistorters[k] is not None:
                 d = self.undistorters[k].depth(d)
             depth = cv2.resize(d, (w, h), interpolation=cv2.INTER_NEAREST)
+        rel = None
+        if self.poses is not None:
+            poses = self.poses[k]
+            rel = np.stack([np.linalg.inv(poses[j]) @ poses[i] for j in (idx[0], idx[2])])
         if self.augment:
             rng = np.random.default_rng([self.seed, self.epoch, index])
             if rng.random() < 0.5:
                 imgs, masks = [im[:, ::-1] for im in imgs], [m[:, ::-1] for m in masks]
                 depth = depth[:, ::-1] if depth is not None else None
                 K = flip_intrinsics(K, w)
+                if rel is not None:  # mirrored cameras: x -> -x on both sides
+                    flip = np.diag([-1.0, 1.0, 1.0, 1.0])
+                    rel = flip @ rel @ flip
             s = rng.uniform(*self.scale_range)
             sw, sh = int(round(w * s)), int(round(h * s))
             x0, y0 = int(rng.integers(0, sw - w + 1)), int(rng.integers(0, sh - h + 1))
@@ -186,6 +204,8 @@ class SnippetDataset(Dataset):
         }
         if depth is not None:
             item["depth"] = torch.from_numpy(np.ascontiguousarray(depth))[None].float()
+        if rel is not None:
+            item["rel_poses"] = torch.from_numpy(rel).float()
         return item
 
 

@@ -4,8 +4,15 @@ from learn.losses.brightness import BRIGHTNESS_MODES, BrightnessAlignment, align
 from learn.losses.photometric import PhotoGeometricLoss, photo_geometric_loss
 from learn.losses.smoothness import EdgeAwareSmoothness, edge_aware_smoothness
 from learn.losses.ssim import SSIM, ssim_dissimilarity
+from learn.losses.supervised import (
+    RelativePoseLoss,
+    ScaleInvariantLogLoss,
+    relative_pose_loss,
+    scale_invariant_log_loss,
+)
 
 __all__ = [
     "BRIGHTNESS_MODES", "BrightnessAlignment", "align_brightness", "PhotoGeometricLoss", "photo_geometric_loss",
     "EdgeAwareSmoothness", "edge_aware_smoothness", "SSIM", "ssim_dissimilarity",
+    "RelativePoseLoss", "ScaleInvariantLogLoss", "relative_pose_loss", "scale_invariant_log_loss",
 ]
