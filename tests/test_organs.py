@@ -345,3 +345,21 @@ def test_stomach_areas_paler_orange_and_few_vessels():
     radial = np.bincount(which, power.ravel(), 102)[1:101] / np.maximum(np.bincount(which, None, 102)[1:101], 1)
     peak = 0.5 * (bins[1:] + bins[:-1])[np.argmax(radial[2:]) + 2]
     assert 0.002 < texel / peak < 0.005
+
+
+@pytest.mark.parametrize("organ", ["small-intestine", "stomach"])
+def test_every_organ_exports_its_mesh_with_polyps(organ, tmp_path):
+    import trimesh
+
+    from synth.config import load_config
+    from synth.pipeline import build_scene, export_organ_mesh
+
+    cfg = load_config(None, [{"organ": organ, "frames": 2, "polyps": {"count": 3},
+                              "texture": {"height_px": 64, "width_px": 128}}])
+    scene = build_scene(cfg)
+    path = tmp_path / f"{organ}.ply"
+    export_organ_mesh(scene, path)
+    mesh = trimesh.load(path, process=False)
+    n_polyp = sum(len(p.mesh.vertices) for p in scene.polyps)
+    assert len(scene.polyps) == 3
+    assert len(mesh.vertices) == len(scene.organ.mesh.vertices) + n_polyp
