@@ -294,6 +294,9 @@ def prepare_sequence_dir(cfg: RenderConfig, overwrite: bool, resume: bool) -> Se
         meta = read_meta_json(layout.meta)
         if meta.get("format") != FORMAT:
             raise ConfigError(f"refusing to reuse {str(root)!r}: meta.json is not a {FORMAT}")
+        if resume and meta.get("format_version") != FORMAT_VERSION:
+            raise ConfigError(f"cannot --resume {str(root)!r}: written as format version {meta.get('format_version')}, "
+                              f"this synth writes version {FORMAT_VERSION}; use --overwrite")
         if resume and meta.get("augmentation"):
             raise ConfigError(f"cannot --resume {str(root)!r}: it was written by synth augment, not rendered")
         if resume:

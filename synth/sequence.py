@@ -6,7 +6,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 FORMAT = "endosynth-sequence"
-FORMAT_VERSION = 1
+# 2: camera model block (opencv | kannala-brandt | scaramuzza), image circles, masks, rig streams.
+FORMAT_VERSION = 2
 INDEX_WIDTH = 6  # sortable up to 1,000,000 frames
 
 

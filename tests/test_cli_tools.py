@@ -32,3 +32,16 @@ def test_render_refuses_to_resume_an_augmented_sequence(small_sequence, tmp_path
     capsys.readouterr()
     code = synth_main(["render", "--out", str(tmp_path), "--name", "aug", "--resume", "--frames", "2"])
     assert code == 2 and "synth augment" in capsys.readouterr().err
+
+
+def test_render_refuses_to_resume_an_older_format(small_sequence, tmp_path, capsys):
+    import json
+    import shutil
+
+    old = tmp_path / "old"
+    shutil.copytree(small_sequence, old)
+    meta = json.loads((old / "meta.json").read_text())
+    meta["format_version"] = 1
+    (old / "meta.json").write_text(json.dumps(meta))
+    code = synth_main(["render", "--out", str(tmp_path), "--name", "old", "--resume", "--frames", "4", "--seed", "3"])
+    assert code == 2 and "format version 1" in capsys.readouterr().err
