@@ -1,0 +1,66 @@
+"""Lens and sensor effects benchmark: milliseconds per frame for each effect alone and for
+the whole `realistic` chain, on real rendered MiroCam frames (default colon scene). The
+last line of output is JSON.
+
+    python benchmarks/effects.py --frames 20
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import tempfile
+import time
+from pathlib import Path
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--frames", type=int, default=20, help="frames rendered and timed (>= 2)")
+    args = parser.parse_args()
+    if args.frames < 2:
+        raise SystemExit("--frames must be at least 2")
+
+    from synth.config import load_config
+    from synth.effects import EffectContext, apply_effects
+    from synth.effects.context import EFFECT_ORDER
+    from synth.effects.params import EffectsParams, realistic_params
+    from synth.geometry.transforms import invert_pose
+    from synth.io.camera_files import camera_from_meta, read_meta_json
+    from synth.io.images import read_depth_exr, read_rgb_png
+    from synth.io.poses import read_vrcaps_csv
+    from synth.pipeline import render_sequence
+
+    with tempfile.TemporaryDirectory() as tmp:
+        seq = render_sequence(load_config(None, [{"frames": args.frames, "out": tmp}]), progress=False)
+        meta = read_meta_json(seq / "meta.json")
+        camera = camera_from_meta(meta)
+        _, poses = read_vrcaps_csv(seq / "Poses" / "colon_position_rotation.csv")
+        frames = [(read_rgb_png(seq / "Frames" / f"image_{i:06d}.png"),
+                   read_depth_exr(Path(seq) / "Pixelwise Depths" / f"depth_{i:06d}.exr")) for i in range(args.frames)]
+    mask = camera.valid_pixels()
+    realistic = realistic_params()
+    off = EffectsParams()
+
+    def run(params: EffectsParams) -> float:
+        start = time.perf_counter()
+        for i, (rgb, depth) in enumerate(frames[1:], start=1):
+            ctx = EffectContext(frame_index=i, time_s=i / camera.fps, seed=0, depth=depth, camera=camera,
+                                T_prev_from_cur=invert_pose(poses[i - 1]) @ poses[i], mask=mask,
+                                depth_of_field_m=camera.depth_of_field_m)
+            apply_effects(rgb, ctx, params)
+        return (time.perf_counter() - start) / (len(frames) - 1) * 1e3
+
+    run(realistic)  # warm-up: per-camera caches (ray grids)
+    result = {"frames": args.frames, "size": [camera.width, camera.height], "ms_per_frame": {}}
+    for name in EFFECT_ORDER:
+        alone = dataclasses.replace(off, **{name: getattr(realistic, name)})
+        result["ms_per_frame"][name] = round(run(alone), 2)
+    result["ms_per_frame"]["all (realistic)"] = round(run(realistic), 2)
+    result["ms_per_frame"]["none"] = round(run(off), 3)
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
