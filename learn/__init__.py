@@ -1,3 +1,3 @@
 """learn: self-supervised depth and pose learning (Endo-SfMLearner) on synth output."""
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"

@@ -1,3 +1,3 @@
 """synth: procedural capsule-endoscopy scenes rendered with exact depth and pose."""
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
