@@ -54,35 +54,9 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = _parser()
-    args = parser.parse_args(argv)
-    if args.command in ("preview", "video", "augment"):
-        return _run_tool(args)
+    args = _parser().parse_args(argv)
     try:
-        overrides = [parse_assignment(a) for a in args.set]
-        flags = {k: getattr(args, k) for k in ("organ", "camera", "frames", "seed", "out", "name", "gl")}
-        overrides.append({k: v for k, v in flags.items() if v is not None})
-        if args.polyps is not None:
-            overrides.append({"polyps": {"count": args.polyps}})
-        if args.randomize:
-            overrides.append({"randomize": {"enabled": True}})
-        if args.effects is not None:
-            overrides.append({"effects": _effects_preset(args.effects)})
-        cfg = load_config(args.config, overrides)
-        from synth.pipeline import prepare_sequence_dir, render_sequence
-
-        if args.sequences < 1:
-            raise ConfigError(f"--sequences must be a positive integer, got {args.sequences}")
-        if args.sequences > 1 and args.export_mesh:
-            raise ConfigError("--export-mesh writes one mesh; use it with --sequences 1")
-        cfgs = [dataclasses.replace(cfg, seed=cfg.seed + k,
-                                    name=f"{cfg.name}_{k:03d}" if cfg.name and args.sequences > 1 else cfg.name)
-                for k in range(args.sequences)]
-        for c in cfgs:  # every target checked before anything is written
-            prepare_sequence_dir(c, args.overwrite, args.resume)
-        roots = [render_sequence(c, overwrite=args.overwrite, resume=args.resume,
-                                 export_mesh=args.export_mesh, progress=not args.no_progress,
-                                 workers=args.workers) for c in cfgs]
+        outputs = _render(args) if args.command == "render" else [_run_tool(args)]
     except ConfigError as exc:
         print(f"synth: error: {exc}", file=sys.stderr)
         return 2
@@ -92,9 +66,38 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("synth: interrupted; rerun with --resume to finish", file=sys.stderr)
         return 130
-    for root in roots:
-        print(root)
+    for path in outputs:
+        print(path)
     return 0
+
+
+def _render(args: argparse.Namespace) -> list:
+    """`synth render`: one or --sequences K sequence folders."""
+    overrides = [parse_assignment(a) for a in args.set]
+    flags = {k: getattr(args, k) for k in ("organ", "camera", "frames", "seed", "out", "name", "gl")}
+    overrides.append({k: v for k, v in flags.items() if v is not None})
+    if args.polyps is not None:
+        overrides.append({"polyps": {"count": args.polyps}})
+    if args.randomize:
+        overrides.append({"randomize": {"enabled": True}})
+    if args.effects is not None:
+        overrides.append({"effects": _effects_preset(args.effects)})
+    cfg = load_config(args.config, overrides)
+    from synth.pipeline import prepare_sequence_dir, render_sequence
+
+    if args.sequences < 1:
+        raise ConfigError(f"--sequences must be a positive integer, got {args.sequences}")
+    if args.sequences > 1 and args.export_mesh:
+        raise ConfigError("--export-mesh writes one mesh; use it with --sequences 1")
+    cfgs = [dataclasses.replace(cfg, seed=cfg.seed + k,
+                                name=f"{cfg.name}_{k:03d}" if cfg.name and args.sequences > 1 else cfg.name)
+            for k in range(args.sequences)]
+    for c in cfgs:  # every target checked before anything is written
+        prepare_sequence_dir(c, args.overwrite, args.resume)
+    roots = [render_sequence(c, overwrite=args.overwrite, resume=args.resume,
+                             export_mesh=args.export_mesh, progress=not args.no_progress,
+                             workers=args.workers) for c in cfgs]
+    return roots
 
 
 EFFECT_PRESETS = ("realistic", "none")
@@ -108,21 +111,13 @@ def _effects_preset(name: str) -> dict:
     return {k: {"enabled": False} for k in REALISTIC}
 
 
-def _run_tool(args: argparse.Namespace) -> int:
+def _run_tool(args: argparse.Namespace):
+    """`synth augment | preview | video`: the path written."""
     from synth.augment import run_augment
     from synth.preview import run_preview
     from synth.video import run_video
 
-    try:
-        out = {"preview": run_preview, "video": run_video, "augment": run_augment}[args.command](args)
-    except ConfigError as exc:
-        print(f"synth: error: {exc}", file=sys.stderr)
-        return 2
-    except GLPlatformError as exc:
-        print(f"synth: error: {exc}", file=sys.stderr)
-        return 3
-    print(out)
-    return 0
+    return {"preview": run_preview, "video": run_video, "augment": run_augment}[args.command](args)
 
 
 if __name__ == "__main__":

@@ -35,8 +35,32 @@ def _rays_to_points(rays: np.ndarray, depth: np.ndarray) -> np.ndarray:
     return rays * (depth / cz)[..., None]
 
 
+class _RayCamera:
+    """Methods shared by the ray-based models: everything follows from `pixel_rays`."""
+
+    width: int
+    height: int
+    image_circle: ImageCircle | None
+
+    def pixel_rays(self, uv: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def unproject(self, uv: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixels (..., 2) with z-depth (...) metres -> camera-frame points (..., 3), valid."""
+        rays, valid = self.pixel_rays(uv)
+        return _rays_to_points(rays, depth), valid & (depth > 0)
+
+    def pixel_grid(self) -> np.ndarray:
+        return pixel_grid(self.width, self.height)
+
+    def valid_pixels(self) -> np.ndarray:
+        """(H, W) bool: inside the model's range and the image circle."""
+        _, valid = self.pixel_rays()
+        return valid & circle_mask(self.width, self.height, self.image_circle)
+
+
 @dataclass(frozen=True)
-class KannalaBrandtCamera:
+class KannalaBrandtCamera(_RayCamera):
     """OpenCV fisheye model (cv2.fisheye): theta_d = theta (1 + k1 t^2 + k2 t^4 + k3 t^6 + k4 t^8),
     u = fx theta_d cos(phi) + cx, v = fy theta_d sin(phi) + cy."""
 
@@ -75,10 +99,15 @@ class KannalaBrandtCamera:
 
     @property
     def theta_max(self) -> float:
-        """Largest modelled incidence angle (radians): the polynomial's fold or THETA_LIMIT."""
-        t = np.linspace(0.0, THETA_LIMIT, 20001)
-        bad = np.nonzero(self._dtheta_d(t) <= 0.0)[0]
-        return float(t[bad[0] - 1]) if len(bad) else THETA_LIMIT
+        """Largest modelled incidence angle (radians): the polynomial's fold or THETA_LIMIT
+        (computed once per camera)."""
+        cached = self.__dict__.get("_theta_max_cache")
+        if cached is None:
+            t = np.linspace(0.0, THETA_LIMIT, 20001)
+            bad = np.nonzero(self._dtheta_d(t) <= 0.0)[0]
+            cached = float(t[bad[0] - 1]) if len(bad) else THETA_LIMIT
+            object.__setattr__(self, "_theta_max_cache", cached)
+        return cached
 
     def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Camera-frame points (..., 3) -> pixels (..., 2), valid (theta <= theta_max)."""
@@ -103,19 +132,6 @@ class KannalaBrandtCamera:
         st = np.sin(theta)
         return np.stack([st * c, st * s, np.cos(theta)], axis=-1), valid
 
-    def unproject(self, uv: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Pixels (..., 2) with z-depth (...) metres -> camera-frame points (..., 3), valid."""
-        rays, valid = self.pixel_rays(uv)
-        return _rays_to_points(rays, depth), valid & (depth > 0)
-
-    def pixel_grid(self) -> np.ndarray:
-        return pixel_grid(self.width, self.height)
-
-    def valid_pixels(self) -> np.ndarray:
-        """(H, W) bool: inside the model's range and the image circle."""
-        _, valid = self.pixel_rays()
-        return valid & circle_mask(self.width, self.height, self.image_circle)
-
     def meta_dict(self) -> dict:
         return {
             "model": self.model,
@@ -127,7 +143,7 @@ class KannalaBrandtCamera:
 
 
 @dataclass(frozen=True)
-class ScaramuzzaCamera:
+class ScaramuzzaCamera(_RayCamera):
     """Scaramuzza omnidirectional model as in MATLAB's fisheyeIntrinsics (stretch matrix
     identity): the pixel (u, v) sees the ray (u - cx, v - cy, a0 + a2 rho^2 + a3 rho^3 + a4 rho^4),
     rho = |(u - cx, v - cy)| in pixels."""
@@ -202,17 +218,6 @@ class ScaramuzzaCamera:
         rays = np.stack([x, y, self._f(rho)], axis=-1)
         rays /= np.linalg.norm(rays, axis=-1, keepdims=True)
         return rays, rho < self.rho_max
-
-    def unproject(self, uv: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        rays, valid = self.pixel_rays(uv)
-        return _rays_to_points(rays, depth), valid & (depth > 0)
-
-    def pixel_grid(self) -> np.ndarray:
-        return pixel_grid(self.width, self.height)
-
-    def valid_pixels(self) -> np.ndarray:
-        _, valid = self.pixel_rays()
-        return valid & circle_mask(self.width, self.height, self.image_circle)
 
     def meta_dict(self) -> dict:
         return {
