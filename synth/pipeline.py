@@ -17,7 +17,7 @@ from tqdm import tqdm
 from synth import __version__
 from synth.config import ORGAN_SECTIONS, ConfigError, RenderConfig, config_from_dict
 from synth.effects import EffectContext, apply_effects
-from synth.geometry.render_plan import RenderPlan, plan_render
+from synth.geometry.render_plan import RenderPlan, plan_render, view_sample_masks
 from synth.geometry.transforms import invert_pose
 from synth.ground_truth import forward_flow, normals_from_depth
 from synth.io.atomic import TMP_PREFIX, atomic_write_bytes
@@ -157,6 +157,7 @@ def make_renderer(scene: Scene, timer: StageTimer | None = None) -> Renderer:
         platform=cfg.gl, znear=cfg.render.znear_m, zfar=cfg.render.zfar_m,
         chunk_length_m=cfg.render.chunk_length_m, timer=timer,
         extra_surfaces=[p.mesh for p in scene.polyps], extra_tint=cfg.polyps.tint,
+        used_pixels=view_sample_masks(scene.plan),
     )
 
 

@@ -125,3 +125,53 @@ def plan_cube_render(camera, oversample: float = 1.0, density_quantile: float = 
     maps = DistortionMaps(map_x.astype(np.float32), map_y.astype(np.float32), valid,
                           depth_scale.astype(np.float32))
     return RenderPlan(tuple(views), maps)
+
+
+def view_sample_masks(plan: RenderPlan, margin_px: int = 1) -> list[np.ndarray]:
+    """Per view, the (h, w) bool mask of its pixels that some output pixel reads: the 2x2
+    bilinear footprint of every valid map sample, grown by `margin_px` pixels. Pixels
+    outside it never reach the output frame, so the renderer need not shade them."""
+    m = plan.maps
+    x, y = m.map_x[m.valid].astype(np.float64), m.map_y[m.valid].astype(np.float64)
+    x0, y0 = np.floor(x).astype(np.int64), np.floor(y).astype(np.int64)
+    masks = []
+    for view in plan.views:
+        h, w = view.pinhole.height, view.pinhole.width
+        used = np.zeros((h, w), dtype=bool)
+        rows = y0 - view.row_offset
+        sel = (rows >= -1) & (rows < h)  # samples of this view (footprint rows r, r + 1)
+        for dy in (0, 1):
+            for dx in (0, 1):
+                r, c = rows[sel] + dy, x0[sel] + dx
+                ok = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+                used[r[ok], c[ok]] = True
+        if margin_px > 0:
+            for _ in range(margin_px):  # numpy buffers overlapping in-place operands
+                used[1:] |= used[:-1]
+                used[:-1] |= used[1:]
+                used[:, 1:] |= used[:, :-1]
+                used[:, :-1] |= used[:, 1:]
+        masks.append(used)
+    return masks
+
+
+def unused_rectangles(used: np.ndarray, band_rows: int = 16) -> list[tuple[int, int, int, int]]:
+    """Rectangles (x, y, w, h) in image coordinates (y down) that cover only pixels outside
+    `used` (h, w) bool: in each band of `band_rows` rows, the columns left and right of the
+    band's used span (the whole band where it uses none). Conservative: no used pixel lies
+    in any rectangle."""
+    if band_rows < 1:
+        raise ValueError(f"band_rows must be >= 1, got {band_rows}")
+    h, w = used.shape
+    rects = []
+    for top in range(0, h, band_rows):
+        rows = min(band_rows, h - top)
+        cols = np.nonzero(used[top:top + rows].any(axis=0))[0]
+        if cols.size == 0:
+            rects.append((0, top, w, rows))
+            continue
+        if cols[0] > 0:
+            rects.append((0, top, int(cols[0]), rows))
+        if cols[-1] + 1 < w:
+            rects.append((int(cols[-1]) + 1, top, w - int(cols[-1]) - 1, rows))
+    return rects

@@ -17,12 +17,13 @@ from typing import Protocol
 import numpy as np
 
 from synth.geometry.culling import frustum_planes, spheres_in_frustum
-from synth.geometry.render_plan import PinholeView
+from synth.geometry.render_plan import PinholeView, unused_rectangles
 from synth.geometry.transforms import cv_pose_to_gl
 from synth.organs.polyps import SurfaceMesh
 from synth.organs.tube import OrganMesh
 from synth.profiling import StageTimer
 from synth.render.gl_platform import open_context
+from synth.render.occlusion import OcclusionQueries, guarding_portals, tube_portals
 from synth.texture.mucosa import MucosaTexture
 
 SHADER_DIR = Path(__file__).with_name("shaders")
@@ -97,6 +98,10 @@ def _offscreen_renderer(width: int, height: int, n_spot_lights: int):
     - reads back colour (alpha = surface label) and depth once, linearising depth in float32;
     - keeps one framebuffer of the largest view (`width` x `height`) and renders smaller
       views into its corner by changing only the viewport;
+    - after the clear, sets depth to 0 (nothing passes) in rectangles of pixels no output
+      pixel reads (`mask_rects`, GL coordinates), so they are never shaded;
+    - skips far chunks whose portal an occlusion query finds hidden (synth.render.occlusion;
+      `occlusion`, `chunk_of`, `guard`);
     - is deterministic: pyrender walks Python sets of lights and textures (ordered by object
       id, which changes from run to run), so LED contributions were summed and textures
       uploaded in a different order each run and llvmpipe's output differed in the last bit.
@@ -112,6 +117,12 @@ def _offscreen_renderer(width: int, height: int, n_spot_lights: int):
         draw_order: list = []
         frame_id = 0
         _lit: set = set()
+        mask_rects: list = []  # (x, y, w, h) in GL coordinates of the current view
+        occlusion = None  # OcclusionQueries or None
+        chunk_of: dict = {}  # id(primitive) -> organ chunk index
+        guard: dict = {}  # chunk index -> portal index that guards it in the current view
+        _view_projection = np.eye(4)
+        _passed = None  # portals whose query passed in the current view
 
         def _compute_max_n_lights(self, flags):
             return [1, max(n_spot_lights, 1), 1]
@@ -172,8 +183,39 @@ def _offscreen_renderer(width: int, height: int, n_spot_lights: int):
             self._main_fb_dims = dims
 
         def _sorted_mesh_nodes(self, scene):
+            # pyrender calls this right after clearing the framebuffer: mask the unread pixels
+            # and keep the view-projection matrix for the occlusion queries.
+            if self.mask_rects:
+                GL.glEnable(GL.GL_SCISSOR_TEST)
+                GL.glClearDepth(0.0)
+                for x, y, w, h in self.mask_rects:
+                    GL.glScissor(x, y, w, h)
+                    GL.glClear(GL.GL_DEPTH_BUFFER_BIT)
+                GL.glClearDepth(1.0)
+                GL.glDisable(GL.GL_SCISSOR_TEST)
+            if self.occlusion is not None:
+                V, P = self._get_camera_matrices(scene)
+                self._view_projection = P @ V
+                self.occlusion.reset()
+                self._passed = None
             # Front to back (early depth rejection), a fixed order for identical output.
             return self.draw_order or sorted(scene.mesh_nodes, key=lambda n: n.name or "")
+
+        def _bind_and_draw_primitive(self, primitive, pose, program, flags):
+            k = self.chunk_of.get(id(primitive))
+            if self.occlusion is None or k is None or k not in self.guard:
+                return super()._bind_and_draw_primitive(primitive, pose, program, flags)
+            if self._passed is None:
+                # First guarded chunk: the chunks around the camera are drawn; query every
+                # guarding portal against them at once and wait once for the results.
+                portals = sorted({self.guard[self.chunk_of[id(p)]] for n in self.draw_order
+                                  for p in n.mesh.primitives if self.chunk_of.get(id(p)) in self.guard})
+                for j in portals:
+                    self.occlusion.query(j, self._view_projection)
+                self._passed = set(portals) - set(self.occlusion.culled())
+                program._bind()
+            if self.guard[k] in self._passed:
+                super()._bind_and_draw_primitive(primitive, pose, program, flags)
 
         def _read_main_framebuffer(self, scene, flags):
             GL.glFinish()  # attribute the draw to gl_draw, not to the read-back
@@ -190,7 +232,8 @@ def _offscreen_renderer(width: int, height: int, n_spot_lights: int):
             near, far = np.float32(camera.znear), np.float32(camera.zfar)
             with np.errstate(divide="ignore"):
                 depth = (2.0 * near * far) / (far + near - (2.0 * ndc - 1.0) * (far - near))
-            depth = np.where(ndc < 1.0, depth, 0.0).astype(np.float32)
+            # 1: cleared (no surface); 0: masked pixel (never read)
+            depth = np.where((ndc < 1.0) & (ndc > 0.0), depth, 0.0).astype(np.float32)
             raw = GL.glReadPixels(0, 0, width, height, GL.GL_RGBA, GL.GL_UNSIGNED_BYTE)
             rgba = np.frombuffer(raw, dtype=np.uint8).reshape(height, width, 4)[::-1]
             labels = (rgba[..., 3] > 127).astype(np.uint8)
@@ -250,8 +293,13 @@ class PyrenderEndoscopeRenderer:
         timer: StageTimer | None = None,
         extra_surfaces: Sequence[SurfaceMesh] = (),
         extra_tint: tuple[float, float, float] = (1.0, 1.0, 1.0),
+        used_pixels: Sequence[np.ndarray] | None = None,
+        occlusion_culling: bool = True,
     ) -> None:
         self.views = tuple(views)
+        if used_pixels is not None and [u.shape for u in used_pixels] != [(v.pinhole.height, v.pinhole.width)
+                                                                           for v in self.views]:
+            raise ValueError("used_pixels must hold one (height, width) mask per view")
         self.timer = timer if timer is not None else StageTimer()
         max_w = max(v.pinhole.width for v in self.views)
         max_h = max(v.pinhole.height for v in self.views)
@@ -271,8 +319,9 @@ class PyrenderEndoscopeRenderer:
         )
         light_cfg = lighting
         self.scene = pyrender.Scene(bg_color=[0.0, 0.0, 0.0, 0.0], ambient_light=[light_cfg.ambient] * 3)
-        parts = [(mesh.vertices, mesh.normals, mesh.uv, mesh.faces[f], material)
-                 for f in chunk_faces(mesh, chunk_length_m)]
+        organ_chunks = chunk_faces(mesh, chunk_length_m)
+        parts = [(mesh.vertices, mesh.normals, mesh.uv, mesh.faces[f], material) for f in organ_chunks]
+        n_organ_chunks = len(parts)
         if extra_surfaces:
             label_material = pyrender.MetallicRoughnessMaterial(
                 baseColorTexture=albedo, metallicFactor=0.0, roughnessFactor=texture.roughness,
@@ -330,6 +379,21 @@ class PyrenderEndoscopeRenderer:
         gl_renderer.led_nodes = led_nodes
         gl_renderer.timer = self.timer
         self._flags = pyrender.RenderFlags.NONE
+        # Unread pixels of each view as GL scissor rectangles (origin bottom left).
+        self._mask_rects = [
+            [(x, v.pinhole.height - y - h, w, h) for x, y, w, h in unused_rectangles(u)] if used_pixels else []
+            for v, u in zip(self.views, used_pixels or [None] * len(self.views), strict=True)
+        ]
+        self.chunk_stats = {"views": 0, "in_frustum": 0, "queried": 0, "culled": 0}
+        self._n_organ_chunks = n_organ_chunks
+        self._centerline = np.asarray(mesh.centerline.points, dtype=np.float64)
+        if occlusion_culling and n_organ_chunks > 3:
+            portals, self._ring_chunk = tube_portals(mesh.vertices, mesh.ring, mesh.centerline.points,
+                                                     mesh.faces, organ_chunks)
+            self._offscreen._platform.make_current()
+            gl_renderer.occlusion = OcclusionQueries(portals)
+            gl_renderer.chunk_of = {id(p): k for k, node in enumerate(self._chunks[:n_organ_chunks])
+                                    for p in node.mesh.primitives}
 
     def visible_chunks(self, pose_c2w: np.ndarray, view: int = 0) -> np.ndarray:
         """Mask of the chunks that may be visible in view `view` from `pose_c2w`."""
@@ -346,7 +410,12 @@ class PyrenderEndoscopeRenderer:
                 node.mesh.is_visible = bool(vis)
             dist = np.linalg.norm(self._chunk_centres - pose_c2w[:3, 3], axis=1)
             order = np.lexsort((np.arange(len(dist)), dist))
-            self._offscreen._renderer.draw_order = [self._chunks[j] for j in order if visible[j]]
+            gl_renderer = self._offscreen._renderer
+            gl_renderer.draw_order = [self._chunks[j] for j in order if visible[j]]
+            gl_renderer.mask_rects = self._mask_rects[k]
+            if gl_renderer.occlusion is not None:
+                ring = int(np.argmin(np.linalg.norm(self._centerline - pose_c2w[:3, 3], axis=1)))
+                gl_renderer.guard = guarding_portals(self._n_organ_chunks, int(self._ring_chunk[ring]))
             self._offscreen.viewport_width = view.pinhole.width
             self._offscreen.viewport_height = view.pinhole.height
         readback_before = self.timer.seconds["readback"]
@@ -354,6 +423,12 @@ class PyrenderEndoscopeRenderer:
         out = self._offscreen.render(self.scene, flags=self._flags)
         elapsed = time.perf_counter() - start
         self.timer.add("gl_draw", elapsed - (self.timer.seconds["readback"] - readback_before))
+        stats = self.chunk_stats
+        stats["views"] += 1
+        stats["in_frustum"] += int(visible.sum())
+        if gl_renderer.occlusion is not None:
+            stats["queried"] += len(gl_renderer.occlusion.issued)
+            stats["culled"] += len(gl_renderer.occlusion.issued) - len(gl_renderer._passed or ())
         return out
 
     def render(self, pose_c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -375,5 +450,9 @@ class PyrenderEndoscopeRenderer:
 
     def close(self) -> None:
         if self._offscreen is not None:
+            if self._offscreen._renderer.occlusion is not None:
+                self._offscreen._platform.make_current()
+                self._offscreen._renderer.occlusion.delete()
+                self._offscreen._renderer.occlusion = None
             self._offscreen.delete()
             self._offscreen = None
