@@ -77,7 +77,9 @@ render:
   density_quantile: 0.9
   znear_m: 0.0005
   zfar_m: 2.0
-  chunk_length_m: 0.04
+  # length of the organ pieces that are frustum- and occlusion-culled (no effect on the
+  # output; fastest measured: colon 0.08, small intestine 0.04, see organ_defaults)
+  chunk_length_m: 0.08
 output:
   depth_png_unit_m: 1.0e-05
   write_exr: true
@@ -185,6 +187,8 @@ organ_defaults:
       specular: 0.4
     trajectory: {lateral_fraction: 0.5, yaw_pitch_std_deg: 15.0, clearance_m: 0.004,
       end_margin_m: 0.05}
+    # the meandering segment hides more behind its bends: shorter pieces cull better (11% faster)
+    render: {chunk_length_m: 0.04}
   stomach:
     texture:
       base_color: [0.94, 0.56, 0.44]

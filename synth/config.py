@@ -46,7 +46,7 @@ class RenderQuality:
     density_quantile: float = 0.9
     znear_m: float = 0.0005
     zfar_m: float = 2.0
-    chunk_length_m: float = 0.04
+    chunk_length_m: float = 0.08
 
 
 @dataclass(frozen=True)

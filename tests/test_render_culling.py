@@ -1,5 +1,5 @@
-"""The renderer's speed-ups are lossless: masked unread pixels and portal occlusion culling
-change no output pixel, while they do skip work."""
+"""The renderer's speed-ups are lossless: masked unread pixels, portal occlusion culling and
+cached uniforms change no output pixel, while they do skip work."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import pytest
 from synth.config import load_config
 from synth.geometry.render_plan import RenderPlan, plan_render, unused_rectangles, view_sample_masks
 from synth.pipeline import build_scene
+from synth.render import renderer as renderer_module
 from synth.render.distortion import distort_depth, distort_labels, distort_rgb
 from synth.render.occlusion import guarding_portals, tube_portals
 from synth.render.renderer import PyrenderEndoscopeRenderer, chunk_faces
@@ -99,11 +100,13 @@ def _render_all(scene, poses, **kwargs):
     {"camera": "mirocam-fisheye", "polyps": {"count": 6}},
     {"organ": "small-intestine"},
 ])
-def test_masking_and_culling_change_no_output_pixel(overrides):
+def test_masking_culling_and_uniform_caching_change_no_output_pixel(overrides, monkeypatch):
     cfg = load_config(None, [SMALL_TEXTURE, overrides, {"frames": 600, "out": "/tmp/unused"}])
     scene = build_scene(cfg)
     poses = scene.trajectory.poses[np.linspace(0, 599, 10).astype(int)]
-    reference, _ = _render_all(scene, poses, used_pixels=None, occlusion_culling=False)
+    with monkeypatch.context() as m:
+        m.setattr(renderer_module, "_cache_uniforms", lambda program: None)
+        reference, _ = _render_all(scene, poses, used_pixels=None, occlusion_culling=False)
     fast, stats = _render_all(scene, poses, used_pixels=view_sample_masks(scene.plan), occlusion_culling=True)
     for (rgb0, d0, l0), (rgb1, d1, l1) in zip(reference, fast, strict=True):
         np.testing.assert_array_equal(rgb1, rgb0)

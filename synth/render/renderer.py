@@ -70,6 +70,32 @@ class Renderer(Protocol):
         """Release the GL context; calling it twice is harmless."""
 
 
+def _cache_uniforms(program) -> None:
+    """Make `program.set_uniform` skip values the program already holds.
+
+    pyrender sets every uniform of every primitive on every draw (a location lookup and a
+    PyOpenGL call each, about 130 per frame, several milliseconds), although V, P, the
+    camera position, the lights and the material hardly change between draws. Uniform
+    values live in the program object, so skipping a repeat of the value last set through
+    this method changes nothing.
+    """
+    set_uniform = program.set_uniform
+    values: dict = {}
+
+    def cached_set_uniform(name, value, unsigned=False):
+        if isinstance(value, np.ndarray):
+            key = (value.dtype.str, value.shape, value.tobytes())
+        else:
+            key = (type(value), value)
+        if values.get((name, unsigned)) == key:
+            return
+        values[(name, unsigned)] = key
+        set_uniform(name, value, unsigned)
+
+    program._uniform_values = values
+    program.set_uniform = cached_set_uniform
+
+
 def _shader_cache(defines: dict[str, str]):
     """A pyrender ShaderProgramCache that serves the endoscope shader for lit meshes and
     pyrender's own shaders for everything else."""
@@ -82,7 +108,10 @@ def _shader_cache(defines: dict[str, str]):
                 vertex_shader = str(SHADER_DIR / "endoscope.vert")
                 fragment_shader = str(SHADER_DIR / "endoscope.frag")
                 defines = {**(defines or {}), **extra}
-            return super().get_program(vertex_shader, fragment_shader, geometry_shader, defines)
+            program = super().get_program(vertex_shader, fragment_shader, geometry_shader, defines)
+            if not hasattr(program, "_uniform_values"):
+                _cache_uniforms(program)
+            return program
 
     extra = dict(defines)
     return EndoscopeShaderCache()

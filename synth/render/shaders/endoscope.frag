@@ -75,24 +75,26 @@ void main()
     float specular = 0.0;
     for (int i = 0; i < N_LEDS; i++) {
         vec3 to_light = spot_lights[i].position - frag_position;
-        float inv_d2 = 1.0 / max(dot(to_light, to_light), 1e-10);
-        vec3 l = to_light * sqrt(inv_d2);
+        float inv_d = inversesqrt(max(dot(to_light, to_light), 1e-10));
+        vec3 l = to_light * inv_d;
         float cos_t = max(-dot(l, led_axis), 0.0);
         float cone = clamp(cos_t * las + lao, 0.0, 1.0);
         float ndl = max(dot(n, l), 0.0);
-        float irradiance = LED_LOBE(cos_t) * cone * ndl * inv_d2;
-        vec3 h = normalize(l + v);
+        float irradiance = LED_LOBE(cos_t) * cone * ndl * (inv_d * inv_d);
+        vec3 h = l + v;
+        h *= inversesqrt(max(dot(h, h), 1e-20));
         float ndh = max(dot(n, h), 0.0);
         float vdh = max(dot(v, h), 1e-2);
         float t = ndh * ndh * (a2 - 1.0) + 1.0;
-        float D = a2 / (PI * t * t);
         float x = 1.0 - vdh;
         float x2 = x * x;
         float F = F0 + (1.0 - F0) * x2 * x2 * x;
-        // Kelemen visibility approximation: G / (4 n.l n.v) ~ 1 / (4 (v.h)^2).
+        // GGX D = a2 / (pi t^2); Kelemen visibility ~ 1 / (4 (v.h)^2): one division.
         diffuse += irradiance * (1.0 - F);
-        specular += irradiance * D * F * 0.25 / (vdh * vdh);
+        float tv = t * vdh;
+        specular += irradiance * F / (tv * tv);
     }
+    specular *= a2 * 0.25 / PI;
     vec3 radiance = spot_lights[0].color * spot_lights[0].intensity * (LED_REF_DIST * LED_REF_DIST);
     vec3 color = ambient_light * albedo + radiance * (albedo * diffuse + SPECULAR * PI * specular);
     color = max(EXPOSURE * color - vec3(BLACK_LEVEL), 0.0) / (1.0 - BLACK_LEVEL);
