@@ -1,8 +1,8 @@
 """Lossless occlusion culling of organ chunks through the lumen's cross-sections (portals).
 
 Looking along a bending lumen, about half of the chunks inside the view frustum are hidden
-behind nearer walls (measured on the default colon: 13.8 chunks in the frustum per frame,
-6.4 of them with any visible pixel), yet each costs vertex processing, triangle setup and
+behind nearer walls (measured on the default colon with 4 cm chunks: 13.8 chunks in the
+frustum per frame, 6.4 of them with any visible pixel), yet each costs vertex processing, triangle setup and
 depth tests of its many tiny far triangles.
 
 The organ is a tube swept along its centerline and split into chunks at rings; the ring
@@ -14,6 +14,11 @@ are drawn, each farther chunk's portal is drawn depth-tested, without colour or 
 writes, inside an occlusion query; a chunk is drawn only if some portal fragment passed:
 if none did, every ray into the chunk is blocked by nearer geometry. Chunks within one
 chunk of the camera's are always drawn (the camera's chunk comes from the nearest ring).
+
+Measured alternatives that did not pay on llvmpipe (single-thread GL time of the default
+colon, interleaved runs): each chunk's convex hull as the query proxy, with conditional
+rendering (one rasterizer flush per chunk) +15%, with one batched wait +13%; the hulls
+cover much of the screen. Portals cover only the lumen's opening: -5% on their own.
 
 The maths (portal polygons, which portal guards which chunk) are pure functions;
 `OcclusionQueries` is the GL part.

@@ -303,9 +303,13 @@ class PyrenderEndoscopeRenderer:
     extra surfaces (polyps, label 1 in the label image).
 
     The organ is split into chunks along its length; each view of each frame draws only the
-    chunks whose bounding spheres meet its frustum (lossless: culled geometry is outside
-    the view). The LEDs ride on the capsule, so the views of a cube-map plan all see the
-    same lighting.
+    chunks whose bounding spheres meet its frustum and, with `occlusion_culling`, whose
+    portal is not hidden behind the chunks around the camera (synth.render.occlusion).
+    `used_pixels` (one (h, w) bool mask per view, see render_plan.view_sample_masks) marks
+    the render pixels the output reads; the others are never shaded. All of this is
+    lossless: no output pixel changes. The LEDs ride on the capsule, so the views of a
+    cube-map plan all see the same lighting. `chunk_stats` counts views, chunks in the
+    frustum, portals queried and chunks culled.
     """
 
     def __init__(
