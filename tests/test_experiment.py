@@ -1,6 +1,7 @@
 """`learn experiment` end to end on a tiny config, and its config validation."""
 
 import json
+from pathlib import Path
 
 import pytest
 import yaml
@@ -74,3 +75,25 @@ def test_named_training_sets_train_each_variant_on_each(tmp_path):
     assert len(list((out / "data" / "train" / "fixed").iterdir())) == 1
     meta = json.loads((next((out / "data" / "train" / "randomized").iterdir()) / "meta.json").read_text())
     assert meta["randomization"] and meta["config"]["effects"]["noise"]["enabled"] is True
+
+
+@pytest.mark.parametrize("config", sorted((Path(__file__).parents[1] / "experiments").glob("*.yaml")),
+                         ids=lambda p: p.stem)
+def test_shipped_experiment_configs_are_valid(config):
+    """Every shipped config loads, its train block builds a TrainConfig, and each sequence
+    spec (organ, camera, per-sequence `set`) builds a render config."""
+    from dataclasses import fields
+
+    from learn.config import TrainConfig
+    from learn.experiment import training_sets
+    from synth.config import load_config, parse_assignment
+
+    cfg = load_experiment(config)
+    TrainConfig(**{f.name: tuple(v) if f.name == "size" else v for f in fields(TrainConfig)
+                   if (v := cfg["train"].get(f.name)) is not None})
+    specs = [s for group in training_sets(cfg).values() for s in group]
+    specs += [s for test in cfg["render"]["test"].values() for s in test]
+    for spec in specs:
+        overrides = [parse_assignment(f"{k}={v}") for k, v in spec.get("set", {}).items()]
+        overrides.append({k: spec[k] for k in ("organ", "camera", "seed", "frames") if k in spec})
+        load_config(None, overrides)
