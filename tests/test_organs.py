@@ -27,7 +27,7 @@ from synth.organs.stomach import (
     sample_stomach_wall,
     stomach_centerline,
 )
-from synth.texture.families import FAMILY_DEFAULTS, FamilyRelief, family_params, gastric_areas
+from synth.texture.families import FamilyRelief, family_defaults, family_params, gastric_areas
 from synth.texture.mucosa import MucosaParams, make_mucosa
 from synth.trajectory import TrajectoryParams, min_wall_distance, sample_trajectory
 
@@ -336,7 +336,7 @@ def test_stomach_areas_paler_orange_and_few_vessels():
     assert s_rgb.mean() > c_rgb.mean() and s_rgb[0] > s_rgb[1] > s_rgb[2]
     assert _vessel_fraction(stomach) < 0.5 * _vessel_fraction(colon)
     # The areae gastricae: the relief's dominant wavelength is 2-5 mm.
-    texel = FAMILY_DEFAULTS["stomach"]["texel_size_m"]
+    texel = family_defaults("stomach")["texel_size_m"]
     relief, _ = gastric_areas(np.random.default_rng(0), (256, 512), texel, FamilyRelief())
     power = np.abs(np.fft.fft2(relief - relief.mean())) ** 2
     f = np.hypot(np.fft.fftfreq(256)[:, None], np.fft.fftfreq(512)[None, :])

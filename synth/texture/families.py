@@ -26,34 +26,18 @@ FAMILIES = ("colon", "small-intestine", "stomach")
 # The texture family of each organ (keys as the organ's config section / --organ name).
 ORGAN_FAMILY: dict[str, str] = {"colon": "colon", "small_intestine": "small-intestine", "stomach": "stomach"}
 
-# Suggested MucosaParams values per family (colours sRGB in [0, 1]; texel sizes match the
-# organ's default texture_tile_m over 2048 texels and its circumference over 1024).
-FAMILY_DEFAULTS: dict[str, dict[str, Any]] = {
-    "colon": {},
-    "small-intestine": {
-        "base_color": (0.94, 0.58, 0.42),
-        "dark_color": (0.86, 0.42, 0.29),
-        "pale_color": (0.97, 0.74, 0.54),
-        "color_variation": 0.5,
-        "vessel_density": 0.6,
-        "vessel_opacity": 0.18,
-        "bump_height_m": 0.00003,
-        "texel_size_m": 0.0001,
-        "roughness": 0.22,
-        "specular": 0.4,
-    },
-    "stomach": {
-        "base_color": (0.94, 0.56, 0.44),
-        "dark_color": (0.86, 0.38, 0.32),
-        "pale_color": (0.97, 0.71, 0.60),
-        "color_variation": 0.5,
-        "vessel_density": 0.4,
-        "vessel_opacity": 0.15,
-        "texel_size_m": 0.00028,
-        "roughness": 0.12,
-        "specular": 0.6,
-    },
-}
+def family_defaults(family: str) -> dict[str, Any]:
+    """MucosaParams values of a texture family (colours sRGB in [0, 1]): the `texture` block of
+    the organ of that name in the shipped scenes.yaml's `organ_defaults` (colon: none), the
+    one place these values are kept."""
+    import yaml
+
+    from synth.resources import default_scenes_path
+
+    check_family(family)
+    blocks = (yaml.safe_load(default_scenes_path().read_text()) or {}).get("organ_defaults") or {}
+    texture = (blocks.get(family) or {}).get("texture") or {}
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in texture.items()}
 
 
 @dataclass(frozen=True)
@@ -70,9 +54,8 @@ class FamilyRelief:
 
 
 def family_params(family: str, params: MucosaParams) -> MucosaParams:
-    """`params` with the family's FAMILY_DEFAULTS applied (colon: unchanged)."""
-    check_family(family)
-    return dataclasses.replace(params, **FAMILY_DEFAULTS[family])
+    """`params` with the family's defaults (`family_defaults`) applied (colon: unchanged)."""
+    return dataclasses.replace(params, **family_defaults(family))
 
 
 def check_family(family: str) -> None:
