@@ -11,7 +11,7 @@ from synth.geometry.render_plan import RenderPlan, plan_render, unused_rectangle
 from synth.pipeline import build_scene
 from synth.render import renderer as renderer_module
 from synth.render.distortion import distort_depth, distort_labels, distort_rgb
-from synth.render.occlusion import guarding_portals, tube_portals
+from synth.render.occlusion import camera_chunk, guarding_portals, ring_radii, tube_portals
 from synth.render.renderer import PyrenderEndoscopeRenderer, chunk_faces
 from synth.resources import load_camera
 
@@ -70,6 +70,26 @@ def test_tube_portals_lie_on_the_shared_ring_planes():
         normal = np.linalg.svd(centred[1:])[2][-1]
         assert np.abs(centred @ normal).max() < 1e-6
         assert portal.faces.max() == len(portal.vertices) - 1
+
+
+def test_camera_chunk_is_the_nearest_rings_unless_distant_loops_are_as_near():
+    # A U-shaped centerline: 30 rings along +x at y = 0, then back along -x at y = 0.05 m.
+    x = np.linspace(0.0, 0.29, 30)
+    centres = np.concatenate([np.stack([x, np.zeros(30), np.zeros(30)], 1),
+                              np.stack([x[::-1], np.full(30, 0.05), np.zeros(30)], 1)])
+    ring_chunk = np.arange(60) // 10  # six chunks of ten rings
+    radii = np.full(60, 0.02)
+    assert camera_chunk(np.array([0.105, 0.0, 0.01]), centres, radii, ring_chunk, 0.01) == 1
+    assert camera_chunk(np.array([0.285, 0.045, 0.0]), centres, radii, ring_chunk, 0.01) == 3
+    # between the two arms, within reach of both: ambiguous, nothing may be culled
+    assert camera_chunk(np.array([0.10, 0.024, 0.0]), centres, radii, ring_chunk, 0.01) is None
+    assert guarding_portals(6, None) == {}
+
+
+def test_ring_radii_are_the_largest_vertex_distance_per_ring():
+    centres = np.array([[0.0, 0, 0], [1.0, 0, 0]])
+    verts = np.array([[0.0, 1, 0], [0.0, 0, 2], [1.0, 3, 0], [5.0, 5, 5]])
+    np.testing.assert_allclose(ring_radii(verts, np.array([0, 0, 1, -1]), centres), [2.0, 3.0])
 
 
 def test_guarding_portals_sit_between_camera_and_chunk():

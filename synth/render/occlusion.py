@@ -13,7 +13,9 @@ camera's side of chunk j before it reaches the wall. After the chunks around the
 are drawn, each farther chunk's portal is drawn depth-tested, without colour or depth
 writes, inside an occlusion query; a chunk is drawn only if some portal fragment passed:
 if none did, every ray into the chunk is blocked by nearer geometry. Chunks within one
-chunk of the camera's are always drawn (the camera's chunk comes from the nearest ring).
+chunk of the camera's are always drawn. The camera's chunk is that of the nearest ring;
+where rings of distant chunks are about as near (loops side by side) nothing is culled.
+The argument needs the camera inside the lumen, as every synth trajectory is.
 
 Measured alternatives that did not pay on llvmpipe (single-thread GL time of the default
 colon, interleaved runs): each chunk's convex hull as the query proxy, with conditional
@@ -79,10 +81,38 @@ def tube_portals(vertices: np.ndarray, ring: np.ndarray, centre_points: np.ndarr
     return portals, ring_chunk
 
 
-def guarding_portals(n_chunks: int, camera_chunk: int) -> dict[int, int]:
+def ring_radii(vertices: np.ndarray, ring: np.ndarray, centre_points: np.ndarray) -> np.ndarray:
+    """(N,) largest distance of each ring's vertices from its centerline point (metres)."""
+    out = np.zeros(len(centre_points))
+    valid = ring >= 0
+    d = np.linalg.norm(vertices[valid] - centre_points[ring[valid]], axis=1)
+    np.maximum.at(out, ring[valid], d)
+    return out
+
+
+def camera_chunk(point: np.ndarray, centre_points: np.ndarray, radii: np.ndarray, ring_chunk: np.ndarray,
+                 ring_spacing_m: float) -> int | None:
+    """The chunk the camera at `point` (3,) is in, or None where that is ambiguous.
+
+    The chunk of the nearest ring centre, unless some ring of a chunk more than one chunk
+    away also has the camera within its radius (plus one ring spacing), as where two loops
+    of a meandering tube lie side by side: then nothing is culled.
+    """
+    d = np.linalg.norm(centre_points - np.asarray(point, dtype=np.float64), axis=1)
+    c = int(ring_chunk[int(np.argmin(d))])
+    near = ring_chunk[d < radii + ring_spacing_m]
+    if near.size and np.abs(near - c).max() > 1:
+        return None
+    return c
+
+
+def guarding_portals(n_chunks: int, camera_chunk: int | None) -> dict[int, int]:
     """For each chunk at least two chunks from `camera_chunk`, the portal on the camera's side
-    of it: chunk j > c + 1 -> portal j - 1 (between j - 1 and j); j < c - 1 -> portal j."""
-    guard = {}
+    of it: chunk j > c + 1 -> portal j - 1 (between j - 1 and j); j < c - 1 -> portal j.
+    None (the camera's chunk is ambiguous): no chunk is guarded, all are drawn."""
+    guard: dict[int, int] = {}
+    if camera_chunk is None:
+        return guard
     for j in range(n_chunks):
         if j > camera_chunk + 1:
             guard[j] = j - 1

@@ -23,7 +23,7 @@ from synth.organs.polyps import SurfaceMesh
 from synth.organs.tube import OrganMesh
 from synth.profiling import StageTimer
 from synth.render.gl_platform import open_context
-from synth.render.occlusion import OcclusionQueries, guarding_portals, tube_portals
+from synth.render.occlusion import OcclusionQueries, camera_chunk, guarding_portals, ring_radii, tube_portals
 from synth.texture.mucosa import MucosaTexture
 
 SHADER_DIR = Path(__file__).with_name("shaders")
@@ -304,7 +304,8 @@ class PyrenderEndoscopeRenderer:
 
     The organ is split into chunks along its length; each view of each frame draws only the
     chunks whose bounding spheres meet its frustum and, with `occlusion_culling`, whose
-    portal is not hidden behind the chunks around the camera (synth.render.occlusion).
+    portal is not hidden behind the chunks around the camera (synth.render.occlusion; the
+    camera must be inside the lumen, as on every synth trajectory).
     `used_pixels` (one (h, w) bool mask per view, see render_plan.view_sample_masks) marks
     the render pixels the output reads; the others are never shaded. All of this is
     lossless: no output pixel changes. The LEDs ride on the capsule, so the views of a
@@ -424,6 +425,8 @@ class PyrenderEndoscopeRenderer:
             portals, self._ring_chunk = tube_portals(mesh.vertices, mesh.ring, mesh.centerline.points,
                                                      mesh.faces, organ_chunks)
             self._offscreen._platform.make_current()
+            self._ring_radii = ring_radii(mesh.vertices, mesh.ring, mesh.centerline.points)
+            self._ring_spacing = float(np.median(np.diff(mesh.centerline.s)))
             gl_renderer.occlusion = OcclusionQueries(portals)
             gl_renderer.chunk_of = {id(p): k for k, node in enumerate(self._chunks[:n_organ_chunks])
                                     for p in node.mesh.primitives}
@@ -447,8 +450,9 @@ class PyrenderEndoscopeRenderer:
             gl_renderer.draw_order = [self._chunks[j] for j in order if visible[j]]
             gl_renderer.mask_rects = self._mask_rects[k]
             if gl_renderer.occlusion is not None:
-                ring = int(np.argmin(np.linalg.norm(self._centerline - pose_c2w[:3, 3], axis=1)))
-                gl_renderer.guard = guarding_portals(self._n_organ_chunks, int(self._ring_chunk[ring]))
+                chunk = camera_chunk(pose_c2w[:3, 3], self._centerline, self._ring_radii, self._ring_chunk,
+                                     self._ring_spacing)
+                gl_renderer.guard = guarding_portals(self._n_organ_chunks, chunk)
             self._offscreen.viewport_width = view.pinhole.width
             self._offscreen.viewport_height = view.pinhole.height
         readback_before = self.timer.seconds["readback"]
