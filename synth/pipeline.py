@@ -267,9 +267,19 @@ def build_meta(scene: Scene, layout: SequenceLayout, status: str, gl: dict[str, 
     }
 
 
+# Settings that change how fast frames are rendered, not what is rendered (tested: the
+# files are identical), so a sequence may be resumed with other values.
+SPEED_ONLY_KEYS = {"render": ("chunk_length_m",)}
+
+
 def _config_key(d: dict) -> dict:
-    """The config that determines the files' content (the output location does not)."""
-    return {k: v for k, v in d.items() if k != "out"}
+    """The config that determines the files' content (the output location and the
+    speed-only settings do not)."""
+    key = {k: v for k, v in d.items() if k != "out"}
+    for section, names in SPEED_ONLY_KEYS.items():
+        if isinstance(key.get(section), dict):
+            key[section] = {k: v for k, v in key[section].items() if k not in names}
+    return key
 
 
 def _clear_temp_files(root: Path) -> None:

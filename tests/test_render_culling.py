@@ -133,3 +133,19 @@ def test_masking_culling_and_uniform_caching_change_no_output_pixel(overrides, m
         np.testing.assert_array_equal(d1, d0)
         np.testing.assert_array_equal(l1, l0)
     assert stats["culled"] > 0, stats  # the culling did skip chunks
+
+
+def test_resume_accepts_another_chunk_length_and_completes_identically(tmp_path):
+    from tests.conftest import render_small
+
+    out = tmp_path / "o"
+    assert render_small(out, frames=3) == 0
+    seq = out / "colon_mirocam_seed0003"
+    frame = seq / "Frames" / "image_000001.png"
+    depth = seq / "Pixelwise Depths" / "depth_000001.exr"
+    before = frame.read_bytes(), depth.read_bytes()
+    frame.unlink()
+    depth.unlink()
+    # chunk length changes how fast frames render, not what they hold
+    assert render_small(out, frames=3, extra=["--resume", "--set", "render.chunk_length_m=0.03"]) == 0
+    assert (frame.read_bytes(), depth.read_bytes()) == before
