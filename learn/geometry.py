@@ -33,6 +33,18 @@ def pose_vec_to_matrix(vec: torch.Tensor) -> torch.Tensor:
     return out
 
 
+def matrix_to_pose_vec(T: torch.Tensor) -> torch.Tensor:
+    """(B, 4, 4) rigid transforms -> (B, 6) pose vectors (t, Euler rx ry rz with R = Rx Ry Rz),
+    the inverse of `pose_vec_to_matrix` for |ry| < pi / 2."""
+    if T.ndim != 3 or T.shape[1:] != (4, 4):
+        raise ValueError(f"transforms must be (B, 4, 4), got {tuple(T.shape)}")
+    R, t = T[:, :3, :3], T[:, :3, 3]
+    ry = torch.asin(R[:, 0, 2].clamp(-1.0, 1.0))
+    rx = torch.atan2(-R[:, 1, 2], R[:, 2, 2])
+    rz = torch.atan2(-R[:, 0, 1], R[:, 0, 0])
+    return torch.cat([t, torch.stack([rx, ry, rz], 1)], 1)
+
+
 def pixel_grid(height: int, width: int, device=None, dtype=torch.float32) -> torch.Tensor:
     """(3, H*W) homogeneous pixel coordinates (u, v, 1), pixel centres at integers."""
     v, u = torch.meshgrid(torch.arange(height, device=device, dtype=dtype),

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import torch
 
-from learn.geometry import InverseWarp, euler_to_matrix, inverse_warp, pose_vec_to_matrix
+from learn.geometry import InverseWarp, euler_to_matrix, inverse_warp, matrix_to_pose_vec, pose_vec_to_matrix
 from learn.losses import (
     SSIM,
     BrightnessAlignment,
@@ -134,3 +134,12 @@ def test_relative_pose_loss_is_zero_at_the_truth_and_has_gradients():
     value = loss(pred, gt)
     value.backward()
     assert value > 0.1 and torch.isfinite(pred.grad).all() and pred.grad.abs().sum() > 0
+
+
+def test_matrix_to_pose_vec_inverts_pose_vec_to_matrix():
+    gen = torch.Generator().manual_seed(3)
+    vec = torch.cat([torch.randn(64, 3, generator=gen), (torch.rand(64, 3, generator=gen) - 0.5) * 2.8], 1)
+    vec = vec.double()
+    torch.testing.assert_close(matrix_to_pose_vec(pose_vec_to_matrix(vec)), vec)
+    with pytest.raises(ValueError, match="4, 4"):
+        matrix_to_pose_vec(torch.eye(3)[None])
