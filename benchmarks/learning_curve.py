@@ -1,7 +1,7 @@
 """Learning curve of Endo-SfMLearner on a CPU budget: held-out depth RMSE every N steps.
 
 Trains from random weights on TRAIN (rendered sequences) and prints, every `--every` steps,
-the mean training photometric loss and the median-scaled depth RMSE (capped at 0.2 m) on
+the mean training photometric loss and the median-scaled depth RMSE (ground truth below 0.2 m, as in the experiments) on
 evenly spaced snippets of TEST, next to the best constant depth. `--gt-pose` feeds the
 ground-truth relative poses to the loss instead of the pose network (a diagnostic: how fast
 depth learns once motion is known). The last line is JSON.
@@ -24,6 +24,7 @@ from learn.config import TrainConfig
 from learn.data.sequence import find_sequences
 from learn.data.snippets import SnippetDataset
 from learn.geometry import matrix_to_pose_vec
+from learn.metrics.depth import depth_metrics
 
 MAX_DEPTH_M = 0.2
 
@@ -45,13 +46,8 @@ class GroundTruthPoses:
 
 
 def median_scaled_rmse(pred: torch.Tensor, gt: torch.Tensor) -> float:
-    out = []
-    for p, g in zip(pred, gt, strict=True):
-        valid = g > 0
-        p, g = p[valid], g[valid]
-        p = (p * g.median() / p.median()).clamp(max=MAX_DEPTH_M)
-        out.append(torch.sqrt(((p - g) ** 2).mean()).item())
-    return float(np.mean(out))
+    """Depth RMSE (m) of (N, 1, H, W) maps as the experiments report it (learn.metrics)."""
+    return depth_metrics(pred[:, 0].numpy(), gt[:, 0].numpy(), max_depth=MAX_DEPTH_M)["rmse"]
 
 
 def main() -> None:
@@ -71,7 +67,7 @@ def main() -> None:
     test = SnippetDataset(find_sequences([args.test]), cfg.size, 1, augment=False, with_depth=True)
     held = [test[i] for i in np.linspace(0, len(test) - 1, 24).astype(int)]
     images = torch.stack([b["tgt"] for b in held])
-    depths = torch.stack([b["depth"] for b in held]).clamp(max=MAX_DEPTH_M)
+    depths = torch.stack([b["depth"] for b in held])
     constant = median_scaled_rmse(torch.ones_like(depths), depths)
     optimizer = torch.optim.Adam(list(disp_net.parameters()) + list(pose_net.parameters()), lr=cfg.lr)
     loader = DataLoader(train, batch_size=cfg.batch_size, shuffle=True, drop_last=True,

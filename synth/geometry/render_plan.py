@@ -145,12 +145,11 @@ def view_sample_masks(plan: RenderPlan, margin_px: int = 1) -> list[np.ndarray]:
                 r, c = rows[sel] + dy, x0[sel] + dx
                 ok = (r >= 0) & (r < h) & (c >= 0) & (c < w)
                 used[r[ok], c[ok]] = True
-        if margin_px > 0:
-            for _ in range(margin_px):  # numpy buffers overlapping in-place operands
-                used[1:] |= used[:-1]
-                used[:-1] |= used[1:]
-                used[:, 1:] |= used[:, :-1]
-                used[:, :-1] |= used[:, 1:]
+        for _ in range(margin_px):  # numpy buffers overlapping in-place operands
+            used[1:] |= used[:-1]
+            used[:-1] |= used[1:]
+            used[:, 1:] |= used[:, :-1]
+            used[:, :-1] |= used[:, 1:]
         masks.append(used)
     return masks
 

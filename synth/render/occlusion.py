@@ -125,7 +125,7 @@ class OcclusionQueries:
     """GL resources of the portals: one query program, a vertex array and an occlusion
     query object per portal. Create with a current GL context."""
 
-    def __init__(self, hulls: list[Portal]) -> None:
+    def __init__(self, portals: list[Portal]) -> None:
         from OpenGL import GL
         from OpenGL.GL import shaders
 
@@ -137,32 +137,32 @@ class OcclusionQueries:
         )
         self._vp_location = GL.glGetUniformLocation(self.program, "VP")
         self._vaos, self._buffers, self._counts = [], [], []
-        for hull in hulls:
+        for portal in portals:
             vao = GL.glGenVertexArrays(1)
             vbo, ebo = GL.glGenBuffers(2)
             GL.glBindVertexArray(vao)
             GL.glBindBuffer(GL.GL_ARRAY_BUFFER, vbo)
-            GL.glBufferData(GL.GL_ARRAY_BUFFER, hull.vertices.nbytes, np.ascontiguousarray(hull.vertices),
+            GL.glBufferData(GL.GL_ARRAY_BUFFER, portal.vertices.nbytes, np.ascontiguousarray(portal.vertices),
                             GL.GL_STATIC_DRAW)
             GL.glEnableVertexAttribArray(0)
             GL.glVertexAttribPointer(0, 3, GL.GL_FLOAT, GL.GL_FALSE, 0, None)
             GL.glBindBuffer(GL.GL_ELEMENT_ARRAY_BUFFER, ebo)
-            GL.glBufferData(GL.GL_ELEMENT_ARRAY_BUFFER, hull.faces.nbytes, np.ascontiguousarray(hull.faces),
+            GL.glBufferData(GL.GL_ELEMENT_ARRAY_BUFFER, portal.faces.nbytes, np.ascontiguousarray(portal.faces),
                             GL.GL_STATIC_DRAW)
             GL.glBindVertexArray(0)
             self._vaos.append(vao)
             self._buffers += [vbo, ebo]
-            self._counts.append(int(hull.faces.size))
-        queries = GL.glGenQueries(len(hulls))
+            self._counts.append(int(portal.faces.size))
+        queries = GL.glGenQueries(len(portals))
         self._queries = [int(q) for q in np.atleast_1d(queries)]
         self.issued: list[int] = []  # portals queried since `reset`
 
     def reset(self) -> None:
         self.issued = []
 
-    def query(self, k: int, view_projection: np.ndarray) -> int:
-        """Draw portal `k` depth-tested without writes inside its occlusion query; returns
-        the query id. Leaves no program or vertex array bound."""
+    def query(self, k: int, view_projection: np.ndarray) -> None:
+        """Draw portal `k` depth-tested without writes inside its occlusion query. Leaves no
+        program or vertex array bound."""
         GL = self._gl
         GL.glUseProgram(self.program)
         GL.glUniformMatrix4fv(self._vp_location, 1, GL.GL_TRUE, np.ascontiguousarray(view_projection, np.float32))
@@ -177,7 +177,6 @@ class OcclusionQueries:
         GL.glColorMask(GL.GL_TRUE, GL.GL_TRUE, GL.GL_TRUE, GL.GL_TRUE)
         GL.glDepthMask(GL.GL_TRUE)
         self.issued.append(k)
-        return self._queries[k]
 
     def culled(self) -> list[int]:
         """Portals queried since `reset` with no fragment passed (waits for the results)."""

@@ -150,6 +150,7 @@ def _offscreen_renderer(width: int, height: int, n_spot_lights: int):
         occlusion = None  # OcclusionQueries or None
         chunk_of: dict = {}  # id(primitive) -> organ chunk index
         guard: dict = {}  # chunk index -> portal index that guards it in the current view
+        portals: list = []  # the guarding portals of the current view's frustum chunks
         _view_projection = np.eye(4)
         _passed = None  # portals whose query passed in the current view
 
@@ -237,11 +238,9 @@ def _offscreen_renderer(width: int, height: int, n_spot_lights: int):
             if self._passed is None:
                 # First guarded chunk: the chunks around the camera are drawn; query every
                 # guarding portal against them at once and wait once for the results.
-                portals = sorted({self.guard[self.chunk_of[id(p)]] for n in self.draw_order
-                                  for p in n.mesh.primitives if self.chunk_of.get(id(p)) in self.guard})
-                for j in portals:
+                for j in self.portals:
                     self.occlusion.query(j, self._view_projection)
-                self._passed = set(portals) - set(self.occlusion.culled())
+                self._passed = set(self.portals) - set(self.occlusion.culled())
                 program._bind()
             if self.guard[k] in self._passed:
                 super()._bind_and_draw_primitive(primitive, pose, program, flags)
@@ -354,8 +353,8 @@ class PyrenderEndoscopeRenderer:
         light_cfg = lighting
         self.scene = pyrender.Scene(bg_color=[0.0, 0.0, 0.0, 0.0], ambient_light=[light_cfg.ambient] * 3)
         organ_chunks = chunk_faces(mesh, chunk_length_m)
+        n_organ_chunks = len(organ_chunks)
         parts = [(mesh.vertices, mesh.normals, mesh.uv, mesh.faces[f], material) for f in organ_chunks]
-        n_organ_chunks = len(parts)
         if extra_surfaces:
             label_material = pyrender.MetallicRoughnessMaterial(
                 baseColorTexture=albedo, metallicFactor=0.0, roughnessFactor=texture.roughness,
@@ -414,18 +413,18 @@ class PyrenderEndoscopeRenderer:
         gl_renderer.timer = self.timer
         self._flags = pyrender.RenderFlags.NONE
         # Unread pixels of each view as GL scissor rectangles (origin bottom left).
-        self._mask_rects = [
-            [(x, v.pinhole.height - y - h, w, h) for x, y, w, h in unused_rectangles(u)] if used_pixels else []
-            for v, u in zip(self.views, used_pixels or [None] * len(self.views), strict=True)
+        self._mask_rects = [[] for _ in self.views] if used_pixels is None else [
+            [(x, v.pinhole.height - y - h, w, h) for x, y, w, h in unused_rectangles(u)]
+            for v, u in zip(self.views, used_pixels, strict=True)
         ]
         self.chunk_stats = {"views": 0, "in_frustum": 0, "queried": 0, "culled": 0}
         self._n_organ_chunks = n_organ_chunks
-        self._centerline = np.asarray(mesh.centerline.points, dtype=np.float64)
         if occlusion_culling and n_organ_chunks > 3:
-            portals, self._ring_chunk = tube_portals(mesh.vertices, mesh.ring, mesh.centerline.points,
+            self._centerline = np.asarray(mesh.centerline.points, dtype=np.float64)
+            portals, self._ring_chunk = tube_portals(mesh.vertices, mesh.ring, self._centerline,
                                                      mesh.faces, organ_chunks)
+            self._ring_radii = ring_radii(mesh.vertices, mesh.ring, self._centerline)
             self._offscreen._platform.make_current()
-            self._ring_radii = ring_radii(mesh.vertices, mesh.ring, mesh.centerline.points)
             self._ring_spacing = float(np.median(np.diff(mesh.centerline.s)))
             gl_renderer.occlusion = OcclusionQueries(portals)
             gl_renderer.chunk_of = {id(p): k for k, node in enumerate(self._chunks[:n_organ_chunks])
@@ -452,7 +451,9 @@ class PyrenderEndoscopeRenderer:
             if gl_renderer.occlusion is not None:
                 chunk = camera_chunk(pose_c2w[:3, 3], self._centerline, self._ring_radii, self._ring_chunk,
                                      self._ring_spacing)
-                gl_renderer.guard = guarding_portals(self._n_organ_chunks, chunk)
+                guard = guarding_portals(self._n_organ_chunks, chunk)
+                gl_renderer.guard = guard
+                gl_renderer.portals = sorted({guard[j] for j in np.nonzero(visible)[0].tolist() if j in guard})
             self._offscreen.viewport_width = view.pinhole.width
             self._offscreen.viewport_height = view.pinhole.height
         readback_before = self.timer.seconds["readback"]

@@ -13,6 +13,7 @@ that parameter should match the organ's texture tile (tile length / texture widt
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -26,17 +27,21 @@ FAMILIES = ("colon", "small-intestine", "stomach")
 # The texture family of each organ (keys as the organ's config section / --organ name).
 ORGAN_FAMILY: dict[str, str] = {"colon": "colon", "small_intestine": "small-intestine", "stomach": "stomach"}
 
-def family_defaults(family: str) -> dict[str, Any]:
-    """MucosaParams values of a texture family (colours sRGB in [0, 1]): the `texture` block of
-    the organ of that name in the shipped scenes.yaml's `organ_defaults` (colon: none), the
-    one place these values are kept."""
+@functools.cache
+def _shipped_organ_defaults() -> dict[str, Any]:
     import yaml
 
     from synth.resources import default_scenes_path
 
+    return (yaml.safe_load(default_scenes_path().read_text()) or {}).get("organ_defaults") or {}
+
+
+def family_defaults(family: str) -> dict[str, Any]:
+    """MucosaParams values of a texture family (colours sRGB in [0, 1]): the `texture` block of
+    the organ of that name in the shipped scenes.yaml's `organ_defaults` (colon: none), the
+    one place these values are kept (the file is read once per process)."""
     check_family(family)
-    blocks = (yaml.safe_load(default_scenes_path().read_text()) or {}).get("organ_defaults") or {}
-    texture = (blocks.get(family) or {}).get("texture") or {}
+    texture = (_shipped_organ_defaults().get(family) or {}).get("texture") or {}
     return {k: tuple(v) if isinstance(v, list) else v for k, v in texture.items()}
 
 
