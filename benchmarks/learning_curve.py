@@ -31,16 +31,17 @@ MAX_DEPTH_M = 0.2
 
 class GroundTruthPoses:
     """Stands in for the pose network in `snippet_losses`: returns the batch's ground-truth
-    motion in the order the loss asks for it (tgt->ref_j, then ref_j->tgt, for each j), with
-    translations in depth-network units (`units_per_m`)."""
+    motion for the stacked pairs the loss asks for (tgt->ref_0, ref_0->tgt, tgt->ref_1, ...),
+    with translations in depth-network units (`units_per_m`)."""
 
     def __init__(self, rel_poses: torch.Tensor, units_per_m: float) -> None:
-        self.rel, self.scale, self.calls = rel_poses, units_per_m, 0
+        self.rel, self.scale = rel_poses, units_per_m
 
     def __call__(self, img1: torch.Tensor, img2: torch.Tensor) -> torch.Tensor:
-        j, backward = divmod(self.calls, 2)
-        self.calls += 1
-        T = torch.linalg.inv(self.rel[:, j]) if backward else self.rel[:, j]
+        n_ref = self.rel.shape[1]
+        if img1.shape[0] != 2 * n_ref * self.rel.shape[0]:
+            raise ValueError(f"expected {2 * n_ref} stacked pairs per snippet, got batch {img1.shape[0]}")
+        T = torch.cat([m for j in range(n_ref) for m in (self.rel[:, j], torch.linalg.inv(self.rel[:, j]))])
         vec = matrix_to_pose_vec(T)
         return torch.cat([vec[:, :3] * self.scale, vec[:, 3:]], 1)
 
@@ -69,7 +70,7 @@ def main() -> None:
     images = torch.stack([b["tgt"] for b in held])
     depths = torch.stack([b["depth"] for b in held])
     constant = median_scaled_rmse(torch.ones_like(depths), depths)
-    optimizer = torch.optim.Adam(list(disp_net.parameters()) + list(pose_net.parameters()), lr=cfg.lr)
+    optimizer = training.build_optimizer(disp_net, pose_net, cfg)
     loader = DataLoader(train, batch_size=cfg.batch_size, shuffle=True, drop_last=True,
                         generator=torch.Generator().manual_seed(0))
     curve, photo, step, start = [], [], 0, time.perf_counter()

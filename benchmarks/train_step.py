@@ -15,13 +15,13 @@ import time
 import torch
 
 from learn.config import TrainConfig
-from learn.train import build_models, snippet_losses
+from learn.train import build_models, build_optimizer, snippet_losses
 
 
 def bench(size: int, steps: int, device: str, batch: int) -> dict:
     cfg = TrainConfig(device=device, batch_size=batch, size=(size, size))
     disp_net, pose_net = build_models(cfg)
-    opt = torch.optim.Adam(list(disp_net.parameters()) + list(pose_net.parameters()), lr=cfg.lr)
+    opt = build_optimizer(disp_net, pose_net, cfg)
     K = torch.tensor([[0.5 * size, 0, size / 2 - 0.5], [0, 0.5 * size, size / 2 - 0.5], [0, 0, 1.0]])
     data = {
         "tgt": torch.rand(batch, 3, size, size), "refs": torch.rand(batch, 2, 3, size, size),
