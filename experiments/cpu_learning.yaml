@@ -1,10 +1,11 @@
-# The CPU run in which the self-supervised Endo-SfMLearner learns depth from random weights:
-# one training colon (480 frames), one held-out colon, 1995 steps at 64x64 (about 25 minutes
-# on an idle 2-core CPU). Measured: depth RMSE 0.0180 vs 0.0264 for the best constant depth
-# (-32%), AbsRel 0.166 vs 0.335; ATE 0.049 m (zero motion 0.090, constant velocity 0.033).
-# At 1425 steps (epochs: 15, 18 minutes): RMSE 0.0201 (-24%). Shorter runs stay near the
-# constant-depth solution: the pose network needs several hundred steps before depth can
-# follow (with ground-truth poses depth learns in 25 steps; benchmarks/learning_curve.py).
+# The longer CPU run of the self-supervised Endo-SfMLearner from random weights (smoke.yaml
+# stops at 1140 steps): one training colon (480 frames), one held-out colon, 1995 steps at
+# 64x64, about 19 minutes on a 2-core CPU. Measured (learn experiment ... --out /tmp/cpuA):
+# depth RMSE 0.0166 vs 0.0264 for the best constant depth (-37%), AbsRel 0.160 vs 0.335;
+# ATE 0.044 m (zero motion 0.090, constant velocity 0.033): depth keeps improving past the
+# smoke's budget, the trajectory does not (smoke, 1140 steps: ATE 0.032 m).
+# The pose network needs several hundred steps before depth can follow (with ground-truth
+# poses depth learns in 25 steps; benchmarks/learning_curve.py --gt-pose).
 name: cpu_learning
 description: self-supervised depth learning from scratch on a CPU budget
 render:

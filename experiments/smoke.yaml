@@ -1,14 +1,17 @@
-# Finishes on a 2-core CPU in about 10 minutes: one training colon, one held-out colon,
-# Endo-SfMLearner (self-supervised, the paper's method) and the same networks trained on the
-# synthetic ground truth (`supervised`), briefly, at 128x128.
+# Finishes on a 2-core CPU in about 10 minutes: one training colon (480 frames), one held-out
+# colon; the paper's self-supervised Endo-SfMLearner from random weights at 64x64 (12 epochs
+# of 95 steps), and the same networks trained briefly on the synthetic ground truth
+# (`supervised`, 2 epochs), each evaluated next to the trivial baselines.
 name: smoke
 description: short CPU run of the transfer pipeline (render, train, evaluate, report)
 render:
   train:
-    - {organ: colon, camera: mirocam, seed: 11, frames: 240}
+    - {organ: colon, camera: mirocam, seed: 11, frames: 480}
   test:
     held_out_colon:
       - {organ: colon, camera: mirocam, seed: 99, frames: 60}
-train: {epochs: 3, max_steps_per_epoch: 25, size: [128, 128], batch_size: 4, lr: 3.0e-4}
+train: {epochs: 12, max_steps_per_epoch: 95, size: [64, 64], batch_size: 4, lr: 3.0e-4}
 variants: [endosfm, supervised]
+variant_train:
+  supervised: {epochs: 2}
 max_depth_m: 0.2

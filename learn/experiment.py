@@ -6,7 +6,9 @@ Config keys: name; render.train: list of sequence specs, or {training-set name: 
 (each variant is trained on each set); render.test: {test-set name: list
 of specs}; a spec is {organ, camera, seed, frames} plus optional `set: {dotted.key: value}`
 scenes.yaml overrides; train: TrainConfig fields (epochs, max_steps_per_epoch, size,
-batch_size, lr, skip, seed, device); variants: list of variant names; max_depth_m.
+batch_size, lr, skip, seed, device); variants: list of variant names; variant_train:
+optional {variant: TrainConfig fields} overriding `train` for that variant (e.g. a shorter
+run for the supervised reference); max_depth_m.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from synth.io.images import read_depth_exr
 from synth.io.poses import read_vrcaps_csv
 
 SPEC_KEYS = {"organ", "camera", "seed", "frames", "set"}
-TOP_KEYS = {"name", "render", "train", "variants", "max_depth_m", "description"}
+TOP_KEYS = {"name", "render", "train", "variants", "variant_train", "max_depth_m", "description"}
 
 
 class ExperimentError(ValueError):
@@ -50,6 +52,17 @@ def load_experiment(path: str | Path) -> dict:
     bad = set(cfg.get("train", {})) - train_keys
     if bad:
         raise ExperimentError(f"{path}: unknown train keys {sorted(bad)}; allowed: {', '.join(sorted(train_keys))}")
+    per_variant = cfg.get("variant_train") or {}
+    if not isinstance(per_variant, dict):
+        raise ExperimentError(f"{path}: variant_train must map variant names to train settings")
+    for v, overrides in per_variant.items():
+        if v not in cfg.get("variants", []):
+            raise ExperimentError(f"{path}: variant_train names {v!r}, which is not in variants "
+                                  f"({', '.join(cfg.get('variants', []))})")
+        bad = set(overrides or {}) - train_keys
+        if bad:
+            raise ExperimentError(f"{path}: unknown variant_train.{v} keys {sorted(bad)}; "
+                                  f"allowed: {', '.join(sorted(train_keys))}")
     train_sets = training_sets(cfg)
     specs = [spec for group in train_sets.values() for spec in group]
     for test in cfg.get("render", {}).get("test", {}).values():
@@ -73,6 +86,14 @@ def training_sets(cfg: dict) -> dict[str, list[dict]]:
     if not isinstance(train, list):
         raise ExperimentError("render.train must be a list of sequences or a mapping of named lists")
     return {"": train}
+
+
+def variant_train_settings(cfg: dict, variant: str) -> dict:
+    """TrainConfig keyword arguments of `variant`: `train`, updated by `variant_train[variant]`."""
+    kw = dict(cfg.get("train") or {}) | dict((cfg.get("variant_train") or {}).get(variant) or {})
+    if "size" in kw:
+        kw["size"] = tuple(kw["size"])
+    return kw
 
 
 def _render(spec: dict, out: Path, progress: bool) -> Path:
@@ -129,14 +150,12 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True) -
     for name, roots in tests.items():
         per = [baselines(r, max_depth) for r in roots]
         results["baselines"][name] = {k: float(np.mean([p[k] for p in per])) for k in per[0]}
-    train_kw = dict(cfg.get("train", {}))
-    if "size" in train_kw:
-        train_kw["size"] = tuple(train_kw["size"])
     runs = [(ts, variant) for ts in train_roots for variant in cfg["variants"]]
     for ts, variant in runs:
         key = f"{variant} [train: {ts}]" if ts else variant
         run_dir = out / "runs" / (f"{ts}_{variant}" if ts else variant)
-        tcfg = TrainConfig(data=[str(r) for r in train_roots[ts]], out=str(run_dir), variant=variant, **train_kw)
+        tcfg = TrainConfig(data=[str(r) for r in train_roots[ts]], out=str(run_dir), variant=variant,
+                           **variant_train_settings(cfg, variant))
         if not (run_dir / "last.pt").exists():
             train(tcfg, progress=progress)
         elif json.loads((run_dir / "metrics.jsonl").read_text().splitlines()[-1])["epoch"] + 1 < tcfg.epochs:

@@ -43,11 +43,24 @@ def test_tiny_experiment_writes_one_report(tmp_path):
     ({"wibble": 1}, "unknown keys"),
     ({"variants": ["nope"]}, "unknown variant"),
     ({"train": {"colour": 1}}, "unknown train keys"),
+    ({"variant_train": {"sc-sfmlearner": {"epochs": 1}}}, "not in variants"),
+    ({"variant_train": {"endosfm": {"colour": 1}}}, "unknown variant_train.endosfm keys"),
+    ({"variant_train": ["endosfm"]}, "must map variant names"),
 ])
 def test_config_errors(tmp_path, bad, needle):
     cfg = {"render": {"train": [{"frames": 3}], "test": {"t": [{"frames": 3}]}}, "variants": ["endosfm"], **bad}
     with pytest.raises(ExperimentError, match=needle):
         load_experiment(write(tmp_path, cfg))
+
+
+def test_variant_train_overrides_the_shared_train_block():
+    from learn.experiment import variant_train_settings
+
+    cfg = {"train": {"epochs": 9, "size": [64, 64], "lr": 3e-4}, "variants": ["endosfm", "supervised"],
+           "variant_train": {"supervised": {"epochs": 2, "size": [32, 32]}}}
+    assert variant_train_settings(cfg, "endosfm") == {"epochs": 9, "size": (64, 64), "lr": 3e-4}
+    assert variant_train_settings(cfg, "supervised") == {"epochs": 2, "size": (32, 32), "lr": 3e-4}
+    assert cfg["train"] == {"epochs": 9, "size": [64, 64], "lr": 3e-4}  # not modified
 
 
 def test_shipped_configs_validate():
@@ -80,17 +93,15 @@ def test_named_training_sets_train_each_variant_on_each(tmp_path):
 @pytest.mark.parametrize("config", sorted((Path(__file__).parents[1] / "experiments").glob("*.yaml")),
                          ids=lambda p: p.stem)
 def test_shipped_experiment_configs_are_valid(config):
-    """Every shipped config loads, its train block builds a TrainConfig, and each sequence
+    """Every shipped config loads, each variant's train settings build a TrainConfig, and each sequence
     spec (organ, camera, per-sequence `set`) builds a render config."""
-    from dataclasses import fields
-
     from learn.config import TrainConfig
-    from learn.experiment import training_sets
+    from learn.experiment import training_sets, variant_train_settings
     from synth.config import load_config, parse_assignment
 
     cfg = load_experiment(config)
-    TrainConfig(**{f.name: tuple(v) if f.name == "size" else v for f in fields(TrainConfig)
-                   if (v := cfg["train"].get(f.name)) is not None})
+    for variant in cfg["variants"]:
+        TrainConfig(variant=variant, **variant_train_settings(cfg, variant))
     specs = [s for group in training_sets(cfg).values() for s in group]
     specs += [s for test in cfg["render"]["test"].values() for s in test]
     for spec in specs:

@@ -154,3 +154,39 @@ def test_supervised_variant_trains_on_ground_truth(two_sequences, tmp_path):
     metrics = train_mod.train(cfg(two_sequences, tmp_path / "sup", epochs=1, variant="supervised"), progress=False)
     assert {"train/depth", "train/pose", "val/total"} <= set(metrics) and np.isfinite(metrics["val/total"])
     assert (tmp_path / "sup" / "best.pt").is_file()
+
+
+def test_batched_snippet_losses_equal_one_network_call_per_frame_and_pair():
+    """snippet_losses stacks all frames into one depth-network call and all ordered pairs
+    into one pose-network call; in eval mode (fixed batch-norm statistics) that must give
+    the losses of the per-frame / per-pair formulation."""
+    from learn.losses.photometric import photo_geometric_loss
+    from learn.losses.smoothness import edge_aware_smoothness
+
+    c = TrainConfig(size=(64, 64))
+    disp_net, pose_net = train_mod.build_models(c)
+    disp_net.eval()
+    pose_net.eval()
+    g = torch.Generator().manual_seed(3)
+    b, n_ref = 2, 2
+    K = torch.tensor([[32.0, 0, 31.5], [0, 32.0, 31.5], [0, 0, 1]]).repeat(b, 1, 1)
+    batch = {"tgt": torch.rand(b, 3, 64, 64, generator=g), "refs": torch.rand(b, n_ref, 3, 64, 64, generator=g),
+             "mask": torch.ones(b, 1, 64, 64), "ref_masks": torch.ones(b, n_ref, 1, 64, 64), "K": K}
+    with torch.no_grad():
+        got = train_mod.snippet_losses(disp_net, pose_net, batch, c)
+        tgt = batch["tgt"]
+        tgt_depth = 1.0 / disp_net(tgt)[0]
+        photo = geometry = 0.0
+        smooth = edge_aware_smoothness(tgt_depth, tgt)
+        for j in range(n_ref):
+            ref = batch["refs"][:, j]
+            ref_depth = 1.0 / disp_net(ref)[0]
+            p1, g1 = photo_geometric_loss(tgt, ref, tgt_depth, ref_depth, pose_net(tgt, ref), K, c.brightness_mode,
+                                          tgt_mask=batch["mask"], ref_mask=batch["ref_masks"][:, j])
+            p2, g2 = photo_geometric_loss(ref, tgt, ref_depth, tgt_depth, pose_net(ref, tgt), K, c.brightness_mode,
+                                          tgt_mask=batch["ref_masks"][:, j], ref_mask=batch["mask"])
+            photo, geometry = photo + p1 + p2, geometry + g1 + g2
+            smooth = smooth + edge_aware_smoothness(ref_depth, ref)
+    for name, want in (("photo", photo), ("geometry", geometry), ("smooth", smooth)):
+        torch.testing.assert_close(got[name], want, rtol=1e-4, atol=1e-6)
+    assert got["photo"] > 0 and got["geometry"] > 0
