@@ -96,6 +96,16 @@ def variant_train_settings(cfg: dict, variant: str) -> dict:
     return kw
 
 
+def _stored_train_config(run_dir: Path) -> TrainConfig | None:
+    """The TrainConfig a finished or interrupted run in `run_dir` was trained with (None if unreadable)."""
+    try:
+        stored = json.loads((run_dir / "config.json").read_text())
+        stored.pop("resolved_size", None)
+        return TrainConfig.from_dict(stored)
+    except (OSError, ValueError, TypeError):
+        return None
+
+
 def _render(spec: dict, out: Path, progress: bool) -> Path:
     from synth.config import load_config, parse_assignment
     from synth.pipeline import render_sequence
@@ -158,6 +168,9 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True) -
                            **variant_train_settings(cfg, variant))
         if not (run_dir / "last.pt").exists():
             train(tcfg, progress=progress)
+        elif _stored_train_config(run_dir) != tcfg:
+            raise ExperimentError(f"{run_dir} holds a run trained with other settings than {config} asks for; "
+                                  "use another --out or delete that run")
         elif json.loads((run_dir / "metrics.jsonl").read_text().splitlines()[-1])["epoch"] + 1 < tcfg.epochs:
             train(tcfg, resume=True, progress=progress)
         results["variants"][key] = {}

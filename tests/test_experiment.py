@@ -7,7 +7,7 @@ import pytest
 import yaml
 
 from learn.cli import main as learn_main
-from learn.experiment import ExperimentError, load_experiment
+from learn.experiment import ExperimentError, load_experiment, run_experiment
 
 SMALL = {"texture.height_px": 256, "texture.width_px": 512, "texture.texel_size_m": 0.00064}
 
@@ -35,8 +35,12 @@ def test_tiny_experiment_writes_one_report(tmp_path):
     assert "rmse" in results["variants"]["sc-sfmlearner"]["held_out"]
     report = (out / "report.md").read_text()
     assert "baseline: best constant depth" in report and "sc-sfmlearner" in report
-    # A second call reuses the rendered data and the finished run.
+    # A second call reuses the rendered data and the finished run ...
     assert learn_main(["experiment", str(write(tmp_path, cfg)), "--out", str(out), "--no-progress"]) == 0
+    # ... but refuses to report a finished run under settings it was not trained with.
+    cfg["train"]["lr"] = 1e-3
+    with pytest.raises(ExperimentError, match="other settings"):
+        run_experiment(write(tmp_path, cfg), out, progress=False)
 
 
 @pytest.mark.parametrize("bad, needle", [
