@@ -96,11 +96,13 @@ def variant_train_settings(cfg: dict, variant: str) -> dict:
     return kw
 
 
-def _stored_train_config(run_dir: Path) -> TrainConfig | None:
-    """The TrainConfig a finished or interrupted run in `run_dir` was trained with (None if unreadable)."""
+def _stored_train_config(run_dir: Path, current: TrainConfig) -> TrainConfig | None:
+    """The TrainConfig the run in `run_dir` was trained with, its paths (data, out) taken from
+    `current` (the same folders may be spelled differently); None if unreadable."""
     try:
         stored = json.loads((run_dir / "config.json").read_text())
         stored.pop("resolved_size", None)
+        stored.update(data=current.data, out=current.out)
         return TrainConfig.from_dict(stored)
     except (OSError, ValueError, TypeError):
         return None
@@ -168,7 +170,7 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True) -
                            **variant_train_settings(cfg, variant))
         if not (run_dir / "last.pt").exists():
             train(tcfg, progress=progress)
-        elif _stored_train_config(run_dir) != tcfg:
+        elif _stored_train_config(run_dir, tcfg) != tcfg:
             raise ExperimentError(f"{run_dir} holds a run trained with other settings than {config} asks for; "
                                   "use another --out or delete that run")
         elif json.loads((run_dir / "metrics.jsonl").read_text().splitlines()[-1])["epoch"] + 1 < tcfg.epochs:

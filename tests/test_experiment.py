@@ -18,7 +18,7 @@ def write(tmp_path, cfg):
     return path
 
 
-def test_tiny_experiment_writes_one_report(tmp_path):
+def test_tiny_experiment_writes_one_report(tmp_path, monkeypatch):
     cfg = {
         "name": "tiny",
         "render": {"train": [{"seed": 5, "frames": 12, "set": SMALL}],
@@ -35,8 +35,9 @@ def test_tiny_experiment_writes_one_report(tmp_path):
     assert "rmse" in results["variants"]["sc-sfmlearner"]["held_out"]
     report = (out / "report.md").read_text()
     assert "baseline: best constant depth" in report and "sc-sfmlearner" in report
-    # A second call reuses the rendered data and the finished run ...
-    assert learn_main(["experiment", str(write(tmp_path, cfg)), "--out", str(out), "--no-progress"]) == 0
+    # A second call (the same folder spelled differently) reuses the rendered data and the finished run ...
+    monkeypatch.chdir(tmp_path)
+    assert learn_main(["experiment", str(write(tmp_path, cfg)), "--out", "report", "--no-progress"]) == 0
     # ... but refuses to report a finished run under settings it was not trained with.
     cfg["train"]["lr"] = 1e-3
     with pytest.raises(ExperimentError, match="other settings"):
