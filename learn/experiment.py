@@ -18,13 +18,14 @@ import json
 from dataclasses import fields
 from pathlib import Path
 
+import cv2
 import numpy as np
 import yaml
 
 from learn.config import VARIANTS, TrainConfig
 from learn.data.sequence import find_sequences
 from learn.data.snippets import Undistorter
-from learn.metrics import ate, constant_velocity_baseline, depth_metrics, zero_motion_baseline
+from learn.metrics import ate, constant_velocity_baseline, depth_metrics, median_depth_prior, zero_motion_baseline
 from learn.report import markdown_table
 from synth.io.images import read_depth_exr
 from synth.io.poses import read_vrcaps_csv
@@ -127,23 +128,50 @@ def _render(spec: dict, out: Path, progress: bool) -> Path:
     return render_sequence(cfg, resume=root.exists(), progress=progress)
 
 
-def baselines(seq_root: Path, max_depth: float | None) -> dict[str, float]:
-    """Best constant depth (one value per image, i.e. the per-image median after median
-    scaling) and zero-motion / constant-velocity trajectories."""
+def _gt_depths(seq_root: Path, max_frames: int | None = None) -> np.ndarray:
+    """(N, H, W) ground-truth depth (m) of a sequence as the evaluation sees it (fisheye
+    frames resampled to the training pinhole); `max_frames` evenly spaced frames at most."""
     seq = find_sequences([seq_root])[0]
     und = Undistorter.needed_for(seq.camera)
-    gts = []
-    for path in seq.depths:
-        d = read_depth_exr(path)
-        gts.append(und.depth(d) if und is not None else d)
-    gts = np.stack(gts)
+    paths = list(seq.depths)
+    if max_frames is not None and len(paths) > max_frames:
+        paths = [paths[i] for i in np.linspace(0, len(paths) - 1, max_frames).astype(int)]
+    return np.stack([und.depth(d) if und is not None else d for d in map(read_depth_exr, paths)])
+
+
+def training_depth_prior(train_roots: list[Path], max_frames_per_sequence: int = 200) -> np.ndarray | None:
+    """The fixed-depth-map baseline's map: `median_depth_prior` of the training sequences'
+    ground truth (sequences of another size are resized to the first one's); None when a
+    training sequence has no depth."""
+    if any(find_sequences([r])[0].depths is None for r in train_roots):
+        return None
+    stacks = [_gt_depths(r, max_frames_per_sequence) for r in train_roots]
+    h, w = stacks[0].shape[1:]
+    stacks = [s if s.shape[1:] == (h, w) else np.stack([cv2.resize(d, (w, h), interpolation=cv2.INTER_NEAREST)
+                                                        for d in s]) for s in stacks]
+    return median_depth_prior(np.concatenate(stacks))
+
+
+def baselines(seq_root: Path, max_depth: float | None, prior: np.ndarray | None = None) -> dict[str, float]:
+    """Best constant depth (one value per image, i.e. the per-image median after median
+    scaling), the fixed depth map `prior` (resized to the frames; median scaling), and
+    zero-motion / constant-velocity trajectories."""
+    seq = find_sequences([seq_root])[0]
+    gts = _gt_depths(seq_root)
     const = depth_metrics(np.ones_like(gts), gts, max_depth=max_depth, scaling="median")
     _, gt_poses = read_vrcaps_csv(seq.poses_csv)
-    return {
+    out = {
         "constant_depth_rmse": const["rmse"], "constant_depth_abs_rel": const["abs_rel"],
         "zero_motion_ate": ate(gt_poses, zero_motion_baseline(gt_poses))["rmse"],
         "constant_velocity_ate": ate(gt_poses, constant_velocity_baseline(gt_poses))["rmse"],
     }
+    if prior is not None:
+        h, w = gts.shape[1:]
+        fixed = prior if prior.shape == (h, w) else cv2.resize(prior.astype(np.float32), (w, h),
+                                                                interpolation=cv2.INTER_LINEAR)
+        m = depth_metrics(np.broadcast_to(fixed, gts.shape), gts, max_depth=max_depth, scaling="median")
+        out.update(prior_depth_rmse=m["rmse"], prior_depth_abs_rel=m["abs_rel"])
+    return out
 
 
 def run_experiment(config: str | Path, out: str | Path, progress: bool = True) -> dict:
@@ -159,8 +187,9 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True) -
              for name, specs in cfg["render"]["test"].items()}
     max_depth = cfg.get("max_depth_m")
     results: dict = {"name": cfg.get("name", Path(config).stem), "config": cfg, "variants": {}, "baselines": {}}
+    prior = training_depth_prior([r for roots in train_roots.values() for r in roots])
     for name, roots in tests.items():
-        per = [baselines(r, max_depth) for r in roots]
+        per = [baselines(r, max_depth, prior) for r in roots]
         results["baselines"][name] = {k: float(np.mean([p[k] for p in per])) for k in per[0]}
     runs = [(ts, variant) for ts in train_roots for variant in cfg["variants"]]
     for ts, variant in runs:
@@ -192,13 +221,19 @@ def _report(results: dict) -> str:
         rows = {v: r[test] for v, r in results["variants"].items()}
         rows["baseline: best constant depth"] = {"rmse": base["constant_depth_rmse"],
                                                  "abs_rel": base["constant_depth_abs_rel"]}
+        if "prior_depth_rmse" in base:
+            rows["baseline: fixed depth map (training median)"] = {"rmse": base["prior_depth_rmse"],
+                                                                   "abs_rel": base["prior_depth_abs_rel"]}
         rows["baseline: zero motion"] = {"ate_rmse": base["zero_motion_ate"]}
         rows["baseline: constant velocity"] = {"ate_rmse": base["constant_velocity_ate"]}
         lines.append(f"## Test set `{test}`\n")
         lines.append(markdown_table(rows, cols))
         for v, r in results["variants"].items():
             gain = 1 - r[test]["rmse"] / base["constant_depth_rmse"]
-            lines.append(f"- {v}: depth RMSE {100 * gain:+.1f}% vs the constant baseline (positive = better)")
+            line = f"- {v}: depth RMSE {100 * gain:+.1f}% vs the constant baseline"
+            if "prior_depth_rmse" in base:
+                line += f", {100 * (1 - r[test]['rmse'] / base['prior_depth_rmse']):+.1f}% vs the fixed depth map"
+            lines.append(line + " (positive = better)")
         lines.append("")
     lines.append("Depth: per-image median scaling; trajectories: Sim(3) alignment. Figures under `eval/`.\n")
     return "\n".join(lines)

@@ -32,9 +32,11 @@ def test_tiny_experiment_writes_one_report(tmp_path, monkeypatch):
     results = json.loads((out / "results.json").read_text())
     base = results["baselines"]["held_out"]
     assert base["constant_depth_rmse"] > 0 and base["zero_motion_ate"] > 0
+    assert 0 < base["prior_depth_rmse"] and 0 < base["prior_depth_abs_rel"]
     assert "rmse" in results["variants"]["sc-sfmlearner"]["held_out"]
     report = (out / "report.md").read_text()
     assert "baseline: best constant depth" in report and "sc-sfmlearner" in report
+    assert "baseline: fixed depth map (training median)" in report and "vs the fixed depth map" in report
     # A second call (the same folder spelled differently) reuses the rendered data and the finished run ...
     monkeypatch.chdir(tmp_path)
     assert learn_main(["experiment", str(write(tmp_path, cfg)), "--out", "report", "--no-progress"]) == 0

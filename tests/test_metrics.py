@@ -463,3 +463,23 @@ def test_cli_module_subprocess(tmp_path):
     done = subprocess.run(cmd, capture_output=True, text=True, check=False)
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout)["ate"]["rmse"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_median_depth_prior_recovers_a_shared_shape_and_scores_it():
+    from learn.metrics import median_depth_prior
+
+    rng = np.random.default_rng(4)
+    yy, xx = np.mgrid[:16, :20]
+    shape = 1.0 + 2.0 * np.exp(-((yy - 8) ** 2 + (xx - 10) ** 2) / 20.0)  # far in the centre
+    scales = rng.uniform(0.02, 0.08, 9)
+    gt = scales[:, None, None] * shape[None] * rng.uniform(0.98, 1.02, (9, 16, 20))
+    gt[:, 0, :] = 0.0  # a row without surface in every image
+    prior = median_depth_prior(gt)
+    assert prior.shape == (16, 20) and np.all(prior[0] == 1.0)
+    want = shape[1:] / np.median(shape[1:])
+    np.testing.assert_allclose(prior[1:], want, rtol=0.03)
+    fixed = depth_metrics(np.broadcast_to(prior, gt.shape), gt, scaling="median")["rmse"]
+    const = depth_metrics(np.ones_like(gt), gt, scaling="median")["rmse"]
+    assert fixed < 0.2 * const
+    with pytest.raises(ValueError, match="N, H, W"):
+        median_depth_prior(gt[0])
