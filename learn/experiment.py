@@ -60,6 +60,8 @@ def load_experiment(path: str | Path) -> dict:
         if v not in cfg.get("variants", []):
             raise ExperimentError(f"{path}: variant_train names {v!r}, which is not in variants "
                                   f"({', '.join(cfg.get('variants', []))})")
+        if not isinstance(overrides or {}, dict):
+            raise ExperimentError(f"{path}: variant_train.{v} must be a mapping of train settings")
         bad = set(overrides or {}) - train_keys
         if bad:
             raise ExperimentError(f"{path}: unknown variant_train.{v} keys {sorted(bad)}; "

@@ -53,6 +53,7 @@ def test_tiny_experiment_writes_one_report(tmp_path, monkeypatch):
     ({"variant_train": {"sc-sfmlearner": {"epochs": 1}}}, "not in variants"),
     ({"variant_train": {"endosfm": {"colour": 1}}}, "unknown variant_train.endosfm keys"),
     ({"variant_train": ["endosfm"]}, "must map variant names"),
+    ({"variant_train": {"endosfm": [1]}}, "variant_train.endosfm must be a mapping"),
 ])
 def test_config_errors(tmp_path, bad, needle):
     cfg = {"render": {"train": [{"frames": 3}], "test": {"t": [{"frames": 3}]}}, "variants": ["endosfm"], **bad}
