@@ -4,6 +4,7 @@
 # (`supervised`, 2 epochs), each evaluated next to the trivial baselines.
 # Measured from a fresh clone (10 min 5 s): held-out depth RMSE 0.0183 m (constant 0.0264,
 # fixed depth map 0.0193), ATE 0.032 m (constant velocity 0.033, zero motion 0.090).
+# With seeds 12 / 98 instead: RMSE -19.5% vs constant, ATE 0.045 (constant velocity 0.049).
 name: smoke
 description: short CPU run of the transfer pipeline (render, train, evaluate, report)
 render:
