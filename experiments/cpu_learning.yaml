@@ -4,6 +4,8 @@
 # depth RMSE 0.0166 vs 0.0264 for the best constant depth (-37%), AbsRel 0.160 vs 0.335;
 # ATE 0.044 m (zero motion 0.090, constant velocity 0.033): depth keeps improving past the
 # smoke's budget, the trajectory does not (smoke, 1140 steps: ATE 0.032 m).
+# With train / test seeds 12 / 98 instead: RMSE -23.7% vs constant, ATE 0.033 (constant
+# velocity 0.049).
 # The pose network needs several hundred steps before depth can follow (with ground-truth
 # poses depth learns in 25 steps; benchmarks/learning_curve.py --gt-pose).
 name: cpu_learning
