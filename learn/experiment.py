@@ -23,7 +23,7 @@ import numpy as np
 import yaml
 
 from learn.config import VARIANTS, TrainConfig
-from learn.data.sequence import find_sequences
+from learn.data.sequence import SequenceInfo, find_sequences
 from learn.data.snippets import Undistorter
 from learn.metrics import ate, constant_velocity_baseline, depth_metrics, median_depth_prior, zero_motion_baseline
 from learn.report import markdown_table
@@ -130,10 +130,9 @@ def _render(spec: dict, out: Path, progress: bool) -> Path:
     return render_sequence(cfg, resume=root.exists(), progress=progress)
 
 
-def _gt_depths(seq_root: Path, max_frames: int | None = None) -> np.ndarray:
+def _gt_depths(seq: SequenceInfo, max_frames: int | None = None) -> np.ndarray:
     """(N, H, W) ground-truth depth (m) of a sequence as the evaluation sees it (fisheye
     frames resampled to the training pinhole); `max_frames` evenly spaced frames at most."""
-    seq = find_sequences([seq_root])[0]
     und = Undistorter.needed_for(seq.camera)
     paths = list(seq.depths)
     if max_frames is not None and len(paths) > max_frames:
@@ -145,9 +144,10 @@ def training_depth_prior(train_roots: list[Path], max_frames_per_sequence: int =
     """The fixed-depth-map baseline's map: `median_depth_prior` of the training sequences'
     ground truth (sequences of another size are resized to the first one's); None when a
     training sequence has no depth."""
-    if any(find_sequences([r])[0].depths is None for r in train_roots):
+    seqs = find_sequences(train_roots)
+    if any(seq.depths is None for seq in seqs):
         return None
-    stacks = [_gt_depths(r, max_frames_per_sequence) for r in train_roots]
+    stacks = [_gt_depths(seq, max_frames_per_sequence) for seq in seqs]
     h, w = stacks[0].shape[1:]
     stacks = [s if s.shape[1:] == (h, w) else np.stack([cv2.resize(d, (w, h), interpolation=cv2.INTER_NEAREST)
                                                         for d in s]) for s in stacks]
@@ -159,7 +159,7 @@ def baselines(seq_root: Path, max_depth: float | None, prior: np.ndarray | None 
     scaling), the fixed depth map `prior` (resized to the frames; median scaling), and
     zero-motion / constant-velocity trajectories."""
     seq = find_sequences([seq_root])[0]
-    gts = _gt_depths(seq_root)
+    gts = _gt_depths(seq)
     const = depth_metrics(np.ones_like(gts), gts, max_depth=max_depth, scaling="median")
     _, gt_poses = read_vrcaps_csv(seq.poses_csv)
     out = {

@@ -424,8 +424,8 @@ class PyrenderEndoscopeRenderer:
             portals, self._ring_chunk = tube_portals(mesh.vertices, mesh.ring, self._centerline,
                                                      mesh.faces, organ_chunks)
             self._ring_radii = ring_radii(mesh.vertices, mesh.ring, self._centerline)
-            self._offscreen._platform.make_current()
             self._ring_spacing = float(np.median(np.diff(mesh.centerline.s)))
+            self._offscreen._platform.make_current()
             gl_renderer.occlusion = OcclusionQueries(portals)
             gl_renderer.chunk_of = {id(p): k for k, node in enumerate(self._chunks[:n_organ_chunks])
                                     for p in node.mesh.primitives}
