@@ -56,7 +56,8 @@ from synth.effects import DefocusParams, EffectContext, EffectsParams, Vignettin
 from synth.geometry.camera import CameraModel, max_monotonic_radius, undistort
 from synth.io.atomic import TMP_PREFIX, atomic_write_bytes, atomic_write_text
 from synth.io.camera_files import camera_from_meta, read_meta_json, write_cam_txt, write_meta_json
-from synth.io.images import PNG_PARAMS, encode_depth_exr, encode_rgb_png, read_depth_exr, read_rgb_png
+from synth.io.images import encode_depth_exr, encode_rgb_png, read_depth_exr, read_rgb_png
+from synth.io.png import encode_png
 from synth.io.poses import read_tum, read_vrcaps_csv
 from synth.sequence import FORMAT, SequenceLayout
 
@@ -523,13 +524,6 @@ def _process(src: _Source, plan: _Plan, camera: Any, i: int, j: int) -> _Frame:
     return f
 
 
-def _png(image: np.ndarray) -> bytes:
-    ok, buf = cv2.imencode(".png", image, PNG_PARAMS)
-    if not ok:
-        raise OSError("PNG encoding failed")
-    return buf.tobytes()
-
-
 def _write_frame(src: _Source, out: SequenceLayout, plan: _Plan, i: int, j: int, f: _Frame) -> None:
     lay = src.layout
     geometric = bool(plan.remaps)
@@ -540,9 +534,9 @@ def _write_frame(src: _Source, out: SequenceLayout, plan: _Plan, i: int, j: int,
 
     if src.has_exr:
         put(out.depth_exr(i), lay.depth_exr(j), lambda: encode_depth_exr(f.depth_exr))
-    put(out.depth_png(i), lay.depth_png(j), lambda: _png(f.depth_png))
+    put(out.depth_png(i), lay.depth_png(j), lambda: encode_png(f.depth_png))
     if src.has_masks:
-        put(out.mask(i), lay.mask(j), lambda: _png(f.mask))
+        put(out.mask(i), lay.mask(j), lambda: encode_png(f.mask))
     atomic_write_bytes(out.rgb(i), lay.rgb(j).read_bytes() if rgb_same else encode_rgb_png(f.rgb))
 
 

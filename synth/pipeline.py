@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import importlib.metadata
 import multiprocessing as mp
 import os
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from queue import Empty
 
 import numpy as np
 from tqdm import tqdm
@@ -365,7 +367,7 @@ def _expected_files(scene: Scene, layout: SequenceLayout, i: int) -> list[Path]:
 def render_frames(
     scene: Scene,
     layout: SequenceLayout,
-    indices: list[int],
+    indices: Iterable[int],
     timer: StageTimer,
     on_frame: Callable[[int], None] = lambda i: None,
     renderer: Renderer | None = None,
@@ -402,31 +404,83 @@ def _lp_threads(workers: int) -> str:
     return str(max(1, (os.cpu_count() or 1) // workers))
 
 
-def _worker(scene: Scene, root: str, indices: list[int], workers: int, queue) -> None:
-    """Worker process: the parent's scene (pickled), its own GL context; reports frames and
-    its stage timer."""
+@contextlib.contextmanager
+def _llvmpipe_threads(workers: int):
+    """Give GL contexts created inside the block llvmpipe's share of cores for `workers`
+    rendering processes (Mesa reads LP_NUM_THREADS when the context's screen is created)."""
+    saved = os.environ.get("LP_NUM_THREADS")
+    os.environ["LP_NUM_THREADS"] = _lp_threads(workers)
+    try:
+        yield
+    finally:
+        if saved is None:
+            os.environ.pop("LP_NUM_THREADS", None)
+        else:
+            os.environ["LP_NUM_THREADS"] = saved
+
+
+# Frames are handed out in chunks of up to this many on demand, so that a process that
+# started later or renders slower frames takes fewer of them (the files do not depend on who
+# renders which frame).
+FRAME_CHUNK = 8
+
+
+def frame_chunk(n_frames: int, workers: int) -> int:
+    """Chunk size for `n_frames` shared by `workers` processes: FRAME_CHUNK, less for short
+    renders so that every process can get at least two chunks."""
+    return max(1, min(FRAME_CHUNK, n_frames // (2 * workers)))
+
+
+def _claimed_frames(todo: list[int], next_chunk, chunk: int) -> Iterator[int]:
+    """Frames of `todo`, `chunk` at a time, as claimed from the shared counter `next_chunk`
+    (a multiprocessing Value holding the next unclaimed position in `todo`)."""
+    while True:
+        with next_chunk.get_lock():
+            start = next_chunk.value
+            next_chunk.value = start + chunk
+        if start >= len(todo):
+            return
+        yield from todo[start:start + chunk]
+
+
+def _worker(scenes, root: str, todo: list[int], next_chunk, chunk: int, workers: int, queue) -> None:
+    """Worker process: the parent's scene (pickled, from the queue `scenes`), its own GL
+    context; renders the chunks of `todo` it claims and reports frames and its stage timer."""
     os.environ["LP_NUM_THREADS"] = _lp_threads(workers)  # before the GL context exists
     try:
+        scene = scenes.get()
         timer = StageTimer()
         layout = SequenceLayout(Path(root), scene.config.organ)
-        render_frames(scene, layout, indices, timer, lambda i: queue.put(("frame", i)))
+        render_frames(scene, layout, _claimed_frames(todo, next_chunk, chunk), timer,
+                      lambda i: queue.put(("frame", i)))
         queue.put(("done", dict(timer.seconds)))
     except BaseException as exc:  # noqa: BLE001 - reported to the parent, which raises
         queue.put(("error", f"{type(exc).__name__}: {exc}"))
 
 
 def _render_parallel(scene: Scene, layout: SequenceLayout, todo: list[int], workers: int,
-                     bar: tqdm, timer: StageTimer) -> None:
+                     bar: tqdm, timer: StageTimer, renderer: Renderer) -> None:
+    """Render `todo` with `workers` processes: the parent (with its open `renderer`, so it
+    starts at once) and workers - 1 spawned workers, all claiming chunks of frames."""
     ctx = mp.get_context("spawn")  # fresh interpreters: GL contexts are not fork-safe
-    queue = ctx.Queue()
-    procs = [ctx.Process(target=_worker, args=(scene, str(layout.root), todo[k::workers], workers, queue),
-                         daemon=True) for k in range(workers) if todo[k::workers]]
+    queue, scenes = ctx.Queue(), ctx.Queue()
+    next_chunk, chunk = ctx.Value("q", 0), frame_chunk(len(todo), workers)
+    procs = [ctx.Process(target=_worker, args=(scenes, str(layout.root), todo, next_chunk, chunk, workers, queue),
+                         daemon=True) for _ in range(workers - 1)]
     for p in procs:
         p.start()
+        # Through a queue, whose feeder thread writes the ~20 MB while this process renders
+        # (as a Process argument it would block start() until the child has imported synth).
+        scenes.put(scene)
     remaining = len(procs)
-    try:
+
+    def handle(block: bool) -> None:
+        nonlocal remaining
         while remaining:
-            kind, payload = queue.get()
+            try:
+                kind, payload = queue.get(block=block)
+            except Empty:
+                return
             if kind == "frame":
                 bar.update(1)
             elif kind == "done":
@@ -435,6 +489,14 @@ def _render_parallel(scene: Scene, layout: SequenceLayout, todo: list[int], work
                     timer.add(stage, sec)
             else:
                 raise RuntimeError(f"render worker failed: {payload}")
+
+    def on_frame(i: int) -> None:
+        bar.update(1)
+        handle(block=False)
+
+    try:
+        render_frames(scene, layout, _claimed_frames(todo, next_chunk, chunk), timer, on_frame, renderer)
+        handle(block=True)
     finally:
         for p in procs:
             if p.is_alive() and remaining:
@@ -453,8 +515,9 @@ def render_sequence(
 ) -> Path:
     """Render `cfg` into <out>/<sequence name>; returns the sequence folder.
 
-    workers: processes rendering disjoint frame subsets in parallel (default: one per CPU
-    core, each with its share of llvmpipe threads); the files are identical for any count.
+    workers: processes rendering the frames in parallel, this one and workers - 1 spawned
+    ones, each with its own GL context and share of llvmpipe threads, claiming chunks of
+    frames as they go (default: one per CPU core); the files are identical for any count.
     """
     workers = workers or default_workers()
     if workers < 1:
@@ -472,7 +535,8 @@ def render_sequence(
                 raise ConfigError(f"effects.defocus needs the camera's depth of field; preset {s.camera.name!r} "
                                   "has none (depth_of_field_m: null): disable effects.defocus")
         # Starting GL here checks the platform before anything is written.
-        renderer = make_renderer(scene, timer)
+        with _llvmpipe_threads(workers):
+            renderer = make_renderer(scene, timer)
         gl = _gl_info()
     try:
         _write_sequence(cfg, scene, layout, overwrite, export_mesh, gl, workers, progress, timer, renderer)
@@ -493,17 +557,18 @@ def _write_sequence(cfg: RenderConfig, scene: Scene, layout: SequenceLayout, ove
         export_organ_mesh(scene, export_mesh)
     _write_stream(cfg, scene, layout, gl, workers, progress, timer, renderer)
     if scene.back is not None:
+        renderer.close()  # one EGL context at a time: closing a second one would end the display of both
         back_layout = SequenceLayout(root / BACK_STREAM_DIR, cfg.organ)
-        back_renderer = make_renderer(scene.back, timer) if workers == 1 else None
+        with _llvmpipe_threads(workers):
+            back_renderer = make_renderer(scene.back, timer)
         try:
             _write_stream(cfg, scene.back, back_layout, gl, workers, progress, timer, back_renderer)
         finally:
-            if back_renderer is not None:
-                back_renderer.close()
+            back_renderer.close()
 
 
 def _write_stream(cfg: RenderConfig, scene: Scene, layout: SequenceLayout, gl: dict, workers: int,
-                  progress: bool, timer: StageTimer, renderer: Renderer | None) -> None:
+                  progress: bool, timer: StageTimer, renderer: Renderer) -> None:
     out = cfg.output
     extra = [d for d, on in ((layout.masks_dir, bool(scene.polyps)), (layout.normals_dir, out.write_normals),
                              (layout.flow_dir, out.write_flow)) if on]
@@ -521,14 +586,10 @@ def _write_stream(cfg: RenderConfig, scene: Scene, layout: SequenceLayout, gl: d
     bar = tqdm(total=cfg.frames, initial=cfg.frames - len(todo), unit="frame",
                desc=desc, disable=not progress, dynamic_ncols=True)
     with bar:
-        if (workers == 1 or len(todo) < 2) and renderer is not None:
+        if workers == 1 or len(todo) < 2:
             render_frames(scene, layout, todo, timer, lambda i: bar.update(1), renderer)
-        elif workers == 1 or len(todo) < 2:
-            render_frames(scene, layout, todo, timer, lambda i: bar.update(1))
         else:
-            if renderer is not None:
-                renderer.close()  # the workers open their own contexts
-            _render_parallel(scene, layout, todo, min(workers, len(todo)), bar, timer)
+            _render_parallel(scene, layout, todo, min(workers, len(todo)), bar, timer, renderer)
     meta["status"] = "complete"
     write_meta_json(layout.meta, meta)
 

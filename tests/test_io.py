@@ -2,9 +2,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from synth.io.atomic import atomic_write
+from synth.io.atomic import atomic_write, atomic_write_bytes
 from synth.io.camera_files import read_cam_txt, write_cam_txt
 from synth.io.images import (
+    quantize_depth,
     read_depth_exr,
     read_depth_png16,
     read_rgb_png,
@@ -37,6 +38,23 @@ def test_depth_png16_quantisation_zero_and_saturation(tmp_path):
     assert np.abs(back[inside] - depth[inside]).max() <= 0.5e-5 + 1e-7
     with pytest.raises(ValueError):
         write_depth_png16(tmp_path / "e.png", -depth, 1e-5)
+
+
+@pytest.mark.parametrize("unit_m", [1e-5, 3e-5, 1e-4])
+def test_quantize_depth_matches_the_definition(unit_m):
+    """Round half to even in float64, saturate at 65535, a surface nearer than unit/2 is 1 (never 0)."""
+    rng = np.random.default_rng(4)
+    depth = rng.uniform(0, 70000 * unit_m, (40, 50)).astype(np.float32)
+    depth[rng.random(depth.shape) < 0.2] = 0.0
+    depth[0, :10] = np.float32(unit_m) * np.array([0.1, 0.49, 0.5, 0.51, 1.5, 2.5, 65534.5, 65535.4, 65535.6, 1e6],
+                                                  dtype=np.float32)
+    expected = np.round(depth.astype(np.float64) / unit_m)
+    expected = np.where((depth > 0) & (expected < 1), 1, expected)
+    expected = np.clip(expected, 0, 65535).astype(np.uint16)
+    got = quantize_depth(depth, unit_m)
+    assert got.dtype == np.uint16
+    np.testing.assert_array_equal(got, expected)
+    assert np.all(got[depth > 0] >= 1) and np.all(got[depth == 0] == 0)
 
 
 def test_depth_exr_exact(tmp_path):
@@ -91,3 +109,16 @@ def test_atomic_write_leaves_nothing_on_failure(tmp_path):
     with pytest.raises(RuntimeError):
         atomic_write(tmp_path / "x.txt", broken)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_atomic_write_bytes_replaces_and_cleans_up(tmp_path):
+    target = tmp_path / "f.png"
+    atomic_write_bytes(target, b"old")
+    atomic_write_bytes(target, b"new" * 100_000)
+    assert target.read_bytes() == b"new" * 100_000
+    assert [p.name for p in tmp_path.iterdir()] == ["f.png"]
+    (tmp_path / "d").mkdir()
+    (tmp_path / "d" / "inside").write_text("x")
+    with pytest.raises(OSError):
+        atomic_write_bytes(tmp_path / "d", b"data")  # cannot replace a non-empty directory
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d", "f.png"]

@@ -224,3 +224,65 @@ def test_gl_failure_is_a_clear_error(tmp_path):
     assert res.returncode == 3
     assert "cannot start OpenGL with --gl egl" in res.stderr and "--gl osmesa" in res.stderr
     assert not (tmp_path / "colon_mirocam_seed0003").exists()
+
+
+def test_claimed_frames_hand_out_every_frame_once():
+    import multiprocessing as mp
+
+    from synth.pipeline import _claimed_frames, frame_chunk
+
+    todo = [3, 5, 6, 7, 10, 11, 12, 20, 21, 22, 23]
+    counter = mp.get_context("spawn").Value("q", 0)
+    chunk = frame_chunk(len(todo), 2)
+    assert chunk == 2 and frame_chunk(2000, 2) == 8 and frame_chunk(1, 4) == 1
+    a, b = _claimed_frames(todo, counter, chunk), _claimed_frames(todo, counter, chunk)
+    got = []
+    for _ in range(3):  # two consumers taking turns, as the parent and a worker would
+        got.append(("a", next(a)))
+        got.append(("b", next(b)))
+    got += [("a", i) for i in a] + [("b", i) for i in b]
+    assert sorted(i for _, i in got) == todo
+    assert [i for _, i in got[:4]] == [3, 6, 5, 7]  # a claims 3, 5; b claims 6, 7
+    assert {who for who, _ in got} == {"a", "b"}
+
+
+class _SlowRenderer:
+    """The parent's renderer, slowed down so that the spawned worker claims frames too."""
+
+    def __init__(self, inner, delay_s: float) -> None:
+        self.inner, self.delay_s, self.frames = inner, delay_s, 0
+
+    def render(self, pose_c2w):
+        import time
+
+        time.sleep(self.delay_s)
+        self.frames += 1
+        return self.inner.render(pose_c2w)
+
+    def close(self) -> None:
+        self.inner.close()
+
+
+def test_parent_and_spawned_worker_frames_are_byte_identical(small_sequence, tmp_path):
+    """Frames rendered by the spawned worker equal the single-process ones (the 4-frame fixture
+    is too short for its worker to get a frame: the parent renders slowly here)."""
+    import dataclasses
+
+    from synth.pipeline import _write_stream, make_renderer
+    from synth.profiling import StageTimer
+    from synth.sequence import SequenceLayout
+
+    meta = read_meta_json(small_sequence / "meta.json")
+    cfg = dataclasses.replace(config_from_dict(meta["config"]), out=str(tmp_path))
+    scene = build_scene(cfg)
+    layout = SequenceLayout(tmp_path / small_sequence.name, cfg.organ)
+    layout.root.mkdir()
+    renderer = _SlowRenderer(make_renderer(scene), delay_s=1.0)
+    try:
+        _write_stream(cfg, scene, layout, {}, 2, False, StageTimer(), renderer)
+    finally:
+        renderer.close()
+    assert 1 <= renderer.frames < cfg.frames, "the spawned worker rendered no frame"
+    ref = sorted(p.relative_to(small_sequence) for p in small_sequence.rglob("*") if p.is_file()
+                 and p.name != "meta.json")
+    assert ref and all(filecmp.cmp(layout.root / rel, small_sequence / rel, shallow=False) for rel in ref)

@@ -32,7 +32,8 @@ import numpy as np
 import OpenEXR
 
 from synth.io.atomic import atomic_write_bytes
-from synth.io.images import EXR_COMPRESSION, PNG_PARAMS
+from synth.io.images import EXR_COMPRESSION
+from synth.io.png import encode_png
 
 PNG16_MAX = 65535
 FLOW_PNG_SCALE = 64.0
@@ -54,13 +55,6 @@ FLOW_PNG_ENCODING = {
     "unit": "px", "range_px": [FLOW_PNG_MIN, FLOW_PNG_MAX], "resolution_px": 1 / FLOW_PNG_SCALE,
 }
 FLOW_FLO_ENCODING = {"convention": "Middlebury .flo", "dtype": "float32", "unit": "px", "invalid": FLO_UNKNOWN}
-
-
-def _encode_png(image: np.ndarray) -> bytes:
-    ok, buf = cv2.imencode(".png", image, PNG_PARAMS)
-    if not ok:
-        raise OSError("PNG encoding failed")
-    return buf.tobytes()
 
 
 def _read_png16_rgb(path: str | Path) -> np.ndarray:
@@ -106,7 +100,7 @@ def encode_normals_png(normals: np.ndarray, valid: np.ndarray | None = None) -> 
     n, valid = _check_normals(normals, valid)
     counts = np.round((np.clip(n, -1.0, 1.0) + 1.0) * 0.5 * PNG16_MAX).astype(np.uint16)
     counts[~valid] = 0
-    return _encode_png(np.ascontiguousarray(counts[..., ::-1]))
+    return encode_png(counts)
 
 
 def write_normals_png(path: str | Path, normals: np.ndarray, valid: np.ndarray | None = None) -> None:
@@ -180,7 +174,7 @@ def encode_flow_png(flow: np.ndarray, valid: np.ndarray | None = None) -> bytes:
     image = np.zeros(f.shape[:2] + (3,), dtype=np.uint16)
     image[..., :2] = np.where(valid[..., None], counts, 0).astype(np.uint16)
     image[..., 2] = valid
-    return _encode_png(np.ascontiguousarray(image[..., ::-1]))
+    return encode_png(image)
 
 
 def write_flow_png(path: str | Path, flow: np.ndarray, valid: np.ndarray | None = None) -> None:

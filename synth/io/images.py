@@ -10,31 +10,18 @@ import numpy as np
 import OpenEXR
 
 from synth.io.atomic import atomic_write_bytes
+from synth.io.png import encode_png
 
 DEPTH_PNG_MAX = 65535
-# zlib level 1 with run-length matching and the fixed 'up' row filter. Measured on 40 rendered
-# MiroCam frames: level 1 + RLE is 35% faster to encode than OpenCV's default (level 3) and
-# 8% smaller for RGB, 10% larger for 16-bit depth; the fixed 'up' filter instead of libpng's
-# adaptive choice per row encodes RGB in 3.4 ms instead of 5.0 ms (6% larger files) and
-# depth in 1.8 ms instead of 2.8 ms (3% larger).
-PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE,
-              cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP]
 # Float32 depth mantissas hardly compress (ZIP saved 3% at 5x the time): store uncompressed.
 EXR_COMPRESSION = OpenEXR.NO_COMPRESSION
-
-
-def _png(image: np.ndarray) -> bytes:
-    ok, buf = cv2.imencode(".png", image, PNG_PARAMS)
-    if not ok:
-        raise OSError("PNG encoding failed")
-    return buf.tobytes()
 
 
 def encode_rgb_png(rgb: np.ndarray) -> bytes:
     """(H, W, 3) uint8 RGB -> 8-bit PNG bytes."""
     if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
         raise ValueError(f"RGB frame must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
-    return _png(np.ascontiguousarray(rgb[..., ::-1]))
+    return encode_png(rgb)
 
 
 def write_rgb_png(path: str | Path, rgb: np.ndarray) -> None:
@@ -46,7 +33,7 @@ def encode_mask_png(mask: np.ndarray) -> bytes:
     """(H, W) bool mask -> 8-bit grey PNG bytes (255 = inside, 0 = outside)."""
     if mask.dtype != np.bool_ or mask.ndim != 2:
         raise ValueError(f"mask must be (H, W) bool, got {mask.shape} {mask.dtype}")
-    return _png(mask.astype(np.uint8) * 255)
+    return encode_png(mask.astype(np.uint8) * 255)
 
 
 def write_mask_png(path: str | Path, mask: np.ndarray) -> None:
@@ -80,14 +67,17 @@ def _check_depth(depth: np.ndarray) -> None:
 def quantize_depth(depth: np.ndarray, unit_m: float) -> np.ndarray:
     """Metres -> uint16 counts of `unit_m`, saturating at 65535; 0 stays 0 (no surface)."""
     _check_depth(depth)
-    counts = np.round(depth.astype(np.float64) / unit_m)
-    counts = np.where((depth > 0) & (counts < 1), 1, counts)
-    return np.clip(counts, 0, DEPTH_PNG_MAX).astype(np.uint16)
+    counts = depth.astype(np.float64)
+    np.divide(counts, unit_m, out=counts)
+    np.rint(counts, out=counts)  # half to even, as np.round
+    np.clip(counts, 0, DEPTH_PNG_MAX, out=counts)
+    np.maximum(counts, depth > 0, out=counts)  # a surface closer than unit_m / 2 is 1, not "no surface"
+    return counts.astype(np.uint16)
 
 
 def encode_depth_png16(depth: np.ndarray, unit_m: float) -> bytes:
     """(H, W) float32 metres -> 16-bit PNG bytes of depth / unit_m (rounded, saturated)."""
-    return _png(quantize_depth(depth, unit_m))
+    return encode_png(quantize_depth(depth, unit_m))
 
 
 def write_depth_png16(path: str | Path, depth: np.ndarray, unit_m: float) -> None:
