@@ -2,9 +2,12 @@
 # colon; the paper's self-supervised Endo-SfMLearner from random weights at 64x64 (12 epochs
 # of 95 steps), and the same networks trained briefly on the synthetic ground truth
 # (`supervised`, 2 epochs), each evaluated next to the trivial baselines.
-# Measured from a fresh clone (10 min 5 s): held-out depth RMSE 0.0183 m (constant 0.0264,
-# fixed depth map 0.0193), ATE 0.032 m (constant velocity 0.033, zero motion 0.090).
-# With seeds 12 / 98 instead: RMSE -19.5% vs constant, ATE 0.045 (constant velocity 0.049).
+# Measured from fresh clones (10 min 5 s / 10 min 40 s; 2-thread CPU training is not
+# bit-reproducible): held-out depth RMSE 0.0183 / 0.0191 m (constant 0.0264, fixed depth map
+# 0.0193), ATE 0.032 / 0.033 m (constant velocity 0.033, zero motion 0.090).
+# With seeds 12 / 98 instead: RMSE -19.5% vs constant, ATE 0.045 (constant velocity 0.049);
+# with 13 / 97 the self-supervised depth network collapsed to a constant depth (the report
+# flags it), the supervised one reached -53%.
 name: smoke
 description: short CPU run of the transfer pipeline (render, train, evaluate, report)
 render:

@@ -17,6 +17,12 @@ VARIANTS: dict[str, tuple[str | None, str]] = {
 }
 SUPERVISED = ("supervised",)
 
+# Below this validation disparity spread the depth network predicts one depth everywhere,
+# whatever the image: a degenerate solution that training from random weights can fall into
+# and not leave (the smoke config with train / test seeds 13 / 97 collapsed after one epoch
+# to disparity 5.0557 at every pixel, spread 0.0; a healthy smoke model has 0.30).
+COLLAPSED_DISP_SPREAD = 1e-3
+
 
 @dataclass(frozen=True)
 class TrainConfig:

@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 import yaml
 
-from learn.config import VARIANTS, TrainConfig
+from learn.config import COLLAPSED_DISP_SPREAD, VARIANTS, TrainConfig
 from learn.data.sequence import SequenceInfo, find_sequences
 from learn.data.snippets import Undistorter
 from learn.metrics import ate, constant_velocity_baseline, depth_metrics, median_depth_prior, zero_motion_baseline
@@ -188,7 +188,8 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True) -
     tests = {name: [_render(s, data / "test" / name, progress) for s in specs]
              for name, specs in cfg["render"]["test"].items()}
     max_depth = cfg.get("max_depth_m")
-    results: dict = {"name": cfg.get("name", Path(config).stem), "config": cfg, "variants": {}, "baselines": {}}
+    results: dict = {"name": cfg.get("name", Path(config).stem), "config": cfg, "variants": {}, "baselines": {},
+                     "training": {}}
     prior = training_depth_prior([r for roots in train_roots.values() for r in roots])
     for name, roots in tests.items():
         per = [baselines(r, max_depth, prior) for r in roots]
@@ -206,6 +207,10 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True) -
                                   "use another --out or delete that run")
         elif json.loads((run_dir / "metrics.jsonl").read_text().splitlines()[-1])["epoch"] + 1 < tcfg.epochs:
             train(tcfg, resume=True, progress=progress)
+        last = json.loads((run_dir / "metrics.jsonl").read_text().splitlines()[-1])
+        spread = last.get("val/disp_spread")
+        results["training"][key] = {"epochs": last["epoch"] + 1, "val_disp_spread": spread,
+                                    "depth_collapsed": spread is not None and spread < COLLAPSED_DISP_SPREAD}
         results["variants"][key] = {}
         for name, roots in tests.items():
             ev = evaluate(str(run_dir / "last.pt"), [str(r) for r in roots], str(out / "eval" / run_dir.name / name),
@@ -237,5 +242,11 @@ def _report(results: dict) -> str:
                 line += f", {100 * (1 - r[test]['rmse'] / base['prior_depth_rmse']):+.1f}% vs the fixed depth map"
             lines.append(line + " (positive = better)")
         lines.append("")
+    collapsed = [v for v, t in results.get("training", {}).items() if t.get("depth_collapsed")]
+    for v in collapsed:
+        spread = results["training"][v]["val_disp_spread"]
+        lines.append(f"**Warning: {v}'s depth network collapsed to a constant depth** (validation disparity "
+                     f"spread {spread:.2e} < {COLLAPSED_DISP_SPREAD:g} after its last epoch): its depth errors "
+                     "equal the constant baseline's by construction; retrain it with another seed.\n")
     lines.append("Depth: per-image median scaling; trajectories: Sim(3) alignment. Figures under `eval/`.\n")
     return "\n".join(lines)

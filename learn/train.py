@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +18,7 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from learn.checkpoint import load_checkpoint, save_checkpoint
-from learn.config import TrainConfig
+from learn.config import COLLAPSED_DISP_SPREAD, TrainConfig
 from learn.data.sequence import find_sequences
 from learn.data.snippets import SnippetDataset, split_train_val
 from learn.losses.photometric import photo_geometric_loss
@@ -135,6 +136,27 @@ def train_epoch(disp_net, pose_net, loader, optimizer, cfg: TrainConfig, epoch: 
     return metrics
 
 
+
+
+def disparity_spread(disp: torch.Tensor) -> float:
+    """Mean over images of the coefficient of variation (std / mean) of a (B, 1, H, W)
+    disparity batch: 0 for a constant prediction, ~0.2-0.5 for a tube seen from inside."""
+    if disp.ndim != 4 or disp.shape[1] != 1:
+        raise ValueError(f"disparity must be (B, 1, H, W), got {tuple(disp.shape)}")
+    flat = disp.flatten(1).double()
+    return float((flat.std(dim=1) / flat.mean(dim=1).clamp_min(1e-12)).mean())
+
+
+def collapse_warning(metrics: dict[str, float], epoch: int) -> str | None:
+    """The warning for a collapsed depth network (see COLLAPSED_DISP_SPREAD), or None."""
+    spread = metrics.get("val/disp_spread")
+    if spread is None or spread >= COLLAPSED_DISP_SPREAD:
+        return None
+    return (f"epoch {epoch}: the depth network predicts a constant depth (validation disparity spread "
+            f"{spread:.2e} < {COLLAPSED_DISP_SPREAD:g}); it will not recover: retrain with another --seed, a "
+            "lower learning rate or --pretrained encoder weights")
+
+
 @torch.no_grad()
 def validate(disp_net, pose_net, loader, cfg: TrainConfig) -> tuple[dict[str, float], dict]:
     """Validation losses (no augmentation) and, where ground truth exists, depth errors.
@@ -143,20 +165,24 @@ def validate(disp_net, pose_net, loader, cfg: TrainConfig) -> tuple[dict[str, fl
     pose_net.eval()
     sums: dict[str, float] = {}
     errs: dict[str, list[float]] = {}
-    n, sample = 0, {}
+    n, sample, spreads = 0, {}, []
     for batch in loader:
         losses = snippet_losses(disp_net, pose_net, batch, cfg)
         for k, v in losses.items():
             sums[k] = sums.get(k, 0.0) + v.item()
         n += 1
+        disp = disp_net(batch["tgt"].to(cfg.device))[0]
+        spreads.append(disparity_spread(disp))
         if "depth" in batch:
-            pred = 1.0 / disp_net(batch["tgt"].to(cfg.device))[0]
+            pred = 1.0 / disp
             for k, v in depth_errors(pred.cpu(), batch["depth"]).items():
                 errs.setdefault(k, []).append(v)
             if not sample:
                 sample = {"image": batch["tgt"][:4], "depth": pred[:4].cpu()}
     metrics = {f"val/{k}": v / max(n, 1) for k, v in sums.items()}
     metrics.update({f"val/depth_{k}": float(np.mean(v)) for k, v in errs.items()})
+    if spreads:
+        metrics["val/disp_spread"] = float(np.mean(spreads))
     return metrics, sample
 
 
@@ -223,6 +249,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
                 f.write(json.dumps(dict(epoch=epoch, **metrics)) + "\n")
             if progress:
                 tqdm.write(f"epoch {epoch}: " + ", ".join(f"{k}={v:.4f}" for k, v in sorted(metrics.items())))
+            if (message := collapse_warning(metrics, epoch)) is not None:
+                warnings.warn(message, RuntimeWarning, stacklevel=2)
     finally:
         writer.close()
     return metrics

@@ -34,6 +34,8 @@ def test_tiny_experiment_writes_one_report(tmp_path, monkeypatch):
     assert base["constant_depth_rmse"] > 0 and base["zero_motion_ate"] > 0
     assert 0 < base["prior_depth_rmse"] and 0 < base["prior_depth_abs_rel"]
     assert "rmse" in results["variants"]["sc-sfmlearner"]["held_out"]
+    health = results["training"]["sc-sfmlearner"]
+    assert health["epochs"] == 1 and health["val_disp_spread"] > 0 and health["depth_collapsed"] is False
     report = (out / "report.md").read_text()
     assert "baseline: best constant depth" in report and "sc-sfmlearner" in report
     assert "baseline: fixed depth map (training median)" in report and "vs the fixed depth map" in report
@@ -116,3 +118,17 @@ def test_shipped_experiment_configs_are_valid(config):
         overrides = [parse_assignment(f"{k}={v}") for k, v in spec.get("set", {}).items()]
         overrides.append({k: spec[k] for k in ("organ", "camera", "seed", "frames") if k in spec})
         load_config(None, overrides)
+
+
+def test_report_warns_about_a_collapsed_depth_network():
+    from learn.experiment import _report
+
+    base = {"constant_depth_rmse": 0.02, "constant_depth_abs_rel": 0.3, "zero_motion_ate": 0.1,
+            "constant_velocity_ate": 0.03}
+    row = {"rmse": 0.02, "abs_rel": 0.3, "a1": 0.4, "ate_rmse": 0.09, "rpe_trans_mean": 0.01, "rpe_rot_mean_deg": 4.0}
+    results = {"name": "x", "baselines": {"t": base}, "variants": {"endosfm": {"t": row}, "supervised": {"t": row}},
+               "training": {"endosfm": {"epochs": 12, "val_disp_spread": 0.0, "depth_collapsed": True},
+                            "supervised": {"epochs": 2, "val_disp_spread": 0.3, "depth_collapsed": False}}}
+    report = _report(results)
+    assert "endosfm's depth network collapsed" in report
+    assert "supervised's depth network collapsed" not in report

@@ -190,3 +190,28 @@ def test_batched_snippet_losses_equal_one_network_call_per_frame_and_pair():
     for name, want in (("photo", photo), ("geometry", geometry), ("smooth", smooth)):
         torch.testing.assert_close(got[name], want, rtol=1e-4, atol=1e-6)
     assert got["photo"] > 0 and got["geometry"] > 0
+
+
+def test_disparity_spread_and_collapse_warning():
+    constant = torch.full((3, 1, 8, 8), 0.4)
+    assert train_mod.disparity_spread(constant) == pytest.approx(0.0, abs=1e-12)
+    ramp = torch.linspace(1.0, 3.0, 64).reshape(1, 1, 8, 8).repeat(2, 1, 1, 1)
+    expected = float(ramp[0].flatten().double().std() / ramp[0].double().mean())
+    assert train_mod.disparity_spread(ramp) == pytest.approx(expected)
+    assert train_mod.disparity_spread(ramp * 7.0) == pytest.approx(expected)  # scale-free
+    with pytest.raises(ValueError, match="B, 1, H, W"):
+        train_mod.disparity_spread(torch.ones(2, 3, 4, 4))
+    assert train_mod.collapse_warning({"val/disp_spread": 0.2}, 3) is None
+    assert train_mod.collapse_warning({}, 3) is None
+    message = train_mod.collapse_warning({"val/disp_spread": 1e-5}, 3)
+    assert message is not None and "constant depth" in message and "epoch 3" in message
+
+
+def test_training_warns_when_the_depth_network_collapses(two_sequences, tmp_path, monkeypatch):
+    """The validation spread is logged every epoch; below the threshold training warns (the
+    threshold is raised here so that the small random network counts as collapsed)."""
+    monkeypatch.setattr(train_mod, "COLLAPSED_DISP_SPREAD", 10.0)
+    with pytest.warns(RuntimeWarning, match="constant depth"):
+        train_mod.train(cfg(two_sequences, tmp_path / "run", epochs=1), progress=False)
+    last = json.loads((tmp_path / "run" / "metrics.jsonl").read_text().splitlines()[-1])
+    assert 0.0 < last["val/disp_spread"] < 10.0
