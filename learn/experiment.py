@@ -111,6 +111,11 @@ def _stored_train_config(run_dir: Path, current: TrainConfig) -> TrainConfig | N
         return None
 
 
+def _last_epoch_metrics(run_dir: Path) -> dict:
+    """The last line of a run's metrics.jsonl (its latest finished epoch)."""
+    return json.loads((run_dir / "metrics.jsonl").read_text().splitlines()[-1])
+
+
 def _render(spec: dict, out: Path, progress: bool) -> Path:
     from synth.config import load_config, parse_assignment
     from synth.pipeline import render_sequence
@@ -205,9 +210,9 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True) -
         elif _stored_train_config(run_dir, tcfg) != tcfg:
             raise ExperimentError(f"{run_dir} holds a run trained with other settings than {config} asks for; "
                                   "use another --out or delete that run")
-        elif json.loads((run_dir / "metrics.jsonl").read_text().splitlines()[-1])["epoch"] + 1 < tcfg.epochs:
+        elif _last_epoch_metrics(run_dir)["epoch"] + 1 < tcfg.epochs:
             train(tcfg, resume=True, progress=progress)
-        last = json.loads((run_dir / "metrics.jsonl").read_text().splitlines()[-1])
+        last = _last_epoch_metrics(run_dir)
         spread = last.get("val/disp_spread")
         results["training"][key] = {"epochs": last["epoch"] + 1, "val_disp_spread": spread,
                                     "depth_collapsed": spread is not None and spread < COLLAPSED_DISP_SPREAD}
@@ -242,9 +247,10 @@ def _report(results: dict) -> str:
                 line += f", {100 * (1 - r[test]['rmse'] / base['prior_depth_rmse']):+.1f}% vs the fixed depth map"
             lines.append(line + " (positive = better)")
         lines.append("")
-    collapsed = [v for v, t in results.get("training", {}).items() if t.get("depth_collapsed")]
-    for v in collapsed:
-        spread = results["training"][v]["val_disp_spread"]
+    for v, health in results.get("training", {}).items():
+        if not health.get("depth_collapsed"):
+            continue
+        spread = health["val_disp_spread"]
         lines.append(f"**Warning: {v}'s depth network collapsed to a constant depth** (validation disparity "
                      f"spread {spread:.2e} < {COLLAPSED_DISP_SPREAD:g} after its last epoch): its depth errors "
                      "equal the constant baseline's by construction; retrain it with another seed.\n")

@@ -136,8 +136,6 @@ def train_epoch(disp_net, pose_net, loader, optimizer, cfg: TrainConfig, epoch: 
     return metrics
 
 
-
-
 def disparity_spread(disp: torch.Tensor) -> float:
     """Mean over images of the coefficient of variation (std / mean) of a (B, 1, H, W)
     disparity batch: 0 for a constant prediction, ~0.2-0.5 for a tube seen from inside."""
