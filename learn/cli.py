@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from learn.config import VARIANTS, TrainConfig
+from learn.config import LR_SCHEDULES, VARIANTS, TrainConfig
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -22,12 +22,17 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--brightness", choices=["affine", "reference", "none"], help="override the brightness mode")
     t.add_argument("--epochs", type=int, default=200)
     t.add_argument("--batch-size", type=int, default=4)
-    t.add_argument("--lr", type=float, default=1e-4)
+    t.add_argument("--lr", type=float, default=1e-4, help="peak learning rate (Adam)")
+    t.add_argument("--lr-schedule", default="constant", choices=list(LR_SCHEDULES),
+                   help="after the warm-up: constant, or cosine decay to 0 at the last step")
+    t.add_argument("--warmup-steps", type=int, default=0, help="linear learning-rate warm-up steps")
     t.add_argument("--size", type=int, nargs=2, metavar=("H", "W"), help="training size (multiples of 32)")
     t.add_argument("--skip", type=int, default=1, help="frame step inside a snippet")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--device", default="cpu")
     t.add_argument("--steps-per-epoch", type=int, help="cap on batches per epoch (short runs)")
+    t.add_argument("--collapse-restarts", type=int, default=2, metavar="N",
+                   help="start again with a new initialisation when the depth network collapses, at most N times")
     t.add_argument("--workers", type=int, default=0, help="data-loader processes")
     t.add_argument("--pretrained", metavar="PATH", help="torchvision ResNet-18 ImageNet state dict file")
     t.add_argument("--resume", action="store_true", help="continue the run in --out from last.pt")
@@ -76,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
             cfg = TrainConfig(
                 data=args.data, out=args.out, variant=variant, attention_impl=args.attention,
                 brightness=args.brightness, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
+                lr_schedule=args.lr_schedule, warmup_steps=args.warmup_steps, collapse_restarts=args.collapse_restarts,
                 size=tuple(args.size) if args.size else None, skip=args.skip, seed=args.seed, device=args.device,
                 max_steps_per_epoch=args.steps_per_epoch, num_workers=args.workers, pretrained=args.pretrained,
             )

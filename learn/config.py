@@ -16,12 +16,18 @@ VARIANTS: dict[str, tuple[str | None, str]] = {
     "supervised": ("paper", "none"),
 }
 SUPERVISED = ("supervised",)
+LR_SCHEDULES = ("constant", "cosine")
 
 # Below this validation disparity spread the depth network predicts one depth everywhere,
 # whatever the image: a degenerate solution that training from random weights can fall into
 # and not leave (the smoke config with train / test seeds 13 / 97 collapsed after one epoch
 # to disparity 5.0557 at every pixel, spread 0.0; a healthy smoke model has 0.30).
 COLLAPSED_DISP_SPREAD = 1e-3
+
+
+def restart_seed(seed: int, restart: int) -> int:
+    """Seed of the networks' initialisation and batch order in restart `restart` (0: the run's own seed)."""
+    return seed + 1_000_003 * restart
 
 
 @dataclass(frozen=True)
@@ -36,6 +42,8 @@ class TrainConfig:
     epochs: int = 200
     batch_size: int = 4
     lr: float = 1e-4
+    lr_schedule: str = "constant"  # constant | cosine (decay to 0 over all epochs' steps)
+    warmup_steps: int = 0  # linear learning-rate ramp from lr / warmup_steps over the first steps
     size: tuple[int, int] | None = None  # (H, W); default: the frames' size rounded down to /32
     skip: int = 1
     seed: int = 0
@@ -48,6 +56,9 @@ class TrainConfig:
     max_steps_per_epoch: int | None = None
     num_workers: int = 0
     pretrained: str | None = None
+    # A collapsed depth network (see COLLAPSED_DISP_SPREAD) never recovers: start again from
+    # epoch 0 with a new initialisation (seed `restart_seed(seed, k)`) up to this many times.
+    collapse_restarts: int = 2
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -56,6 +67,14 @@ class TrainConfig:
             raise ValueError(f"unknown attention {self.attention_impl!r}; allowed: paper, reference")
         if self.brightness not in (None, "affine", "reference", "none"):
             raise ValueError(f"unknown brightness {self.brightness!r}; allowed: affine, reference, none")
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ValueError(f"unknown lr_schedule {self.lr_schedule!r}; allowed: {', '.join(LR_SCHEDULES)}")
+        if self.lr <= 0:
+            raise ValueError(f"lr must be > 0, got {self.lr}")
+        if self.collapse_restarts < 0:
+            raise ValueError(f"collapse_restarts must be >= 0, got {self.collapse_restarts}")
+        if self.warmup_steps < 0:
+            raise ValueError(f"warmup_steps must be >= 0, got {self.warmup_steps}")
         for name in ("epochs", "batch_size", "skip"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")

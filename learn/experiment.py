@@ -6,7 +6,7 @@ Config keys: name; render.train: list of sequence specs, or {training-set name: 
 (each variant is trained on each set); render.test: {test-set name: list
 of specs}; a spec is {organ, camera, seed, frames} plus optional `set: {dotted.key: value}`
 scenes.yaml overrides; train: TrainConfig fields (epochs, max_steps_per_epoch, size,
-batch_size, lr, skip, seed, device); variants: list of variant names; variant_train:
+batch_size, lr, lr_schedule, warmup_steps, skip, seed, device); variants: list of variant names; variant_train:
 optional {variant: TrainConfig fields} overriding `train` for that variant (e.g. a shorter
 run for the supervised reference); max_depth_m.
 """
@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 import yaml
 
-from learn.config import COLLAPSED_DISP_SPREAD, VARIANTS, TrainConfig
+from learn.config import COLLAPSED_DISP_SPREAD, VARIANTS, TrainConfig, restart_seed
 from learn.data.sequence import SequenceInfo, find_sequences
 from learn.data.snippets import Undistorter
 from learn.metrics import ate, constant_velocity_baseline, depth_metrics, median_depth_prior, zero_motion_baseline
@@ -214,8 +214,10 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True) -
             train(tcfg, resume=True, progress=progress)
         last = _last_epoch_metrics(run_dir)
         spread = last.get("val/disp_spread")
+        restarts = int(last.get("restart", 0))
         results["training"][key] = {"epochs": last["epoch"] + 1, "val_disp_spread": spread,
-                                    "depth_collapsed": spread is not None and spread < COLLAPSED_DISP_SPREAD}
+                                    "depth_collapsed": spread is not None and spread < COLLAPSED_DISP_SPREAD,
+                                    "restarts": restarts, "seed": restart_seed(tcfg.seed, restarts)}
         results["variants"][key] = {}
         for name, roots in tests.items():
             ev = evaluate(str(run_dir / "last.pt"), [str(r) for r in roots], str(out / "eval" / run_dir.name / name),
@@ -248,6 +250,10 @@ def _report(results: dict) -> str:
             lines.append(line + " (positive = better)")
         lines.append("")
     for v, health in results.get("training", {}).items():
+        if health.get("restarts"):
+            lines.append(f"Note: {v}'s depth network collapsed to a constant depth {health['restarts']} time(s) "
+                         f"early in training; the run started again each time, and its final attempt (seed "
+                         f"{health['seed']}) is the one reported.\n")
         if not health.get("depth_collapsed"):
             continue
         spread = health["val_disp_spread"]

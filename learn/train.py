@@ -18,7 +18,7 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from learn.checkpoint import load_checkpoint, save_checkpoint
-from learn.config import COLLAPSED_DISP_SPREAD, TrainConfig
+from learn.config import COLLAPSED_DISP_SPREAD, TrainConfig, restart_seed
 from learn.data.sequence import find_sequences
 from learn.data.snippets import SnippetDataset, split_train_val
 from learn.losses.photometric import photo_geometric_loss
@@ -31,8 +31,9 @@ class NonFiniteLossError(RuntimeError):
     """The loss became NaN or infinite."""
 
 
-def build_models(cfg: TrainConfig) -> tuple[DispNet, PoseNet]:
-    torch.manual_seed(cfg.seed)
+def build_models(cfg: TrainConfig, seed: int | None = None) -> tuple[DispNet, PoseNet]:
+    """The two networks, initialised from `seed` (default cfg.seed), on cfg.device."""
+    torch.manual_seed(cfg.seed if seed is None else seed)
     disp_net, pose_net = DispNet(), PoseNet(attention=cfg.attention)
     if cfg.pretrained:
         load_imagenet_weights(disp_net.encoder, cfg.pretrained)
@@ -44,6 +45,26 @@ def build_optimizer(disp_net, pose_net, cfg: TrainConfig) -> torch.optim.Adam:
     """Adam over both networks; the fused implementation (one kernel over all parameters:
     measured 67 -> 21 ms per step on a 2-core CPU for the two ResNet-18 networks)."""
     return torch.optim.Adam(list(disp_net.parameters()) + list(pose_net.parameters()), lr=cfg.lr, fused=True)
+
+
+def learning_rate(step: int, total_steps: int, cfg: TrainConfig) -> float:
+    """Learning rate of optimiser step `step` (0-based) of `total_steps`: a linear ramp
+    lr * (step + 1) / warmup_steps over the first warmup_steps steps, then cfg.lr (constant)
+    or cfg.lr * (1 + cos(pi * t)) / 2 with t going from 0 to 1 over the remaining steps (cosine)."""
+    if step < 0 or total_steps < 1:
+        raise ValueError(f"need step >= 0 and total_steps >= 1, got step={step}, total_steps={total_steps}")
+    if step < cfg.warmup_steps:
+        return cfg.lr * (step + 1) / cfg.warmup_steps
+    if cfg.lr_schedule == "constant":
+        return cfg.lr
+    span = max(total_steps - cfg.warmup_steps, 1)
+    t = min((step - cfg.warmup_steps) / span, 1.0)
+    return cfg.lr * 0.5 * (1.0 + math.cos(math.pi * t))
+
+
+def steps_per_epoch(n_batches: int, cfg: TrainConfig) -> int:
+    """Optimiser steps in one epoch of a loader with n_batches batches."""
+    return min(n_batches, cfg.max_steps_per_epoch or n_batches)
 
 
 def snippet_losses(disp_net, pose_net, batch: dict, cfg: TrainConfig) -> dict[str, torch.Tensor]:
@@ -109,11 +130,13 @@ def depth_errors(pred: torch.Tensor, gt: torch.Tensor) -> dict[str, float]:
 
 
 def train_epoch(disp_net, pose_net, loader, optimizer, cfg: TrainConfig, epoch: int, progress: bool = True):
+    """One epoch; the learning rate of each step follows `learning_rate` over all cfg.epochs."""
     disp_net.train()
     pose_net.train()
     sums: dict[str, float] = {}
     n_batches, n_images, start = 0, 0, time.perf_counter()
-    total_steps = min(len(loader), cfg.max_steps_per_epoch or len(loader))
+    total_steps = steps_per_epoch(len(loader), cfg)
+    first_step, run_steps = epoch * total_steps, cfg.epochs * total_steps
     bar = tqdm(loader, total=total_steps, desc=f"epoch {epoch}", unit="batch", disable=not progress,
                dynamic_ncols=True, leave=False)
     for step, batch in enumerate(bar):
@@ -123,6 +146,9 @@ def train_epoch(disp_net, pose_net, loader, optimizer, cfg: TrainConfig, epoch: 
         if not torch.isfinite(losses["total"]):
             raise NonFiniteLossError(f"non-finite loss at epoch {epoch}, step {step}: "
                                 + ", ".join(f"{k}={v.item():.4g}" for k, v in losses.items()))
+        lr = learning_rate(first_step + step, run_steps, cfg)
+        for group in optimizer.param_groups:
+            group["lr"] = lr
         optimizer.zero_grad(set_to_none=True)
         losses["total"].backward()
         optimizer.step()
@@ -133,6 +159,7 @@ def train_epoch(disp_net, pose_net, loader, optimizer, cfg: TrainConfig, epoch: 
         bar.set_postfix(loss=f"{losses['total'].item():.4f}", img_s=f"{n_images / (time.perf_counter() - start):.1f}")
     metrics = {f"train/{k}": v / max(n_batches, 1) for k, v in sums.items()}
     metrics["train/images_per_s"] = n_images / max(time.perf_counter() - start, 1e-9)
+    metrics["train/lr"] = learning_rate(first_step + max(n_batches - 1, 0), run_steps, cfg)
     return metrics
 
 
@@ -151,8 +178,7 @@ def collapse_warning(metrics: dict[str, float], epoch: int) -> str | None:
     if spread is None or spread >= COLLAPSED_DISP_SPREAD:
         return None
     return (f"epoch {epoch}: the depth network predicts a constant depth (validation disparity spread "
-            f"{spread:.2e} < {COLLAPSED_DISP_SPREAD:g}); it will not recover: retrain with another --seed, a "
-            "lower learning rate or --pretrained encoder weights")
+            f"{spread:.2e} < {COLLAPSED_DISP_SPREAD:g}) and will not recover")
 
 
 @torch.no_grad()
@@ -199,19 +225,24 @@ def _loaders(cfg: TrainConfig):
 
 def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
     """Train per `cfg`; checkpoints `last.pt` every epoch (and `best.pt` by validation loss)
-    in cfg.out, with config.json and TensorBoard scalars. Returns the last epoch's metrics."""
+    in cfg.out, with config.json and TensorBoard scalars. Returns the last epoch's metrics.
+
+    When the depth network collapses (validation disparity spread below COLLAPSED_DISP_SPREAD)
+    the run starts again from epoch 0 with a new initialisation, at most cfg.collapse_restarts
+    times; metrics["restart"] counts the restarts (metrics.jsonl keeps every attempt's epochs)."""
     from torch.utils.tensorboard import SummaryWriter
 
     out = Path(cfg.out)
     train_set, val_set, size = _loaders(cfg)
     disp_net, pose_net = build_models(cfg)
     optimizer = build_optimizer(disp_net, pose_net, cfg)
-    start_epoch, best = 0, math.inf
+    start_epoch, best, restart = 0, math.inf, 0
     if resume:
         ckpt = load_checkpoint(out / "last.pt", disp_net, pose_net, optimizer)
         if TrainConfig.from_dict(ckpt["config"]) != cfg:
             raise ValueError(f"cannot --resume {out}: it was trained with a different configuration")
         start_epoch, best = ckpt["epoch"] + 1, ckpt["metrics"].get("best_val", math.inf)
+        restart = int(ckpt["metrics"].get("restart", 0))
     elif (out / "last.pt").exists():
         raise FileExistsError(f"{out} already holds a run; use --resume or another --out")
     out.mkdir(parents=True, exist_ok=True)
@@ -220,35 +251,64 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     val_loader = DataLoader(val_set, batch_size=cfg.batch_size, shuffle=False, num_workers=cfg.num_workers)
     metrics: dict = {}
     try:
-        for epoch in range(start_epoch, cfg.epochs):
-            train_set.set_epoch(epoch)
-            gen = torch.Generator().manual_seed(cfg.seed * 100_003 + epoch)
-            loader = DataLoader(train_set, batch_size=cfg.batch_size, shuffle=True, generator=gen,
-                                num_workers=cfg.num_workers, drop_last=len(train_set) > cfg.batch_size)
-            torch.manual_seed(cfg.seed * 100_003 + epoch)
-            metrics = train_epoch(disp_net, pose_net, loader, optimizer, cfg, epoch, progress)
-            val_metrics, sample = validate(disp_net, pose_net, val_loader, cfg)
-            metrics.update(val_metrics)
-            for k, v in metrics.items():
-                writer.add_scalar(k, v, epoch)
-            if sample:
-                writer.add_images("val/image", sample["image"], epoch)
-                d = sample["depth"]
-                writer.add_images("val/depth", d / d.amax((1, 2, 3), keepdim=True), epoch)
-            # Model selection: the photometric validation loss (no ground truth needed), or
-            # the supervised variant's total loss.
-            selection = metrics["val/total" if cfg.supervised else "val/photo"]
-            best = min(best, selection)
-            metrics["best_val"] = best
-            save_checkpoint(out / "last.pt", disp_net, pose_net, optimizer, epoch, cfg.to_dict(), metrics)
-            if selection <= best:
-                save_checkpoint(out / "best.pt", disp_net, pose_net, None, epoch, cfg.to_dict(), metrics)
-            with open(out / "metrics.jsonl", "a") as f:
-                f.write(json.dumps(dict(epoch=epoch, **metrics)) + "\n")
-            if progress:
-                tqdm.write(f"epoch {epoch}: " + ", ".join(f"{k}={v:.4f}" for k, v in sorted(metrics.items())))
-            if (message := collapse_warning(metrics, epoch)) is not None:
+        while True:
+            seed = restart_seed(cfg.seed, restart)
+            collapsed = False
+            for epoch in range(start_epoch, cfg.epochs):
+                metrics = _train_and_validate(disp_net, pose_net, optimizer, train_set, val_loader, cfg, epoch, seed,
+                                              writer, restart * cfg.epochs + epoch, progress)
+                # Model selection: the photometric validation loss (no ground truth needed), or
+                # the supervised variant's total loss.
+                selection = metrics["val/total" if cfg.supervised else "val/photo"]
+                best = min(best, selection)
+                metrics["best_val"], metrics["restart"] = best, restart
+                save_checkpoint(out / "last.pt", disp_net, pose_net, optimizer, epoch, cfg.to_dict(), metrics)
+                if selection <= best:
+                    save_checkpoint(out / "best.pt", disp_net, pose_net, None, epoch, cfg.to_dict(), metrics)
+                with open(out / "metrics.jsonl", "a") as f:
+                    f.write(json.dumps(dict(epoch=epoch, **metrics)) + "\n")
+                if progress:
+                    tqdm.write(f"epoch {epoch}: " + ", ".join(f"{k}={v:.4f}" for k, v in sorted(metrics.items())))
+                if (message := collapse_warning(metrics, epoch)) is None:
+                    continue
+                if restart < cfg.collapse_restarts:
+                    collapsed = True
+                    message += (f"; starting again from epoch 0 with seed {restart_seed(cfg.seed, restart + 1)} "
+                                f"(restart {restart + 1} of at most {cfg.collapse_restarts})")
+                else:
+                    message += (f" ({restart} restart(s) done, collapse_restarts={cfg.collapse_restarts}): retrain "
+                                "with another seed, a lower learning rate, a warm-up or pretrained encoder weights")
                 warnings.warn(message, RuntimeWarning, stacklevel=2)
+                if collapsed:
+                    break
+            if not collapsed:
+                break
+            restart += 1
+            disp_net, pose_net = build_models(cfg, restart_seed(cfg.seed, restart))
+            optimizer = build_optimizer(disp_net, pose_net, cfg)
+            start_epoch, best = 0, math.inf
     finally:
         writer.close()
+    return metrics
+
+
+def _train_and_validate(disp_net, pose_net, optimizer, train_set, val_loader, cfg: TrainConfig, epoch: int, seed: int,
+                        writer, log_step: int, progress: bool) -> dict:
+    """One training epoch (batch order and augmentation noise from `seed` and the epoch) and
+    validation; logs the scalars and a few depth maps to TensorBoard at `log_step` (attempts
+    after a restart follow the earlier ones). Returns the metrics."""
+    train_set.set_epoch(epoch)
+    gen = torch.Generator().manual_seed(seed * 100_003 + epoch)
+    loader = DataLoader(train_set, batch_size=cfg.batch_size, shuffle=True, generator=gen,
+                        num_workers=cfg.num_workers, drop_last=len(train_set) > cfg.batch_size)
+    torch.manual_seed(seed * 100_003 + epoch)
+    metrics = train_epoch(disp_net, pose_net, loader, optimizer, cfg, epoch, progress)
+    val_metrics, sample = validate(disp_net, pose_net, val_loader, cfg)
+    metrics.update(val_metrics)
+    for k, v in metrics.items():
+        writer.add_scalar(k, v, log_step)
+    if sample:
+        writer.add_images("val/image", sample["image"], log_step)
+        d = sample["depth"]
+        writer.add_images("val/depth", d / d.amax((1, 2, 3), keepdim=True), log_step)
     return metrics

@@ -36,6 +36,7 @@ def test_tiny_experiment_writes_one_report(tmp_path, monkeypatch):
     assert "rmse" in results["variants"]["sc-sfmlearner"]["held_out"]
     health = results["training"]["sc-sfmlearner"]
     assert health["epochs"] == 1 and health["val_disp_spread"] > 0 and health["depth_collapsed"] is False
+    assert health["restarts"] == 0 and health["seed"] == 0
     report = (out / "report.md").read_text()
     assert "baseline: best constant depth" in report and "sc-sfmlearner" in report
     assert "baseline: fixed depth map (training median)" in report and "vs the fixed depth map" in report
@@ -128,7 +129,11 @@ def test_report_warns_about_a_collapsed_depth_network():
     row = {"rmse": 0.02, "abs_rel": 0.3, "a1": 0.4, "ate_rmse": 0.09, "rpe_trans_mean": 0.01, "rpe_rot_mean_deg": 4.0}
     results = {"name": "x", "baselines": {"t": base}, "variants": {"endosfm": {"t": row}, "supervised": {"t": row}},
                "training": {"endosfm": {"epochs": 12, "val_disp_spread": 0.0, "depth_collapsed": True},
-                            "supervised": {"epochs": 2, "val_disp_spread": 0.3, "depth_collapsed": False}}}
+                            "supervised": {"epochs": 2, "val_disp_spread": 0.3, "depth_collapsed": False},
+                            "sc-sfmlearner": {"epochs": 2, "val_disp_spread": 0.3, "depth_collapsed": False,
+                                              "restarts": 1, "seed": 1000003}}}
     report = _report(results)
     assert "endosfm's depth network collapsed" in report
     assert "supervised's depth network collapsed" not in report
+    assert "sc-sfmlearner's depth network collapsed to a constant depth 1 time(s)" in report
+    assert "seed 1000003" in report and "endosfm's depth network collapsed to a constant depth 1" not in report

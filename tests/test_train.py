@@ -212,6 +212,115 @@ def test_training_warns_when_the_depth_network_collapses(two_sequences, tmp_path
     threshold is raised here so that the small random network counts as collapsed)."""
     monkeypatch.setattr(train_mod, "COLLAPSED_DISP_SPREAD", 10.0)
     with pytest.warns(RuntimeWarning, match="constant depth"):
-        train_mod.train(cfg(two_sequences, tmp_path / "run", epochs=1), progress=False)
+        train_mod.train(cfg(two_sequences, tmp_path / "run", epochs=1, collapse_restarts=0), progress=False)
     last = json.loads((tmp_path / "run" / "metrics.jsonl").read_text().splitlines()[-1])
     assert 0.0 < last["val/disp_spread"] < 10.0
+
+
+def test_learning_rate_schedules():
+    constant = TrainConfig(lr=1e-3)
+    assert [train_mod.learning_rate(s, 10, constant) for s in (0, 5, 9)] == [1e-3] * 3
+    warm = TrainConfig(lr=1e-3, warmup_steps=4)
+    assert [train_mod.learning_rate(s, 10, warm) for s in range(6)] == pytest.approx(
+        [2.5e-4, 5e-4, 7.5e-4, 1e-3, 1e-3, 1e-3])
+    cosine = TrainConfig(lr=1e-3, warmup_steps=2, lr_schedule="cosine")
+    lrs = [train_mod.learning_rate(s, 102, cosine) for s in range(102)]
+    assert lrs[:3] == pytest.approx([5e-4, 1e-3, 1e-3])  # ramp, then the cosine starts at the peak
+    assert lrs[52] == pytest.approx(5e-4)  # half-way through the decay
+    assert all(a >= b for a, b in zip(lrs[2:-1], lrs[3:], strict=True))
+    assert 0 < lrs[-1] < 1e-6
+    assert train_mod.learning_rate(500, 102, cosine) == 0.0  # past the end: stays at 0
+    with pytest.raises(ValueError, match="step"):
+        train_mod.learning_rate(-1, 10, cosine)
+    with pytest.raises(ValueError, match="lr_schedule"):
+        TrainConfig(lr_schedule="step")
+    with pytest.raises(ValueError, match="warmup_steps"):
+        TrainConfig(warmup_steps=-1)
+
+
+def test_scheduled_run_follows_the_schedule_and_resumes_exactly(two_sequences, tmp_path, monkeypatch):
+    """The optimiser gets learning_rate(step) at every step, also after --resume (the step
+    count comes from the epoch, so a resumed run continues the same schedule)."""
+    sched = dict(epochs=3, max_steps_per_epoch=2, batch_size=1, lr=1e-3, warmup_steps=3, lr_schedule="cosine")
+    seen: list[float] = []
+    step = torch.optim.Adam.step
+
+    def recording_step(self, *args, **kwargs):
+        seen.append(self.param_groups[0]["lr"])
+        return step(self, *args, **kwargs)
+
+    monkeypatch.setattr(torch.optim.Adam, "step", recording_step)
+    full = cfg(two_sequences, tmp_path / "full", **sched)
+    train_mod.train(full, progress=False)
+    assert seen == pytest.approx([train_mod.learning_rate(s, 6, full) for s in range(6)])
+    logged = [json.loads(line)["train/lr"] for line in (tmp_path / "full" / "metrics.jsonl").read_text().splitlines()]
+    assert logged == pytest.approx(seen[1::2])
+
+    epoch_fn = train_mod.train_epoch
+
+    def interrupted(*args, **kwargs):
+        if args[5] == 2:
+            raise KeyboardInterrupt
+        return epoch_fn(*args, **kwargs)
+
+    part = cfg(two_sequences, tmp_path / "part", **sched)
+    monkeypatch.setattr(train_mod, "train_epoch", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        train_mod.train(part, progress=False)
+    monkeypatch.setattr(train_mod, "train_epoch", epoch_fn)
+    seen.clear()
+    train_mod.train(part, resume=True, progress=False)
+    assert seen == pytest.approx([train_mod.learning_rate(s, 6, full) for s in (4, 5)])
+    a = torch.load(tmp_path / "full" / "last.pt", weights_only=True)
+    b = torch.load(tmp_path / "part" / "last.pt", weights_only=True)
+    for key in a["disp_net"]:
+        torch.testing.assert_close(a["disp_net"][key], b["disp_net"][key], atol=1e-6, rtol=1e-5)
+
+
+def test_a_collapsed_run_starts_again_with_a_new_seed_and_resumes_in_that_attempt(two_sequences, tmp_path,
+                                                                                   monkeypatch):
+    """Attempt 0 is made to count as collapsed after its first epoch: training warns, starts
+    again from epoch 0 with restart_seed(seed, 1), keeps both attempts in metrics.jsonl, and a
+    resumed run continues the second attempt (same weights as the uninterrupted run)."""
+    real = train_mod.collapse_warning
+
+    def first_attempt_collapses(metrics, epoch):
+        return real({**metrics, "val/disp_spread": 0.0} if metrics["restart"] == 0 else metrics, epoch)
+
+    monkeypatch.setattr(train_mod, "collapse_warning", first_attempt_collapses)
+    run = cfg(two_sequences, tmp_path / "run", epochs=2, collapse_restarts=1)
+    with pytest.warns(RuntimeWarning, match=r"starting again from epoch 0 with seed 1000003 \(restart 1 of at most 1"):
+        last = train_mod.train(run, progress=False)
+    lines = [json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
+    assert [(m["epoch"], m["restart"]) for m in lines] == [(0, 0), (0, 1), (1, 1)]
+    assert last["restart"] == 1 and load_checkpoint(tmp_path / "run" / "best.pt", *train_mod.build_models(run))[
+        "metrics"]["restart"] == 1
+
+    no_restart = cfg(two_sequences, tmp_path / "plain", epochs=2, collapse_restarts=0)
+    with pytest.warns(RuntimeWarning, match="constant depth"):
+        train_mod.train(no_restart, progress=False)
+    a = torch.load(tmp_path / "run" / "last.pt", weights_only=True)
+    b = torch.load(tmp_path / "plain" / "last.pt", weights_only=True)
+    assert any(not torch.equal(a["disp_net"][k], b["disp_net"][k]) for k in a["disp_net"])
+
+    # Interrupt the same run in its second attempt's last epoch, then resume.
+    epoch_fn, calls = train_mod.train_epoch, []
+
+    def interrupted(*args, **kwargs):
+        calls.append(args[5])
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return epoch_fn(*args, **kwargs)
+
+    part = cfg(two_sequences, tmp_path / "part", epochs=2, collapse_restarts=1)
+    monkeypatch.setattr(train_mod, "train_epoch", interrupted)
+    with pytest.warns(RuntimeWarning), pytest.raises(KeyboardInterrupt):
+        train_mod.train(part, progress=False)
+    monkeypatch.setattr(train_mod, "train_epoch", epoch_fn)
+    train_mod.train(part, resume=True, progress=False)
+    c = torch.load(tmp_path / "part" / "last.pt", weights_only=True)
+    assert c["metrics"]["restart"] == 1
+    for key in a["disp_net"]:
+        torch.testing.assert_close(a["disp_net"][key], c["disp_net"][key], atol=1e-6, rtol=1e-5)
+    with pytest.raises(ValueError, match="collapse_restarts"):
+        TrainConfig(collapse_restarts=-1)
