@@ -6,8 +6,10 @@
 # bit-reproducible): held-out depth RMSE 0.0183 / 0.0191 m (constant 0.0264, fixed depth map
 # 0.0193), ATE 0.032 / 0.033 m (constant velocity 0.033, zero motion 0.090).
 # With seeds 12 / 98 instead: RMSE -19.5% vs constant, ATE 0.045 (constant velocity 0.049);
-# with 13 / 97 the self-supervised depth network collapsed to a constant depth (the report
-# flags it), the supervised one reached -53%.
+# with 13 / 97 the self-supervised depth network once collapsed to a constant depth (now
+# detected after the epoch and trained again from a new initialisation, see collapse_restarts;
+# two later runs of that pair did not collapse: -19.8% / see the issue note), the supervised
+# one reached -53%. Warm-up + cosine schedules and lr 6e-4 were tried and did worse on 11 / 99.
 name: smoke
 description: short CPU run of the transfer pipeline (render, train, evaluate, report)
 render:

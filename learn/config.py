@@ -20,9 +20,11 @@ LR_SCHEDULES = ("constant", "cosine")
 
 # Below this validation disparity spread the depth network predicts one depth everywhere,
 # whatever the image: a degenerate solution that training from random weights can fall into
-# and not leave (the smoke config with train / test seeds 13 / 97 collapsed after one epoch
-# to disparity 5.0557 at every pixel, spread 0.0; a healthy smoke model has 0.30).
-COLLAPSED_DISP_SPREAD = 1e-3
+# and not leave. The smoke config with train / test seeds 13 / 97 collapsed in epoch 1: every
+# channel of the decoder's scale-1 ELU layer saturated at -1 (a dead layer), so the output is
+# disparity 5.0557 at every pixel, spread exactly 0. For comparison, untrained networks (10
+# seeds, eval mode) give 0.003-0.005 and trained smoke models 0.2-0.4.
+COLLAPSED_DISP_SPREAD = 1e-4
 
 
 def restart_seed(seed: int, restart: int) -> int:
