@@ -443,6 +443,9 @@ def _claimed_frames(todo: list[int], next_chunk, chunk: int) -> Iterator[int]:
         yield from todo[start:start + chunk]
 
 
+WORKER_POLL_S = 1.0  # how often the waiting parent checks whether a worker has died
+
+
 def _worker(scenes, root: str, todo: list[int], next_chunk, chunk: int, workers: int, queue) -> None:
     """Worker process: the parent's scene (pickled, from the queue `scenes`), its own GL
     context; renders the chunks of `todo` it claims and reports frames and its stage timer."""
@@ -478,8 +481,15 @@ def _render_parallel(scene: Scene, layout: SequenceLayout, todo: list[int], work
         nonlocal remaining
         while remaining:
             try:
-                kind, payload = queue.get(block=block)
+                kind, payload = queue.get(timeout=WORKER_POLL_S) if block else queue.get(block=False)
             except Empty:
+                # A worker that crashed (killed, out of memory, a fault in the GL driver) never
+                # reports; the frames it had claimed are missing, so stop rather than wait.
+                if dead := [p.exitcode for p in procs if p.exitcode not in (None, 0)]:
+                    raise RuntimeError(f"render worker died with exit code {dead[0]} before finishing its frames"
+                                       ) from None
+                if block:
+                    continue
                 return
             if kind == "frame":
                 bar.update(1)

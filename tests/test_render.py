@@ -286,3 +286,49 @@ def test_parent_and_spawned_worker_frames_are_byte_identical(small_sequence, tmp
     ref = sorted(p.relative_to(small_sequence) for p in small_sequence.rglob("*") if p.is_file()
                  and p.name != "meta.json")
     assert ref and all(filecmp.cmp(layout.root / rel, small_sequence / rel, shallow=False) for rel in ref)
+
+
+def _explode_in_worker(parent_pid: int, how: str) -> None:
+    """Unpickled in the spawned worker with its scene: fail there, do nothing in the parent."""
+    if os.getpid() == parent_pid:
+        return None
+    if how == "exit":
+        os._exit(3)  # a hard crash: no error report reaches the parent
+    raise ValueError("boom in the worker")
+
+
+class _WorkerBomb:
+    def __init__(self, how: str) -> None:
+        self.how = how
+
+    def __reduce__(self):
+        return _explode_in_worker, (os.getpid(), self.how)
+
+
+@pytest.mark.parametrize(("how", "message"), [("raise", "render worker failed: ValueError: boom in the worker"),
+                                              ("exit", "render worker died with exit code 3")])
+def test_a_failing_render_worker_stops_the_parent_with_its_error(small_sequence, tmp_path, how, message):
+    """A worker that raises reports its error; one that dies without a word (killed, a driver
+    fault) is noticed too: the parent raises instead of waiting for frames that never come."""
+    import dataclasses
+
+    from tqdm import tqdm
+
+    from synth.pipeline import _render_parallel, make_renderer
+    from synth.profiling import StageTimer
+    from synth.sequence import SequenceLayout
+
+    meta = read_meta_json(small_sequence / "meta.json")
+    cfg = dataclasses.replace(config_from_dict(meta["config"]), out=str(tmp_path))
+    scene = build_scene(cfg)
+    layout = SequenceLayout(tmp_path / small_sequence.name, cfg.organ)
+    for d in (layout.frames_dir, layout.depth_dir):
+        d.mkdir(parents=True)
+    bombed = dataclasses.replace(scene)
+    object.__setattr__(bombed, "_test_bomb", _WorkerBomb(how))  # pickled with the scene for the worker
+    renderer = _SlowRenderer(make_renderer(scene), delay_s=0.5)
+    try:
+        with pytest.raises(RuntimeError, match=message), tqdm(disable=True) as bar:
+            _render_parallel(bombed, layout, list(range(cfg.frames)), 2, bar, StageTimer(), renderer)
+    finally:
+        renderer.close()
