@@ -9,7 +9,7 @@
 # with 13 / 97 the self-supervised depth network once collapsed to a constant depth (now
 # detected after the epoch and trained again from a new initialisation, see collapse_restarts;
 # two later runs of that pair did not collapse: -19.8% / see the issue note), the supervised
-# one reached -53%. Warm-up + cosine schedules and lr 6e-4 were tried and did worse on 11 / 99.
+# one reached -53%. Warm-up + cosine schedules, lr 6e-4 and lr 1e-4 were tried and did worse on 11 / 99.
 name: smoke
 description: short CPU run of the transfer pipeline (render, train, evaluate, report)
 render:
