@@ -27,6 +27,11 @@ LR_SCHEDULES = ("constant", "cosine")
 COLLAPSED_DISP_SPREAD = 1e-4
 
 
+def depth_collapsed(disp_spread: float | None) -> bool:
+    """Whether a validation disparity spread (None: not measured) marks a collapsed depth network."""
+    return disp_spread is not None and disp_spread < COLLAPSED_DISP_SPREAD
+
+
 def restart_seed(seed: int, restart: int) -> int:
     """Seed of the networks' initialisation and batch order in restart `restart` (0: the run's own seed)."""
     return seed + 1_000_003 * restart

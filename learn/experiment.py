@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 import yaml
 
-from learn.config import COLLAPSED_DISP_SPREAD, VARIANTS, TrainConfig, restart_seed
+from learn.config import COLLAPSED_DISP_SPREAD, VARIANTS, TrainConfig, depth_collapsed, restart_seed
 from learn.data.sequence import SequenceInfo, find_sequences
 from learn.data.snippets import Undistorter
 from learn.metrics import ate, constant_velocity_baseline, depth_metrics, median_depth_prior, zero_motion_baseline
@@ -216,7 +216,7 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True) -
         spread = last.get("val/disp_spread")
         restarts = int(last.get("restart", 0))
         results["training"][key] = {"epochs": last["epoch"] + 1, "val_disp_spread": spread,
-                                    "depth_collapsed": spread is not None and spread < COLLAPSED_DISP_SPREAD,
+                                    "depth_collapsed": depth_collapsed(spread),
                                     "restarts": restarts, "seed": restart_seed(tcfg.seed, restarts)}
         results["variants"][key] = {}
         for name, roots in tests.items():

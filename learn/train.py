@@ -18,7 +18,7 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from learn.checkpoint import load_checkpoint, save_checkpoint
-from learn.config import COLLAPSED_DISP_SPREAD, TrainConfig, restart_seed
+from learn.config import COLLAPSED_DISP_SPREAD, TrainConfig, depth_collapsed, restart_seed
 from learn.data.sequence import find_sequences
 from learn.data.snippets import SnippetDataset, split_train_val
 from learn.losses.photometric import photo_geometric_loss
@@ -175,7 +175,7 @@ def disparity_spread(disp: torch.Tensor) -> float:
 def collapse_warning(metrics: dict[str, float], epoch: int) -> str | None:
     """The warning for a collapsed depth network (see COLLAPSED_DISP_SPREAD), or None."""
     spread = metrics.get("val/disp_spread")
-    if spread is None or spread >= COLLAPSED_DISP_SPREAD:
+    if not depth_collapsed(spread):
         return None
     return (f"epoch {epoch}: the depth network predicts a constant depth (validation disparity spread "
             f"{spread:.2e} < {COLLAPSED_DISP_SPREAD:g}) and will not recover")
@@ -253,7 +253,6 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     try:
         while True:
             seed = restart_seed(cfg.seed, restart)
-            collapsed = False
             for epoch in range(start_epoch, cfg.epochs):
                 metrics = _train_and_validate(disp_net, pose_net, optimizer, train_set, val_loader, cfg, epoch, seed,
                                               writer, restart * cfg.epochs + epoch, progress)
@@ -272,16 +271,14 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
                 if (message := collapse_warning(metrics, epoch)) is None:
                     continue
                 if restart < cfg.collapse_restarts:
-                    collapsed = True
-                    message += (f"; starting again from epoch 0 with seed {restart_seed(cfg.seed, restart + 1)} "
-                                f"(restart {restart + 1} of at most {cfg.collapse_restarts})")
-                else:
-                    message += (f" ({restart} restart(s) done, collapse_restarts={cfg.collapse_restarts}): retrain "
-                                "with another seed, a lower learning rate, a warm-up or pretrained encoder weights")
-                warnings.warn(message, RuntimeWarning, stacklevel=2)
-                if collapsed:
+                    warnings.warn(f"{message}; starting again from epoch 0 with seed "
+                                  f"{restart_seed(cfg.seed, restart + 1)} (restart {restart + 1} of at most "
+                                  f"{cfg.collapse_restarts})", RuntimeWarning, stacklevel=2)
                     break
-            if not collapsed:
+                warnings.warn(f"{message} ({restart} restart(s) done, collapse_restarts={cfg.collapse_restarts}): "
+                              "retrain with another seed, a lower learning rate, a warm-up or pretrained encoder "
+                              "weights", RuntimeWarning, stacklevel=2)
+            else:  # every epoch ran: done
                 break
             restart += 1
             disp_net, pose_net = build_models(cfg, restart_seed(cfg.seed, restart))

@@ -449,13 +449,13 @@ WORKER_POLL_S = 1.0  # how often the waiting parent checks whether a worker has 
 def _worker(scenes, root: str, todo: list[int], next_chunk, chunk: int, workers: int, queue) -> None:
     """Worker process: the parent's scene (pickled, from the queue `scenes`), its own GL
     context; renders the chunks of `todo` it claims and reports frames and its stage timer."""
-    os.environ["LP_NUM_THREADS"] = _lp_threads(workers)  # before the GL context exists
     try:
         scene = scenes.get()
         timer = StageTimer()
         layout = SequenceLayout(Path(root), scene.config.organ)
-        render_frames(scene, layout, _claimed_frames(todo, next_chunk, chunk), timer,
-                      lambda i: queue.put(("frame", i)))
+        with _llvmpipe_threads(workers):  # render_frames opens the GL context
+            render_frames(scene, layout, _claimed_frames(todo, next_chunk, chunk), timer,
+                          lambda i: queue.put(("frame", i)))
         queue.put(("done", dict(timer.seconds)))
     except BaseException as exc:  # noqa: BLE001 - reported to the parent, which raises
         queue.put(("error", f"{type(exc).__name__}: {exc}"))
