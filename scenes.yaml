@@ -4,6 +4,7 @@
 # Sections: colon (organ shape), texture (procedural mucosa), lighting (capsule LEDs),
 # trajectory (capsule motion), render (pinhole render sizing), output (encodings).
 organ: colon
+domain: in-vivo  # in-vivo: the closed lumen; ex-vivo: the EndoSLAM bench (opened organ on a foam scaffold)
 camera: mirocam
 frames: 300
 seed: 0
@@ -56,6 +57,18 @@ lighting:
   exposure: 2.0
   black_level: 0.015
   color: [1.0, 0.97, 0.92]
+# Automatic light control: the LED drive of each frame from the brightness of the frame(s)
+# before it (synth/light_control.py); the gain of every frame is written to frames.csv.
+# The camera presets set kind/lag/loop_gain for their device (render_defaults).
+light_control:
+  enabled: true
+  kind: alc
+  target: 0.2
+  loop_gain: 0.8
+  lag_frames: 1
+  min_gain: 0.05
+  max_gain: 16.0
+  probe_scale: 8
 trajectory:
   speed_median_mm_s: 12.0
   speed_log_sigma: 0.8
@@ -169,7 +182,73 @@ stomach:
   ring_spacing_m: 0.0015
   segments_around: 320
   texture_tile_m: 0.56
+# The ex-vivo bench (--domain ex-vivo; EndoSLAM's set-up): the opened organ sewn into a
+# 30 x 30 x 17 cm white foam block's channel (L or Z for colon and small intestine, an O-shaped
+# bowl for the stomach), dark room, camera on a robot arm. Every key: synth/organs/scaffold.py.
+ex_vivo:
+  shape: auto # "auto": L or Z (drawn) for colon and small intestine, O for the stomach
+  block_m: [0.3, 0.3, 0.17] # foam block x, y, z size
+  margin_m: 0.015 # least foam between the tissue's footprint and the block's sides
+  layout_jitter_m: 0.01 # extra random inset of each channel end and run
+  colon_radius_m: [0.02, 0.035] # channel radius R (colon; stomach in L/Z)
+  small_intestine_radius_m: [0.012, 0.02]
+  bowl_radius_m: [0.06, 0.09] # O bowl radius R (any organ)
+  bend_radius_m: [0.055, 0.08] # channel axis bends (L, Z)
+  min_bend_ratio: 1.2 # bend radius >= this x the tissue's half-width (no folding)
+  rim_fillet_m: 0.003 # radius of the rounded foam edge at the channel's rim
+  overlap_m: [0.005, 0.01] # tissue lap onto the foam top beyond the rim
+  tissue_thickness_m: 0.001 # tissue over the foam (channel wall and rim)
+  tissue_edge_thickness_m: 0.0002 # at the tissue's outer (cut) edge on the foam top
+  path_depth: [0.25, 0.4] # camera path below the top plane, fraction of R (L, Z)
+  bowl_path_radius: [0.5, 0.6] # horizontal radius of the camera circle / R (O)
+  bowl_path_depth: [0.3, 0.4] # camera circle below the top plane / R (O)
+  bowl_arc_deg: [270.0, 320.0] # camera arc length (O), degrees
+  colon_fold_spacing_m: [0.02, 0.04] # transverse folds along the path
+  colon_fold_height_m: [0.002, 0.005]
+  colon_fold_width_m: 0.002 # Gaussian sigma along the path
+  colon_fold_span: [0.45, 0.9] # fraction of the wall's width
+  small_intestine_fold_spacing_m: [0.004, 0.008] # circular folds
+  small_intestine_fold_height_m: [0.001, 0.0025]
+  small_intestine_fold_width_m: 0.0012
+  small_intestine_fold_span: [0.6, 1.0]
+  fold_bow_m: 0.004 # largest along-path bow of a fold across its span
+  rugae_spacing_m: [0.008, 0.014] # stomach rugae: ridge spacing
+  rugae_height_m: [0.002, 0.005]
+  rugae_width_m: 0.002 # ridge Gaussian sigma
+  rugae_wave_m: 0.004 # sideways waviness amplitude
+  rugae_wavelength_m: [0.03, 0.06] # waviness wavelength along a ruga
+  rugae_segment_m: 0.05 # typical length of a continuous ruga
+  wrinkle_spacing_m: [0.005, 0.009] # longitudinal wrinkles, across spacing
+  wrinkle_height_m: 0.0005
+  bump_height_m: 0.0012 # low-frequency bumps, largest height
+  bump_wavelength_m: [0.02, 0.06]
+  ring_spacing_m: 0.001 # L/Z: along the path; O: between meridians at the tissue's outer edge
+  segments_across: 80 # L/Z: tissue segments from one lap edge to the other
+  bowl_segments: 120 # O: tissue segments along a meridian, pole to lap edge
+  texture_tile_m: [0.32, 0.16] # tissue surface per texture repeat along u, v
+  channel_extension_m: 0.015 # bare foam channel beyond each tissue end, then a foam end wall (L, Z)
+  foam_cell_m: 0.0015 # foam heightfield grid spacing
+  foam_drop_m: 0.002 # foam under the tissue lap sinks this far below the top
+  foam_tile_m: 0.08 # foam surface per foam-texture repeat
+  foam_sides: true # add the block's four vertical side faces
 texture_family: null  # null: the organ's own family (colon, small-intestine, stomach)
+# Per-domain defaults, merged over the organ defaults when that domain is chosen.
+domain_defaults:
+  ex-vivo:
+    # cleaned porcine tissue: paler pink-mauve to white, little visible vasculature, wet
+    texture:
+      base_color: [0.86, 0.66, 0.66]
+      dark_color: [0.74, 0.52, 0.56]
+      pale_color: [0.95, 0.85, 0.82]
+      color_variation: 0.7
+      vessel_density: 0.25
+      vessel_opacity: 0.12
+      roughness: 0.1
+      specular: 0.8
+    # a robot arm: slower, steadier motion and little roll; the channel is open above, so the
+    # camera may come closer to the tissue (the small intestine's channel is 12-20 mm wide)
+    trajectory: {speed_median_mm_s: 8.0, roll_std_deg: 10.0, jitter_mm: 0.2, clearance_m: 0.002,
+      end_margin_m: 0.03, lateral_fraction: 0.4}
 # Per-organ defaults merged over the top-level sections when that organ is chosen (CLI flags and
 # --set still win): each organ's texture family colours and its motion.
 organ_defaults:

@@ -30,7 +30,7 @@ from learn.report import markdown_table
 from synth.io.images import read_depth_exr
 from synth.io.poses import read_vrcaps_csv
 
-SPEC_KEYS = {"organ", "camera", "seed", "frames", "set"}
+SPEC_KEYS = {"organ", "domain", "camera", "seed", "frames", "set"}
 TOP_KEYS = {"name", "render", "train", "variants", "variant_train", "max_depth_m", "description"}
 
 
@@ -117,22 +117,24 @@ def _last_epoch_metrics(run_dir: Path) -> dict:
 
 
 def _render(spec: dict, out: Path, progress: bool) -> Path:
-    from synth.config import load_config, parse_assignment
-    from synth.pipeline import render_sequence
+    from synth.config import default_sequence_name, load_config, parse_assignment
+    from synth.pipeline import render_sequence, sequence_state
 
     overrides = [parse_assignment(f"{k}={v}") for k, v in spec.get("set", {}).items()]
-    name = f"{spec.get('organ', 'colon')}_{spec.get('camera', 'mirocam')}_seed{int(spec.get('seed', 0)):04d}"
+    name = default_sequence_name(spec.get("organ", "colon"), spec.get("camera", "mirocam"), spec.get("seed", 0),
+                                 spec.get("domain", "in-vivo"))
     if spec.get("set"):  # different overrides: a different cached sequence
         digest = hashlib.sha1(json.dumps(spec["set"], sort_keys=True).encode()).hexdigest()[:8]
         name += f"_{digest}"
-    overrides.append({k: spec[k] for k in ("organ", "camera", "seed", "frames") if k in spec} | {
+    overrides.append({k: spec[k] for k in ("organ", "domain", "camera", "seed", "frames") if k in spec} | {
         "out": str(out), "name": name})
     cfg = load_config(None, overrides)
     root = out / name
-    meta = root / "meta.json"
-    if meta.is_file() and json.loads(meta.read_text()).get("status") == "complete":
+    state = sequence_state(cfg)
+    if state == "complete":
         return root
-    return render_sequence(cfg, resume=root.exists(), progress=progress)
+    # a partial render of these settings is resumed; one of other settings or another format replaced
+    return render_sequence(cfg, resume=state == "partial", overwrite=state == "stale", progress=progress)
 
 
 def _gt_depths(seq: SequenceInfo, max_frames: int | None = None) -> np.ndarray:

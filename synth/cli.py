@@ -6,7 +6,7 @@ import argparse
 import dataclasses
 import sys
 
-from synth.config import ORGANS, ConfigError, load_config, parse_assignment
+from synth.config import DOMAINS, ORGANS, ConfigError, load_config, parse_assignment
 from synth.render.gl_platform import PLATFORMS, GLPlatformError
 from synth.resources import camera_names
 
@@ -15,9 +15,12 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="synth", description="Synthetic capsule-endoscopy data.")
     sub = parser.add_subparsers(dest="command", required=True)
     r = sub.add_parser("render", help="render a sequence (frames, depth, poses)",
-                       description="Render one sequence into OUT/<organ>_<camera>_seed<NNNN>.")
+                       description="Render one sequence into OUT/<organ>_<camera>_seed<NNNN> "
+                                   "(<organ>-ex-vivo_... in the ex-vivo domain).")
     r.add_argument("--config", help="scenes.yaml to read (default: the shipped scenes.yaml)")
     r.add_argument("--organ", help=f"organ ({', '.join(ORGANS)})")
+    r.add_argument("--domain", help=f"scene domain ({', '.join(DOMAINS)}; default in-vivo): the closed lumen, or "
+                                    "the EndoSLAM bench's opened organ on a foam scaffold")
     r.add_argument("--camera", help=f"camera preset ({', '.join(camera_names())})")
     r.add_argument("--frames", type=int, help="number of frames")
     r.add_argument("--seed", type=int, help="random seed (same seed: identical files)")
@@ -74,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
 def _render(args: argparse.Namespace) -> list:
     """`synth render`: one or --sequences K sequence folders."""
     overrides = [parse_assignment(a) for a in args.set]
-    flags = {k: getattr(args, k) for k in ("organ", "camera", "frames", "seed", "out", "name", "gl")}
+    flags = {k: getattr(args, k) for k in ("organ", "domain", "camera", "frames", "seed", "out", "name", "gl")}
     overrides.append({k: v for k, v in flags.items() if v is not None})
     if args.polyps is not None:
         overrides.append({"polyps": {"count": args.polyps}})

@@ -16,25 +16,28 @@ from typing import Any
 import yaml
 
 from synth.effects.params import EffectsParams
+from synth.errors import ConfigError
+from synth.light_control import LightControlParams
 from synth.organs.colon import ColonParams
 from synth.organs.polyps import PolypParams
+from synth.organs.scaffold import SHAPES as SCAFFOLD_SHAPES
+from synth.organs.scaffold import ScaffoldParams
 from synth.organs.small_intestine import SmallIntestineParams
 from synth.organs.stomach import StomachParams
 from synth.randomize import RandomizeParams
 from synth.render.gl_platform import PLATFORMS
 from synth.render.renderer import LightingParams
-from synth.resources import camera_names, default_scenes_path
+from synth.resources import camera_names, camera_render_defaults, default_scenes_path
 from synth.texture.families import FAMILIES
 from synth.texture.mucosa import MucosaParams
 from synth.trajectory import TrajectoryParams
 
 ORGANS = ("colon", "small-intestine", "stomach")
+# in-vivo: the closed lumen of a patient; ex-vivo: the EndoSLAM bench (opened porcine organs
+# on foam scaffolds in a dark room).
+DOMAINS = ("in-vivo", "ex-vivo")
 # Config section holding each organ's shape parameters.
 ORGAN_SECTIONS = {"colon": "colon", "small-intestine": "small_intestine", "stomach": "stomach"}
-
-
-class ConfigError(ValueError):
-    """A configuration value is invalid; the message is one line for the user."""
 
 
 @dataclass(frozen=True)
@@ -64,6 +67,7 @@ class RenderConfig:
     """Everything that determines a rendered sequence."""
 
     organ: str = "colon"
+    domain: str = "in-vivo"
     camera: str = "mirocam"
     frames: int = 300
     seed: int = 0
@@ -74,9 +78,11 @@ class RenderConfig:
     colon: ColonParams = field(default_factory=ColonParams)
     small_intestine: SmallIntestineParams = field(default_factory=SmallIntestineParams)
     stomach: StomachParams = field(default_factory=StomachParams)
+    ex_vivo: ScaffoldParams = field(default_factory=ScaffoldParams)  # the bench scene (domain ex-vivo)
     polyps: PolypParams = field(default_factory=PolypParams)
     texture: MucosaParams = field(default_factory=MucosaParams)
     lighting: LightingParams = field(default_factory=LightingParams)
+    light_control: LightControlParams = field(default_factory=LightControlParams)
     trajectory: TrajectoryParams = field(default_factory=TrajectoryParams)
     render: RenderQuality = field(default_factory=RenderQuality)
     output: OutputParams = field(default_factory=OutputParams)
@@ -85,10 +91,16 @@ class RenderConfig:
 
     @property
     def sequence_name(self) -> str:
-        return self.name or f"{self.organ}_{self.camera}_seed{self.seed:04d}"
+        return self.name or default_sequence_name(self.organ, self.camera, self.seed, self.domain)
 
     def to_dict(self) -> dict[str, Any]:
         return _to_plain(dataclasses.asdict(self))
+
+
+def default_sequence_name(organ: str, camera: str, seed: int, domain: str = "in-vivo") -> str:
+    """<organ>_<camera>_seed<NNNN>, with the organ written <organ>-ex-vivo in the ex-vivo domain."""
+    where = organ if domain == "in-vivo" else f"{organ}-{domain}"
+    return f"{where}_{camera}_seed{int(seed):04d}"
 
 
 def _to_plain(value: Any) -> Any:
@@ -109,7 +121,8 @@ _POSITIVE = {
     "trajectory.yaw_pitch_tau_s", "trajectory.roll_tau_s", "lighting.exposure",
 }
 _MINIMUM = {"colon.segments_around": 8, "texture.height_px": 16, "texture.width_px": 16, "polyps.count": 0}
-_CHOICES = {"organ": lambda: ORGANS, "camera": camera_names, "gl": lambda: PLATFORMS,
+_CHOICES = {"organ": lambda: ORGANS, "domain": lambda: DOMAINS, "ex_vivo.shape": lambda: SCAFFOLD_SHAPES,
+            "camera": camera_names, "gl": lambda: PLATFORMS,
             "texture_family": lambda: FAMILIES}
 
 
@@ -231,20 +244,32 @@ def load_config(path: str | Path | None = None, overrides: list[dict] | None = N
 
 
 def resolve_organ_defaults(data: dict, overrides: list[dict]) -> dict:
-    """scenes.yaml data with the chosen organ's `organ_defaults` block merged in, then the
-    overrides (CLI flags, --set) on top."""
+    """scenes.yaml data with the defaults that the final organ, domain and camera imply
+    merged in, in this order: the organ's `organ_defaults` block, the domain's
+    `domain_defaults` block, the camera preset's `render_defaults` (its calibrated response
+    and light control); then the overrides (CLI flags, --set) on top of everything."""
     if not isinstance(data, dict):
         raise ConfigError(f"config must be a mapping, got {data!r}")
     data = dict(data)
     organ_defaults = data.pop("organ_defaults", None) or {}
     if not isinstance(organ_defaults, dict) or set(organ_defaults) - set(ORGANS):
         raise ConfigError(f"'organ_defaults' must map organ names ({', '.join(ORGANS)}) to config blocks")
+    domain_defaults = data.pop("domain_defaults", None) or {}
+    if not isinstance(domain_defaults, dict) or set(domain_defaults) - set(DOMAINS):
+        raise ConfigError(f"'domain_defaults' must map domain names ({', '.join(DOMAINS)}) to config blocks")
     final = data
     for override in overrides:
         final = _merge(final, override)
-    block = organ_defaults.get(final.get("organ", "colon"))
-    if block:
-        data = _merge(data, block)
+    try:
+        camera_block = camera_render_defaults(final.get("camera", "mirocam"))
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from exc
+    for block in (organ_defaults.get(final.get("organ", "colon")), domain_defaults.get(final.get("domain", DOMAINS[0])),
+                  camera_block):
+        if block:
+            if not isinstance(block, dict):
+                raise ConfigError(f"a defaults block must be a mapping of config sections, got {block!r}")
+            data = _merge(data, block)
     for override in overrides:
         data = _merge(data, override)
     return data

@@ -19,16 +19,19 @@ from tqdm import tqdm
 from synth import __version__
 from synth.config import ORGAN_SECTIONS, ConfigError, RenderConfig, config_from_dict
 from synth.effects import EffectContext, apply_effects
-from synth.geometry.render_plan import RenderPlan, plan_render, view_sample_masks
+from synth.geometry.render_plan import RenderPlan, coarse_plan, plan_render, view_sample_masks
 from synth.geometry.transforms import invert_pose
 from synth.ground_truth import forward_flow, normals_from_depth
 from synth.io.atomic import TMP_PREFIX, atomic_write_bytes
 from synth.io.camera_files import read_meta_json, write_cam_txt, write_meta_json
+from synth.io.frame_table import FRAME_TABLE_COLUMNS, read_frame_table, write_frame_table
 from synth.io.gt_files import FLOW_PNG_ENCODING, NORMALS_PNG_ENCODING, encode_flow_png, encode_normals_png
 from synth.io.images import encode_depth_exr, encode_depth_png16, encode_mask_png, encode_rgb_png
 from synth.io.poses import write_tum, write_vrcaps_csv
+from synth.light_control import control_gains, exposure_samples
 from synth.organs.colon import Colon, build_colon
-from synth.organs.polyps import Polyp, clear_radius_with_polyps, merge_surfaces, sample_polyps
+from synth.organs.polyps import Polyp, SurfaceMesh, clear_radius_with_polyps, merge_surfaces, sample_polyps
+from synth.organs.scaffold import build_scaffold
 from synth.organs.small_intestine import build_small_intestine
 from synth.organs.stomach import build_stomach
 from synth.profiling import StageTimer
@@ -44,6 +47,7 @@ from synth.render.renderer import PyrenderEndoscopeRenderer, Renderer
 from synth.resources import Rig, load_camera, load_rig
 from synth.sequence import FORMAT, FORMAT_VERSION, INDEX_WIDTH, SequenceLayout
 from synth.texture.families import ORGAN_FAMILY
+from synth.texture.foam import make_foam_material
 from synth.texture.mucosa import MucosaTexture, make_mucosa
 from synth.trajectory import Trajectory, min_wall_distance, motion_statistics, sample_trajectory
 
@@ -70,6 +74,12 @@ class Scene:
     rig: Rig | None = None
     back: Scene | None = None  # the rig's second (backward-looking) stream
     randomization: dict = dataclasses.field(default_factory=dict)  # the sampled values ({}: off)
+    # surfaces with their own material around the organ (ex-vivo: the foam scaffold)
+    backdrops: tuple[tuple[SurfaceMesh, MucosaTexture], ...] = ()
+    # per frame, the light control's gain and measured luminance ((N,) each; None until
+    # `with_light_control` has run: every frame at gain 1)
+    light_gains: np.ndarray | None = None
+    light_luminance: np.ndarray | None = None
 
     @property
     def effects(self):
@@ -92,24 +102,38 @@ class Scene:
 
     @property
     def surface_vertices(self) -> np.ndarray:
-        """Every rendered vertex (organ and polyps), for wall-distance checks."""
-        return np.concatenate([self.organ.mesh.vertices, *(p.mesh.vertices for p in self.polyps)])
+        """Every rendered vertex (organ, polyps, backdrops), for wall-distance checks."""
+        return np.concatenate([self.organ.mesh.vertices, *(p.mesh.vertices for p in self.polyps),
+                               *(b.vertices for b, _ in self.backdrops)])
 
 
 def _streams(seed: int) -> list[np.random.SeedSequence]:
-    """Independent seed streams for the organ, the texture, the trajectory, the polyps and
-    the domain randomization (the first three as in format version 1, so earlier sequences
-    reproduce)."""
-    return np.random.SeedSequence(seed).spawn(5)
+    """Independent seed streams for the organ, the texture, the trajectory, the polyps, the
+    domain randomization and the backdrop texture (a SeedSequence's children depend only on
+    their index: the first ones are those of earlier format versions, so sequences reproduce)."""
+    return np.random.SeedSequence(seed).spawn(6)
+
+
+def _build_organ(cfg: RenderConfig, rng: np.random.Generator, backdrop_rng: np.random.Generator
+                 ) -> tuple[Colon, tuple[tuple[SurfaceMesh, MucosaTexture], ...]]:
+    """The organ surface (in-vivo: the closed lumen; ex-vivo: the opened organ lining a foam
+    scaffold's channel, whose centerline is the camera path) and its backdrop surfaces."""
+    if cfg.domain == "ex-vivo":
+        try:
+            bench = build_scaffold(cfg.organ, cfg.ex_vivo, rng)
+        except ValueError as exc:
+            raise ConfigError(f"ex_vivo: {exc}") from None
+        return Colon(bench.mesh, bench.radius, bench.clear_radius), ((bench.foam, make_foam_material(backdrop_rng)),)
+    return ORGAN_BUILDERS[cfg.organ](getattr(cfg, ORGAN_SECTIONS[cfg.organ]), rng), ()
 
 
 def build_scene(cfg: RenderConfig) -> Scene:
     """Organ, texture, trajectory and polyps each draw from their own stream of the seed."""
-    organ_seq, texture_seq, traj_seq, polyp_seq, random_seq = _streams(cfg.seed)
+    organ_seq, texture_seq, traj_seq, polyp_seq, random_seq, backdrop_seq = _streams(cfg.seed)
     randomization = sample_randomization(cfg.randomize, np.random.default_rng(random_seq))
     camera = randomize_camera(load_camera(cfg.camera), randomization)
     section = ORGAN_SECTIONS[cfg.organ]
-    organ = ORGAN_BUILDERS[cfg.organ](getattr(cfg, section), np.random.default_rng(organ_seq))
+    organ, backdrops = _build_organ(cfg, np.random.default_rng(organ_seq), np.random.default_rng(backdrop_seq))
     polyps = tuple(sample_polyps(organ.mesh, organ.radius, cfg.polyps, np.random.default_rng(polyp_seq)))
     family = randomization.get("texture_family") or cfg.texture_family or ORGAN_FAMILY[section]
     texture = make_mucosa(randomize_texture(cfg.texture, randomization), np.random.default_rng(texture_seq),
@@ -118,7 +142,7 @@ def build_scene(cfg: RenderConfig) -> Scene:
     rig = load_rig(cfg.camera)
     offset = rig.front_offset if rig else np.eye(4)
     scene = Scene(cfg, camera, organ, polyps, texture, None, plan, offset, rig,  # type: ignore[arg-type]
-                  randomization=randomization)
+                  randomization=randomization, backdrops=backdrops)
     capsule = _sample_capsule_trajectory(scene, cfg.frames, camera.fps)
     scene = dataclasses.replace(scene, trajectory=Trajectory(capsule.times, capsule.poses @ offset))
     if rig is None:
@@ -152,15 +176,51 @@ def _trajectory_at_rate(scene: Scene, rate_hz: float) -> Trajectory | None:
     return Trajectory(capsule.times, capsule.poses @ scene.offset)
 
 
-def make_renderer(scene: Scene, timer: StageTimer | None = None) -> Renderer:
+def probe_plan(scene: Scene) -> RenderPlan | None:
+    """The coarse plan of the light control's brightness estimate (None when it is off)."""
+    lc = scene.config.light_control
+    return coarse_plan(scene.plan, lc.probe_scale) if lc.enabled else None
+
+
+def make_renderer(scene: Scene, timer: StageTimer | None = None, probe: bool = False) -> Renderer:
+    """The scene's renderer; with `probe`, it also holds the coarse probe views."""
     cfg = scene.config
+    coarse = probe_plan(scene) if probe else None
     return PyrenderEndoscopeRenderer(
         scene.organ.mesh, scene.texture, scene.plan.views, scene.lighting, scene.camera.leds,
         platform=cfg.gl, znear=cfg.render.znear_m, zfar=cfg.render.zfar_m,
         chunk_length_m=cfg.render.chunk_length_m, timer=timer,
         extra_surfaces=[p.mesh for p in scene.polyps], extra_tint=cfg.polyps.tint,
-        used_pixels=view_sample_masks(scene.plan),
+        used_pixels=view_sample_masks(scene.plan), probe_views=coarse.views if coarse else (),
+        backdrops=scene.backdrops,
+        # portal culling needs a closed lumen; the ex-vivo channel is open above
+        occlusion_culling=cfg.domain == "in-vivo",
     )
+
+
+def with_light_control(scene: Scene, renderer: Renderer, layout: SequenceLayout) -> Scene:
+    """`scene` with every frame's light-control gain (synth.light_control): read from the
+    sequence's frames.csv when the folder has a complete one (a resumed sequence: the exact
+    values its frames were rendered with), else estimated from a coarse render of every frame at unit gain
+    (`renderer` must hold the probe views) and the controller run over the sequence."""
+    n = len(scene.trajectory.poses)
+    if layout.frames_csv.is_file():
+        try:
+            table = read_frame_table(layout.frames_csv)
+        except ValueError:
+            table = None
+        if table is not None and len(table["light_gain"]) == n:
+            return dataclasses.replace(scene, light_gains=table["light_gain"], light_luminance=table["luminance"])
+    coarse = probe_plan(scene)
+    black = scene.lighting.black_level
+    if coarse is None:
+        return dataclasses.replace(scene, light_gains=np.ones(n), light_luminance=np.full(n, np.nan))
+    samples = []
+    for pose in scene.trajectory.poses:
+        atlas, _, _ = renderer.render(pose, 1.0, probe=True)
+        samples.append(exposure_samples(distort_rgb(atlas, coarse.maps)[coarse.maps.valid], black))
+    gains, luminance = control_gains(samples, black, scene.config.light_control)
+    return dataclasses.replace(scene, light_gains=gains, light_luminance=luminance)
 
 
 def check_output_dir(out: Path) -> None:
@@ -263,6 +323,19 @@ def build_meta(scene: Scene, layout: SequenceLayout, status: str, gl: dict[str, 
             "back_stream": "BackCamera/" if scene.back is not None else None,
             "synchronized": "frame i of both streams is taken at the same time i / fps",
         },
+        "domain": cfg.domain,
+        "light_control": {
+            **dataclasses.asdict(cfg.light_control),
+            "model": "log-domain loop: log g_i = log g_(i-1) + loop_gain * (log target - log m_(i-lag)), clipped to "
+                     "[min_gain, max_gain]; frames before the lag use the gain that brings frame 0 to the target; "
+                     "m = mean linear luminance inside the image circle of a 1/probe_scale render at the "
+                     "frame's gain (see synth/light_control.py)",
+            "applies_to": "LED drive" if cfg.light_control.kind == "alc" else "sensor exposure",
+            "file": layout.file_patterns()["frames_csv"],
+            "columns": FRAME_TABLE_COLUMNS,
+            "gain_range": None if scene.light_gains is None else [float(np.min(scene.light_gains)),
+                                                                 float(np.max(scene.light_gains))],
+        },
         "randomization": scene.randomization or None,
         "config": _config_key(cfg.to_dict()),
         "versions": _versions(),
@@ -282,6 +355,24 @@ def _config_key(d: dict) -> dict:
         if isinstance(key.get(section), dict):
             key[section] = {k: v for k, v in key[section].items() if k not in names}
     return key
+
+
+def sequence_state(cfg: RenderConfig) -> str:
+    """What <out>/<sequence name> holds for a cache deciding whether to reuse it: 'absent'
+    (nothing there), 'complete' or 'partial' (a finished or interrupted render of this synth's
+    format with `cfg`'s content settings: reuse or resume), or 'stale' (anything else)."""
+    root = Path(cfg.out) / cfg.sequence_name
+    if not root.exists():
+        return "absent"
+    try:
+        meta = read_meta_json(root / "meta.json")
+        same = (meta.get("format") == FORMAT and meta.get("format_version") == FORMAT_VERSION
+                and _config_key(config_from_dict(meta["config"]).to_dict()) == _config_key(cfg.to_dict()))
+    except (OSError, ValueError, KeyError, TypeError):
+        return "stale"
+    if not same:
+        return "stale"
+    return {"complete": "complete", "rendering": "partial"}.get(meta.get("status"), "stale")
 
 
 def _clear_temp_files(root: Path) -> None:
@@ -380,9 +471,11 @@ def render_frames(
              "normals": layout.normals, "flow": layout.flow}
     maps = scene.plan.maps
     effects = scene.effects
+    gains = scene.light_gains
     try:
         for i in indices:
-            atlas_rgb, atlas_depth, atlas_labels = renderer.render(scene.trajectory.poses[i])
+            gain = 1.0 if gains is None else float(gains[i])
+            atlas_rgb, atlas_depth, atlas_labels = renderer.render(scene.trajectory.poses[i], gain)
             with timer("distortion"):
                 rgb, depth = distort_rgb(atlas_rgb, maps), distort_depth(atlas_depth, maps)
                 labels = distort_labels(atlas_labels, maps) if scene.polyps else None
@@ -546,7 +639,7 @@ def render_sequence(
                                   "has none (depth_of_field_m: null): disable effects.defocus")
         # Starting GL here checks the platform before anything is written.
         with _llvmpipe_threads(workers):
-            renderer = make_renderer(scene, timer)
+            renderer = make_renderer(scene, timer, probe=True)
         gl = _gl_info()
     try:
         _write_sequence(cfg, scene, layout, overwrite, export_mesh, gl, workers, progress, timer, renderer)
@@ -570,7 +663,7 @@ def _write_sequence(cfg: RenderConfig, scene: Scene, layout: SequenceLayout, ove
         renderer.close()  # one EGL context at a time: closing a second one would end the display of both
         back_layout = SequenceLayout(root / BACK_STREAM_DIR, cfg.organ)
         with _llvmpipe_threads(workers):
-            back_renderer = make_renderer(scene.back, timer)
+            back_renderer = make_renderer(scene.back, timer, probe=True)
         try:
             _write_stream(cfg, scene.back, back_layout, gl, workers, progress, timer, back_renderer)
         finally:
@@ -582,9 +675,12 @@ def _write_stream(cfg: RenderConfig, scene: Scene, layout: SequenceLayout, gl: d
     out = cfg.output
     extra = [d for d, on in ((layout.masks_dir, bool(scene.polyps)), (layout.normals_dir, out.write_normals),
                              (layout.flow_dir, out.write_flow)) if on]
+    with timer("light_control"):
+        scene = with_light_control(scene, renderer, layout)
     for d in (layout.frames_dir, layout.depth_dir, layout.poses_dir, *extra):
         d.mkdir(parents=True, exist_ok=True)
     write_cam_txt(layout.cam_txt, scene.camera.K)
+    write_frame_table(layout.frames_csv, scene.trajectory.times, scene.light_gains, scene.light_luminance)
     write_vrcaps_csv(layout.poses_csv, scene.trajectory.times, scene.trajectory.poses)
     write_tum(layout.tum, scene.trajectory.times, scene.trajectory.poses)
     meta = build_meta(scene, layout, "rendering", gl)
@@ -605,13 +701,14 @@ def _write_stream(cfg: RenderConfig, scene: Scene, layout: SequenceLayout, gl: d
 
 
 def organ_trimesh(scene: Scene):
-    """The organ surface with its polyps as one trimesh.Trimesh (world metres)."""
+    """The organ surface with its polyps and backdrops as one trimesh.Trimesh (world metres)."""
     import trimesh
 
     mesh = scene.organ.mesh.to_trimesh()
-    if scene.polyps:
-        polyps = merge_surfaces([p.mesh for p in scene.polyps])
-        mesh = trimesh.util.concatenate([mesh, trimesh.Trimesh(polyps.vertices, polyps.faces, process=False)])
+    extra = [p.mesh for p in scene.polyps] + [b for b, _ in scene.backdrops]
+    if extra:
+        more = merge_surfaces(extra)
+        mesh = trimesh.util.concatenate([mesh, trimesh.Trimesh(more.vertices, more.faces, process=False)])
     return mesh
 
 

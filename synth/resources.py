@@ -47,7 +47,7 @@ def camera_names() -> list[str]:
 
 
 _COMMON_KEYS = {"name", "description", "width", "height", "fps", "leds", "fov_deg_spec", "depth_of_field_m",
-                "source", "model", "image_circle", "rig"}
+                "source", "model", "image_circle", "rig", "render_defaults"}
 _MODEL_KEYS = {
     "opencv": {"fx", "fy", "skew", "cx", "cy", "k1", "k2", "p1", "p2", "k3"},
     "kannala-brandt": {"fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4"},
@@ -94,6 +94,19 @@ def camera_from_dict(data: dict, where: str = "camera"):
         distortion=Distortion(*(float(data.get(k, 0.0)) for k in ("k1", "k2", "p1", "p2", "k3"))),
         **common,
     )
+
+
+def camera_render_defaults(name: str) -> dict:
+    """The preset's `render_defaults` block: config sections (e.g. the device's calibrated
+    `effects` and its `light_control`) merged over scenes.yaml when this camera is chosen,
+    under the user's CLI flags and --set overrides; {} when the preset has none or `name`
+    is not a preset (the config check reports unknown cameras)."""
+    if name not in camera_names():
+        return {}
+    block = yaml.safe_load((camera_dir() / f"{name}.yaml").read_text()).get("render_defaults") or {}
+    if not isinstance(block, dict):
+        raise ValueError(f"camera {name!r}: render_defaults must be a mapping of config sections")
+    return block
 
 
 @dataclass(frozen=True)

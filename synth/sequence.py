@@ -7,7 +7,8 @@ from pathlib import Path
 
 FORMAT = "endosynth-sequence"
 # 2: camera model block (opencv | kannala-brandt | scaramuzza), image circles, masks, rig streams.
-FORMAT_VERSION = 2
+# 3: light control (per-frame gains in frames.csv), domain, device response defaults.
+FORMAT_VERSION = 3
 INDEX_WIDTH = 6  # sortable up to 1,000,000 frames
 
 
@@ -70,6 +71,11 @@ class SequenceLayout:
         return self.poses_dir / "trajectory_tum.txt"
 
     @property
+    def frames_csv(self) -> Path:
+        """Per-frame table (light control gain and luminance), see synth.io.frame_table."""
+        return self.root / "frames.csv"
+
+    @property
     def cam_txt(self) -> Path:
         return self.root / "cam.txt"
 
@@ -93,4 +99,5 @@ class SequenceLayout:
             "poses_csv": str(self.poses_csv.relative_to(self.root)),
             "tum": str(self.tum.relative_to(self.root)),
             "cam": "cam.txt",
+            "frames_csv": "frames.csv",
         }

@@ -4,7 +4,7 @@ import pytest
 import yaml
 
 from synth.cli import main
-from synth.config import ORGANS, RenderConfig, load_config, parse_assignment
+from synth.config import DOMAINS, ORGANS, RenderConfig, load_config, parse_assignment
 from synth.resources import default_scenes_path
 
 
@@ -29,7 +29,17 @@ def flatten(d, prefix=""):
 def test_scenes_yaml_lists_every_key_and_loads():
     data = yaml.safe_load(default_scenes_path().read_text())
     organ_defaults = data.pop("organ_defaults")
+    domain_defaults = data.pop("domain_defaults")
     assert flatten(data) == keys(RenderConfig())
+    # Every domain's defaults are valid keys and apply in that domain (above the organ's).
+    assert set(domain_defaults) <= set(DOMAINS)
+    for domain, block in domain_defaults.items():
+        assert flatten(block) <= keys(RenderConfig())
+        chosen = load_config(None, [{"domain": domain, "organ": "stomach"}])
+        for dotted in flatten(block):
+            section, key = dotted.split(".")
+            value = getattr(getattr(chosen, section), key)
+            assert (list(value) if isinstance(value, tuple) else value) == block[section][key], dotted
     cfg = load_config()
     assert cfg.organ == "colon" and cfg.camera == "mirocam"
     # Every organ's defaults are valid keys, and they apply only to that organ.

@@ -55,11 +55,14 @@ def test_sequence_files_and_conventions(small_sequence):
 def test_frames_look_like_capsule_video(small_sequence):
     rgb, depth = load(small_sequence, 0)
     lum = rgb.mean(axis=2)
-    near, far = depth < np.percentile(depth, 20), depth > np.percentile(depth, 95)
+    seen = depth > 0  # inside the image circle
+    near, far = seen & (depth < np.percentile(depth[seen], 20)), seen & (depth > np.percentile(depth[seen], 95))
     assert lum[near].mean() > 3 * lum[far].mean()  # far lumen falls to dark
-    assert lum[far].mean() < 40
-    assert (rgb[..., 0] >= rgb[..., 1]).mean() > 0.95  # reddish tissue
-    assert lum.max() > 150 and lum.max() > 2.5 * np.median(lum)  # specular highlights
+    assert lum[far].mean() < 60
+    # the light control brings the frame to a real capsule's brightness (median L 95-140)
+    assert 80 < np.median(lum[seen]) < 160
+    assert (rgb[..., 0] >= rgb[..., 1])[seen].mean() > 0.95  # reddish tissue
+    assert lum.max() > 200 and lum.max() > 1.9 * np.median(lum[seen])  # specular highlights
 
 
 def _ray_triangle_depth(origin, direction, tris):
@@ -111,6 +114,13 @@ def test_depth_matches_ray_cast_through_the_camera_model(which, request):
     assert np.median(rel) < 0.005 and (rel < 0.02).mean() >= 0.9, rel
 
 
+def _brightness_aligned(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """(K, 3) pixels `src` mapped per channel by a src + c to the mean and std of `dst`."""
+    src, dst = src.astype(np.float64), dst.astype(np.float64)
+    a = dst.std(axis=0) / np.maximum(src.std(axis=0), 1e-9)
+    return a * src + (dst.mean(axis=0) - a * src.mean(axis=0))
+
+
 @pytest.mark.parametrize("which", SEQUENCES)
 def test_ground_truth_warp_is_consistent(which, request):
     """Frame i's depth moved into frame i+1 matches frame i+1's depth; warping frame i+1's
@@ -142,8 +152,10 @@ def test_ground_truth_warp_is_consistent(which, request):
                            for c in range(3)], axis=-1)
         target = rgb0.reshape(-1, 3)[inside][covis][agree]
         unwarped = rgb1.reshape(-1, 3)[inside][covis][agree]
-        err_warp = np.abs(warped - target).mean()
-        err_none = np.abs(unwarped - target).mean()
+        # The light control changes the LED drive between frames: compare after the per-channel
+        # affine brightness alignment Endo-SfMLearner uses (a = std_t / std_s, c = mean_t - a mean_s).
+        err_warp = np.abs(_brightness_aligned(warped, target) - target).mean()
+        err_none = np.abs(_brightness_aligned(unwarped, target) - target).mean()
         # What the geometry cannot explain remains: view-dependent specular, and the LED falloff
         # that moves with the capsule. In the stomach the capsule moves ~2 mm per frame at 4-8 cm
         # from the wall, so the unwarped frames are already close and the lighting change weighs more.
@@ -252,12 +264,13 @@ class _SlowRenderer:
     def __init__(self, inner, delay_s: float) -> None:
         self.inner, self.delay_s, self.frames = inner, delay_s, 0
 
-    def render(self, pose_c2w):
+    def render(self, pose_c2w, light_gain=1.0, probe=False):
         import time
 
-        time.sleep(self.delay_s)
-        self.frames += 1
-        return self.inner.render(pose_c2w)
+        if not probe:  # the light control's coarse probe pass runs at full speed
+            time.sleep(self.delay_s)
+            self.frames += 1
+        return self.inner.render(pose_c2w, light_gain, probe)
 
     def close(self) -> None:
         self.inner.close()
@@ -277,7 +290,7 @@ def test_parent_and_spawned_worker_frames_are_byte_identical(small_sequence, tmp
     scene = build_scene(cfg)
     layout = SequenceLayout(tmp_path / small_sequence.name, cfg.organ)
     layout.root.mkdir()
-    renderer = _SlowRenderer(make_renderer(scene), delay_s=1.0)
+    renderer = _SlowRenderer(make_renderer(scene, probe=True), delay_s=1.0)
     try:
         _write_stream(cfg, scene, layout, {}, 2, False, StageTimer(), renderer)
     finally:

@@ -174,3 +174,34 @@ def unused_rectangles(used: np.ndarray, band_rows: int = 16) -> list[tuple[int, 
         if cols[-1] + 1 < w:
             rects.append((int(cols[-1]) + 1, top, w - int(cols[-1]) - 1, rows))
     return rects
+
+
+def coarse_plan(plan: RenderPlan, scale: int) -> RenderPlan:
+    """The plan rendered at 1/`scale` of its size and sampled at every `scale`-th output pixel
+    (rows and columns scale // 2, scale // 2 + scale, ...): a cheap preview of the same frame,
+    e.g. for the light control's brightness estimate. Each view keeps its rotation; its focal
+    length and principal point scale with the pixel grid (pixel centres at integers:
+    c' = (c + 0.5) / scale - 0.5)."""
+    if scale < 1:
+        raise ValueError(f"scale must be a positive integer, got {scale}")
+    views, offsets, offset = [], [], 0
+    for v in plan.views:
+        p = v.pinhole
+        pin = PinholeRender(int(math.ceil(p.width / scale)), int(math.ceil(p.height / scale)), p.f / scale,
+                            (p.cx + 0.5) / scale - 0.5, (p.cy + 0.5) / scale - 0.5)
+        views.append(PinholeView(v.name, v.rotation, pin, offset))
+        offsets.append((v.row_offset, v.row_offset + p.height, offset))
+        offset += pin.height
+    m = plan.maps
+    rows = slice(scale // 2, None, scale)
+    x = m.map_x[rows, rows].astype(np.float64)
+    y = m.map_y[rows, rows].astype(np.float64)
+    valid = m.valid[rows, rows].copy()
+    new_x = np.where(valid, (x + 0.5) / scale - 0.5, -1.0)
+    new_y = np.full_like(y, -1.0)
+    for start, stop, new_start in offsets:
+        sel = valid & (y >= start - 0.5) & (y < stop - 0.5)
+        new_y[sel] = (y[sel] - start + 0.5) / scale - 0.5 + new_start
+    depth_scale = None if m.depth_scale is None else m.depth_scale[rows, rows].copy()
+    maps = DistortionMaps(new_x.astype(np.float32), new_y.astype(np.float32), valid, depth_scale)
+    return RenderPlan(tuple(views), maps)

@@ -61,10 +61,12 @@ def led_positions(n_leds: int, ring_radius_m: float) -> np.ndarray:
 class Renderer(Protocol):
     """Renders undistorted pinhole frames of a fixed scene from camera poses."""
 
-    def render(self, pose_c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(4, 4) OpenCV camera-to-world pose -> the atlas of the plan's views: RGB (H, W, 3)
+    def render(self, pose_c2w: np.ndarray, light_gain: float = 1.0, probe: bool = False
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(4, 4) OpenCV camera-to-world pose -> the atlas of the plan's views (with
+        probe=True: of the probe views, a coarse copy for brightness estimates): RGB (H, W, 3)
         uint8, each view's z-depth (H, W) float32 metres (0 where no surface), surface labels
-        (H, W) uint8 (0 wall, 1 polyp)."""
+        (H, W) uint8 (0 wall, 1 polyp). light_gain scales the LED drive (light control)."""
 
     def close(self) -> None:
         """Release the GL context; calling it twice is harmless."""
@@ -286,6 +288,20 @@ def _lobe_expression(exponent: float) -> str:
     return exact.get(float(exponent), f"pow(c, {float(exponent)!r})")
 
 
+BACKDROP_TILE_M = 0.05  # backdrop surfaces are frustum-culled in square tiles of this size
+
+
+def tile_faces(vertices: np.ndarray, faces: np.ndarray, tile_m: float) -> list[np.ndarray]:
+    """Split `faces` (F, 3) into square tiles of `tile_m` metres in x and y (by each face's
+    first vertex), for frustum culling; returns the non-empty tiles' face arrays."""
+    xy = vertices[faces[:, 0], :2].astype(np.float64)
+    cell = np.floor((xy - xy.min(axis=0)) / tile_m).astype(np.int64)
+    key = cell[:, 0] * (int(cell[:, 1].max()) + 1) + cell[:, 1]
+    order = np.argsort(key, kind="stable")
+    _, starts = np.unique(key[order], return_index=True)
+    return [faces[idx] for idx in np.split(order, starts[1:])]
+
+
 def chunk_faces(mesh: OrganMesh, chunk_length_m: float) -> list[np.ndarray]:
     """Split the faces of a tube mesh into chunks of about `chunk_length_m` along the
     centerline (by the ring of each face's first vertex); returns face-index arrays."""
@@ -328,14 +344,18 @@ class PyrenderEndoscopeRenderer:
         extra_tint: tuple[float, float, float] = (1.0, 1.0, 1.0),
         used_pixels: Sequence[np.ndarray] | None = None,
         occlusion_culling: bool = True,
+        probe_views: Sequence[PinholeView] = (),
+        backdrops: Sequence[tuple[SurfaceMesh, MucosaTexture]] = (),
     ) -> None:
         self.views = tuple(views)
+        self.probe_views = tuple(probe_views)
         if used_pixels is not None and [u.shape for u in used_pixels] != [(v.pinhole.height, v.pinhole.width)
                                                                            for v in self.views]:
             raise ValueError("used_pixels must hold one (height, width) mask per view")
         self.timer = timer if timer is not None else StageTimer()
-        max_w = max(v.pinhole.width for v in self.views)
-        max_h = max(v.pinhole.height for v in self.views)
+        all_views = self.views + self.probe_views
+        max_w = max(v.pinhole.width for v in all_views)
+        max_h = max(v.pinhole.height for v in all_views)
         self._offscreen = open_context(platform, lambda: _offscreen_renderer(max_w, max_h, n_leds))
         import pyrender
 
@@ -361,6 +381,16 @@ class PyrenderEndoscopeRenderer:
                 baseColorFactor=[*extra_tint, 1.0], emissiveFactor=[1.0, 0.0, 0.0], doubleSided=True,
             )
             parts += [(s.vertices, s.normals, s.uv, s.faces, label_material) for s in extra_surfaces]
+        for surface, tex in backdrops:  # e.g. the ex-vivo foam scaffold: own texture, label 0
+            # the shader scales every relief by the organ texture's height scale
+            relief = np.clip(tex.height.astype(np.float64) * (tex.height_scale_m / texture.height_scale_m), 0, 255)
+            rgba = np.concatenate([tex.albedo, relief.round().astype(np.uint8)[..., None]], axis=-1)
+            mat = pyrender.MetallicRoughnessMaterial(
+                baseColorTexture=pyrender.Texture(source=rgba, source_channels="RGBA", sampler=sampler),
+                metallicFactor=0.0, roughnessFactor=tex.roughness, baseColorFactor=[1.0, 1.0, 1.0, 1.0],
+                doubleSided=True)
+            parts += [(surface.vertices, surface.normals, surface.uv, f, mat)
+                      for f in tile_faces(surface.vertices, surface.faces, BACKDROP_TILE_M)]
         self._chunks, centres, radii = [], [], []
         for k, (verts, norms, uvs, faces, mat) in enumerate(parts):
             used, local_faces = np.unique(faces, return_inverse=True)
@@ -377,7 +407,7 @@ class PyrenderEndoscopeRenderer:
         self._chunk_centres, self._chunk_radii = np.array(centres), np.array(radii)
         self._znear, self._zfar = znear, zfar
         self._planes, self._camera_nodes = [], []
-        for view in self.views:
+        for view in all_views:
             pin = view.pinhole
             self._planes.append(frustum_planes(pin.width, pin.height, pin.f, pin.cx, pin.cy))
             # pyrender's pixel grid has pixel centres at +0.5; ours (OpenCV) at integers.
@@ -389,9 +419,10 @@ class PyrenderEndoscopeRenderer:
         outer = math.radians(light_cfg.cone_half_angle_deg)
         inner = max(outer - math.radians(light_cfg.cone_softness_deg), 0.0)
         led_nodes = []
+        self._led_intensity = light_cfg.intensity / n_leds
         for pos_cv in led_positions(n_leds, light_cfg.ring_radius_m):
             led = pyrender.SpotLight(
-                color=list(light_cfg.color), intensity=light_cfg.intensity / n_leds,
+                color=list(light_cfg.color), intensity=self._led_intensity,
                 innerConeAngle=inner, outerConeAngle=outer,
             )
             local = np.eye(4)
@@ -417,6 +448,8 @@ class PyrenderEndoscopeRenderer:
             [(x, v.pinhole.height - y - h, w, h) for x, y, w, h in unused_rectangles(u)]
             for v, u in zip(self.views, used_pixels, strict=True)
         ]
+        self._mask_rects += [[] for _ in self.probe_views]
+        self._led_nodes = led_nodes
         self.chunk_stats = {"views": 0, "in_frustum": 0, "queried": 0, "culled": 0}
         self._n_organ_chunks = n_organ_chunks
         if occlusion_culling and n_organ_chunks > 3:
@@ -431,12 +464,14 @@ class PyrenderEndoscopeRenderer:
                                     for p in node.mesh.primitives}
 
     def visible_chunks(self, pose_c2w: np.ndarray, view: int = 0) -> np.ndarray:
-        """Mask of the chunks that may be visible in view `view` from `pose_c2w`."""
-        return spheres_in_frustum(self._chunk_centres, self._chunk_radii, self.views[view].pose(pose_c2w),
+        """Mask of the chunks that may be visible in view `view` (an index into views +
+        probe_views) from `pose_c2w`."""
+        return spheres_in_frustum(self._chunk_centres, self._chunk_radii,
+                                  (self.views + self.probe_views)[view].pose(pose_c2w),
                                   self._planes[view], self._znear, self._zfar)
 
     def _render_view(self, pose_c2w: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        view = self.views[k]
+        view = (self.views + self.probe_views)[k]
         with self.timer("scene_update"):
             self.scene.main_camera_node = self._camera_nodes[k]
             self.scene.set_pose(self._camera_nodes[k], cv_pose_to_gl(view.pose(pose_c2w)))
@@ -469,18 +504,28 @@ class PyrenderEndoscopeRenderer:
             stats["culled"] += len(gl_renderer.occlusion.issued) - len(gl_renderer._passed or ())
         return out
 
-    def render(self, pose_c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def render(self, pose_c2w: np.ndarray, light_gain: float = 1.0, probe: bool = False
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The atlas of `views` (or of `probe_views` with probe=True) from `pose_c2w`, with
+        the LED drive `light_gain` times the configured intensity (light control)."""
+        intensity = self._led_intensity * float(light_gain)
+        for node in self._led_nodes:
+            node.light.intensity = intensity
         self.scene.set_pose(self._capsule_node, cv_pose_to_gl(pose_c2w))
         self._offscreen._renderer.frame_id += 1  # lights are re-bound once per frame
-        if len(self.views) == 1:
-            return self._render_view(pose_c2w, 0)
-        width = max(v.pinhole.width for v in self.views)
-        height = sum(v.pinhole.height for v in self.views)
+        first = len(self.views) if probe else 0
+        views = self.probe_views if probe else self.views
+        if not views:
+            raise ValueError("this renderer has no probe views")
+        if len(views) == 1:
+            return self._render_view(pose_c2w, first)
+        width = max(v.pinhole.width for v in views)
+        height = sum(v.pinhole.height for v in views)
         color = np.zeros((height, width, 3), np.uint8)
         depth = np.zeros((height, width), np.float32)
         labels = np.zeros((height, width), np.uint8)
-        for k, view in enumerate(self.views):
-            c, d, lab = self._render_view(pose_c2w, k)
+        for k, view in enumerate(views):
+            c, d, lab = self._render_view(pose_c2w, first + k)
             rows = slice(view.row_offset, view.row_offset + view.pinhole.height)
             cols = slice(0, view.pinhole.width)
             color[rows, cols], depth[rows, cols], labels[rows, cols] = c, d, lab
