@@ -112,6 +112,7 @@ polyps:
   tint: [1.0, 0.82, 0.8]
 randomize:
   enabled: false
+  domains: []  # e.g. [in-vivo, ex-vivo]: each sequence's domain drawn from its seed
   texture_families: []
   color_jitter: 0.08
   vessel_density_scale: [0.5, 1.6]

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 
 from synth.config import DOMAINS, ORGANS, ConfigError, load_config, parse_assignment
@@ -92,9 +91,10 @@ def _render(args: argparse.Namespace) -> list:
         raise ConfigError(f"--sequences must be a positive integer, got {args.sequences}")
     if args.sequences > 1 and args.export_mesh:
         raise ConfigError("--export-mesh writes one mesh; use it with --sequences 1")
-    cfgs = [dataclasses.replace(cfg, seed=cfg.seed + k,
-                                name=f"{cfg.name}_{k:03d}" if cfg.name and args.sequences > 1 else cfg.name)
-            for k in range(args.sequences)]
+    # each sequence's config is resolved with its own seed (a randomized domain is drawn from it)
+    cfgs = [cfg] if args.sequences == 1 else [
+        load_config(args.config, [*overrides, {"seed": cfg.seed + k, "name": f"{cfg.name}_{k:03d}" if cfg.name
+                                                else None}]) for k in range(args.sequences)]
     for c in cfgs:  # every target checked before anything is written
         prepare_sequence_dir(c, args.overwrite, args.resume)
     roots = [render_sequence(c, overwrite=args.overwrite, resume=args.resume,

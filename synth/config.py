@@ -24,7 +24,7 @@ from synth.organs.scaffold import SHAPES as SCAFFOLD_SHAPES
 from synth.organs.scaffold import ScaffoldParams
 from synth.organs.small_intestine import SmallIntestineParams
 from synth.organs.stomach import StomachParams
-from synth.randomize import RandomizeParams
+from synth.randomize import RandomizeParams, sample_domain
 from synth.render.gl_platform import PLATFORMS
 from synth.render.renderer import LightingParams
 from synth.resources import camera_names, camera_render_defaults, default_scenes_path
@@ -240,7 +240,15 @@ def load_config(path: str | Path | None = None, overrides: list[dict] | None = N
         raise ConfigError(f"config file not found: {path}") from exc
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: invalid YAML ({str(exc).splitlines()[0]})") from exc
-    return _build(RenderConfig, resolve_organ_defaults(data, overrides or []), "")
+    overrides = list(overrides or [])
+    cfg = _build(RenderConfig, resolve_organ_defaults(data, overrides), "")
+    domains = cfg.randomize.domains if cfg.randomize.enabled else ()
+    if bad := [d for d in domains if d not in DOMAINS]:
+        raise ConfigError(f"unknown randomize.domains {bad[0]!r}; allowed: {', '.join(DOMAINS)}")
+    if domains and (drawn := sample_domain(domains, cfg.seed)) != cfg.domain:
+        # the drawn domain's defaults (domain_defaults) apply as if it had been chosen
+        cfg = _build(RenderConfig, resolve_organ_defaults(data, [*overrides, {"domain": drawn}]), "")
+    return cfg
 
 
 def resolve_organ_defaults(data: dict, overrides: list[dict]) -> dict:

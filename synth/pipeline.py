@@ -198,29 +198,47 @@ def make_renderer(scene: Scene, timer: StageTimer | None = None, probe: bool = F
     )
 
 
-def with_light_control(scene: Scene, renderer: Renderer, layout: SequenceLayout) -> Scene:
-    """`scene` with every frame's light-control gain (synth.light_control): read from the
-    sequence's frames.csv when the folder has a complete one (a resumed sequence: the exact
-    values its frames were rendered with), else estimated from a coarse render of every frame at unit gain
-    (`renderer` must hold the probe views) and the controller run over the sequence."""
+def stored_light_control(scene: Scene, layout: SequenceLayout) -> Scene | None:
+    """`scene` with the gains of the sequence's frames.csv (a resumed sequence: the exact
+    values its frames were rendered with), or None when the folder has no complete one."""
+    try:
+        table = read_frame_table(layout.frames_csv)
+    except (OSError, ValueError):
+        return None
+    if len(table["light_gain"]) != len(scene.trajectory.poses):
+        return None
+    return dataclasses.replace(scene, light_gains=table["light_gain"], light_luminance=table["luminance"])
+
+
+def probe_frame(scene: Scene, renderer: Renderer, coarse: RenderPlan, i: int) -> np.ndarray:
+    """The light control's view of frame i: the coarse render at unit gain, (K, 3) uint8, the
+    valid pixels of the coarse plan (`renderer` must hold its probe views)."""
+    atlas, _, _ = renderer.render(scene.trajectory.poses[i], 1.0, probe=True)
+    return distort_rgb(atlas, coarse.maps)[coarse.maps.valid]
+
+
+def controlled_scene(scene: Scene, probes: list[np.ndarray] | None) -> Scene:
+    """`scene` with the gains the controller sets from every frame's probe (`probe_frame`,
+    in frame order); light control off (probes None): every frame at gain 1."""
     n = len(scene.trajectory.poses)
-    if layout.frames_csv.is_file():
-        try:
-            table = read_frame_table(layout.frames_csv)
-        except ValueError:
-            table = None
-        if table is not None and len(table["light_gain"]) == n:
-            return dataclasses.replace(scene, light_gains=table["light_gain"], light_luminance=table["luminance"])
-    coarse = probe_plan(scene)
-    black = scene.lighting.black_level
-    if coarse is None:
+    if probes is None:
         return dataclasses.replace(scene, light_gains=np.ones(n), light_luminance=np.full(n, np.nan))
-    samples = []
-    for pose in scene.trajectory.poses:
-        atlas, _, _ = renderer.render(pose, 1.0, probe=True)
-        samples.append(exposure_samples(distort_rgb(atlas, coarse.maps)[coarse.maps.valid], black))
-    gains, luminance = control_gains(samples, black, scene.config.light_control)
+    black = scene.lighting.black_level
+    gains, luminance = control_gains([exposure_samples(p, black) for p in probes], black, scene.config.light_control)
     return dataclasses.replace(scene, light_gains=gains, light_luminance=luminance)
+
+
+def with_light_control(scene: Scene, renderer: Renderer, layout: SequenceLayout) -> Scene:
+    """`scene` with every frame's light-control gain (synth.light_control): stored
+    (`stored_light_control`), else estimated in this process from a coarse render of every
+    frame at unit gain and the controller run over the sequence."""
+    stored = stored_light_control(scene, layout)
+    if stored is not None:
+        return stored
+    coarse = probe_plan(scene)
+    probes = None if coarse is None else [probe_frame(scene, renderer, coarse, i)
+                                          for i in range(len(scene.trajectory.poses))]
+    return controlled_scene(scene, probes)
 
 
 def check_output_dir(out: Path) -> None:
@@ -252,7 +270,7 @@ def _gl_info() -> dict[str, str]:
     return {k: (glGetString(e) or b"").decode() for k, e in (("renderer", GL_RENDERER), ("version", GL_VERSION))}
 
 
-def build_meta(scene: Scene, layout: SequenceLayout, status: str, gl: dict[str, str]) -> dict:
+def build_meta(scene: Scene, layout: SequenceLayout, status: str, gl: dict[str, str], min_wall_m: float) -> dict:
     cfg, cam, traj = scene.config, scene.camera, scene.trajectory
     pos = traj.poses[:, :3, 3]
     fine = _trajectory_at_rate(scene, 20.0)
@@ -314,7 +332,7 @@ def build_meta(scene: Scene, layout: SequenceLayout, status: str, gl: dict[str, 
             "at_frame_rate": motion_statistics(traj.times, pos),
             "at_20hz": motion_statistics(fine.times, fine.poses[:, :3, 3]) if fine else {},
         },
-        "min_wall_distance_m": float(min_wall_distance(scene.surface_vertices, pos).min()),
+        "min_wall_distance_m": min_wall_m,
         "rig": None if scene.rig is None else {
             "stream": "front" if scene.back is not None else "back",
             "cameras": {"front": cfg.camera, "back": scene.rig.back_camera},
@@ -539,40 +557,63 @@ def _claimed_frames(todo: list[int], next_chunk, chunk: int) -> Iterator[int]:
 WORKER_POLL_S = 1.0  # how often the waiting parent checks whether a worker has died
 
 
-def _worker(scenes, root: str, todo: list[int], next_chunk, chunk: int, workers: int, queue) -> None:
+def _worker(scenes, root: str, todo: list[int], next_chunk, chunk: int, workers: int, queue, next_probe) -> None:
     """Worker process: the parent's scene (pickled, from the queue `scenes`), its own GL
-    context; renders the chunks of `todo` it claims and reports frames and its stage timer."""
+    context. If the scene has no light-control gains yet, it first probes the chunks of
+    frames it claims from `next_probe` and reports them, then takes the gains from `scenes`;
+    then it renders the chunks of `todo` it claims and reports frames and its stage timer."""
     try:
         scene = scenes.get()
         timer = StageTimer()
         layout = SequenceLayout(Path(root), scene.config.organ)
-        with _llvmpipe_threads(workers):  # render_frames opens the GL context
+        with _llvmpipe_threads(workers):
+            renderer = make_renderer(scene, timer, probe=scene.light_gains is None)
+        try:
+            if scene.light_gains is None:
+                coarse = probe_plan(scene)
+                n = len(scene.trajectory.poses)
+                for i in _claimed_frames(list(range(n)), next_probe, frame_chunk(n, workers)):
+                    queue.put(("probe", (i, probe_frame(scene, renderer, coarse, i))))
+                gains, luminance = scenes.get()
+                scene = dataclasses.replace(scene, light_gains=gains, light_luminance=luminance)
             render_frames(scene, layout, _claimed_frames(todo, next_chunk, chunk), timer,
-                          lambda i: queue.put(("frame", i)))
+                          lambda i: queue.put(("frame", i)), renderer)
+        finally:
+            renderer.close()
         queue.put(("done", dict(timer.seconds)))
     except BaseException as exc:  # noqa: BLE001 - reported to the parent, which raises
         queue.put(("error", f"{type(exc).__name__}: {exc}"))
 
 
 def _render_parallel(scene: Scene, layout: SequenceLayout, todo: list[int], workers: int,
-                     bar: tqdm, timer: StageTimer, renderer: Renderer) -> None:
+                     bar: tqdm, timer: StageTimer, renderer: Renderer,
+                     on_gains: Callable[[Scene], None] = lambda scene: None) -> None:
     """Render `todo` with `workers` processes: the parent (with its open `renderer`, so it
-    starts at once) and workers - 1 spawned workers, all claiming chunks of frames."""
+    starts at once) and workers - 1 spawned workers, all claiming chunks of frames.
+
+    A scene without light-control gains is first probed by all of them (every frame's coarse
+    render, chunks claimed the same way); the parent runs the controller over the probes in
+    frame order, calls `on_gains` with the scene that has them (it writes frames.csv and
+    meta.json before any frame), and hands the gains to the workers."""
     ctx = mp.get_context("spawn")  # fresh interpreters: GL contexts are not fork-safe
     queue, scenes = ctx.Queue(), ctx.Queue()
     next_chunk, chunk = ctx.Value("q", 0), frame_chunk(len(todo), workers)
-    procs = [ctx.Process(target=_worker, args=(scenes, str(layout.root), todo, next_chunk, chunk, workers, queue),
-                         daemon=True) for _ in range(workers - 1)]
+    next_probe = ctx.Value("q", 0)
+    procs = [ctx.Process(target=_worker, args=(scenes, str(layout.root), todo, next_chunk, chunk, workers, queue,
+                                               next_probe), daemon=True) for _ in range(workers - 1)]
     for p in procs:
         p.start()
         # Through a queue, whose feeder thread writes the ~20 MB while this process renders
         # (as a Process argument it would block start() until the child has imported synth).
         scenes.put(scene)
     remaining = len(procs)
+    n = len(scene.trajectory.poses)
+    probes: list[np.ndarray | None] = [None] * n
+    missing = n if scene.light_gains is None else 0
 
-    def handle(block: bool) -> None:
-        nonlocal remaining
-        while remaining:
+    def handle(block: bool, until=lambda: not remaining) -> None:
+        nonlocal remaining, missing
+        while not until():
             try:
                 kind, payload = queue.get(timeout=WORKER_POLL_S) if block else queue.get(block=False)
             except Empty:
@@ -586,6 +627,9 @@ def _render_parallel(scene: Scene, layout: SequenceLayout, todo: list[int], work
                 return
             if kind == "frame":
                 bar.update(1)
+            elif kind == "probe":
+                probes[payload[0]] = payload[1]
+                missing -= 1
             elif kind == "done":
                 remaining -= 1
                 for stage, sec in payload.items():
@@ -598,6 +642,18 @@ def _render_parallel(scene: Scene, layout: SequenceLayout, todo: list[int], work
         handle(block=False)
 
     try:
+        if missing:
+            with timer("light_control"):
+                coarse = probe_plan(scene)
+                for i in _claimed_frames(list(range(n)), next_probe, frame_chunk(n, workers)):
+                    probes[i] = probe_frame(scene, renderer, coarse, i)
+                    missing -= 1
+                    handle(block=False, until=lambda: False)
+                handle(block=True, until=lambda: not missing)
+                scene = controlled_scene(scene, probes)
+            on_gains(scene)
+            for _ in procs:
+                scenes.put((scene.light_gains, scene.light_luminance))
         render_frames(scene, layout, _claimed_frames(todo, next_chunk, chunk), timer, on_frame, renderer)
         handle(block=True)
     finally:
@@ -673,29 +729,40 @@ def _write_sequence(cfg: RenderConfig, scene: Scene, layout: SequenceLayout, ove
 def _write_stream(cfg: RenderConfig, scene: Scene, layout: SequenceLayout, gl: dict, workers: int,
                   progress: bool, timer: StageTimer, renderer: Renderer) -> None:
     out = cfg.output
+    wall = float(min_wall_distance(scene.surface_vertices, scene.trajectory.poses[:, :3, 3]).min())
+    if wall < 0.5 * cfg.trajectory.clearance_m:
+        raise RuntimeError(f"trajectory comes {wall:.4f} m from the wall")
+    todo = [i for i in range(cfg.frames) if not all(p.is_file() for p in _expected_files(scene, layout, i))]
+    parallel = workers > 1 and len(todo) >= 2
+    scene = stored_light_control(scene, layout) or scene
+    if scene.light_gains is None and (probe_plan(scene) is None or not parallel):
+        with timer("light_control"):
+            scene = with_light_control(scene, renderer, layout)
     extra = [d for d, on in ((layout.masks_dir, bool(scene.polyps)), (layout.normals_dir, out.write_normals),
                              (layout.flow_dir, out.write_flow)) if on]
-    with timer("light_control"):
-        scene = with_light_control(scene, renderer, layout)
     for d in (layout.frames_dir, layout.depth_dir, layout.poses_dir, *extra):
         d.mkdir(parents=True, exist_ok=True)
     write_cam_txt(layout.cam_txt, scene.camera.K)
-    write_frame_table(layout.frames_csv, scene.trajectory.times, scene.light_gains, scene.light_luminance)
     write_vrcaps_csv(layout.poses_csv, scene.trajectory.times, scene.trajectory.poses)
     write_tum(layout.tum, scene.trajectory.times, scene.trajectory.poses)
-    meta = build_meta(scene, layout, "rendering", gl)
-    if meta["min_wall_distance_m"] < 0.5 * cfg.trajectory.clearance_m:
-        raise RuntimeError(f"trajectory comes {meta['min_wall_distance_m']:.4f} m from the wall")
-    write_meta_json(layout.meta, meta)
-    todo = [i for i in range(cfg.frames) if not all(p.is_file() for p in _expected_files(scene, layout, i))]
+    meta: dict = {}
+
+    def on_gains(lit: Scene) -> None:
+        """frames.csv and meta.json, before any frame is rendered with these gains."""
+        write_frame_table(layout.frames_csv, lit.trajectory.times, lit.light_gains, lit.light_luminance)
+        meta.update(build_meta(lit, layout, "rendering", gl, wall))
+        write_meta_json(layout.meta, meta)
+
+    if scene.light_gains is not None:
+        on_gains(scene)
     desc = cfg.sequence_name + ("/" + BACK_STREAM_DIR if scene.back is None and scene.rig else "")
     bar = tqdm(total=cfg.frames, initial=cfg.frames - len(todo), unit="frame",
                desc=desc, disable=not progress, dynamic_ncols=True)
     with bar:
-        if workers == 1 or len(todo) < 2:
+        if not parallel:
             render_frames(scene, layout, todo, timer, lambda i: bar.update(1), renderer)
         else:
-            _render_parallel(scene, layout, todo, min(workers, len(todo)), bar, timer, renderer)
+            _render_parallel(scene, layout, todo, min(workers, len(todo)), bar, timer, renderer, on_gains)
     meta["status"] = "complete"
     write_meta_json(layout.meta, meta)
 

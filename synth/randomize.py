@@ -20,6 +20,9 @@ COLOR_KEYS = ("base_color", "dark_color", "pale_color", "vessel_color", "deep_ve
 class RandomizeParams:
     """Ranges of the randomized quantities ([lo, hi] uniform unless stated).
 
+    domains: scene domains (in-vivo, ex-vivo) to draw each sequence's domain from, uniformly
+    with its own stream of the seed (empty: keep the configured domain); the drawn domain's
+    defaults apply as if it had been chosen.
     texture_families: families to draw the organ's texture family from (empty: keep the
     organ's own). color_jitter: std of a per-channel multiplicative factor (log-normal) on
     every texture colour, shared hue shift across colours plus per-colour noise.
@@ -30,6 +33,7 @@ class RandomizeParams:
     """
 
     enabled: bool = False
+    domains: tuple[str, ...] = ()
     texture_families: tuple[str, ...] = ()
     color_jitter: float = 0.08
     vessel_density_scale: tuple[float, float] = (0.5, 1.6)
@@ -41,6 +45,15 @@ class RandomizeParams:
     intrinsics_jitter: float = 0.02
     principal_point_jitter_px: float = 3.0
     effect_strength: tuple[float, float] = (0.5, 1.5)
+
+
+DOMAIN_STREAM = 7_000_001  # np.random.default_rng([seed, DOMAIN_STREAM]) draws the domain
+
+
+def sample_domain(domains: tuple[str, ...], seed: int) -> str:
+    """The domain of sequence `seed`, drawn uniformly from `domains` (its own random stream,
+    so adding it changes none of the other draws)."""
+    return str(domains[int(np.random.default_rng([int(seed), DOMAIN_STREAM]).integers(len(domains)))])
 
 
 def sample_randomization(params: RandomizeParams, rng: np.random.Generator) -> dict[str, Any]:

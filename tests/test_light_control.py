@@ -127,11 +127,12 @@ def test_coarse_plan_samples_the_same_rays(camera, scale):
         assert small.pinhole.width * scale >= full.pinhole.width
 
 
-def test_rendered_step_from_a_near_wall_to_the_open_lumen():
+def test_rendered_step_from_a_near_wall_to_the_open_lumen(tmp_path):
     """A real render: the camera looks at the wall from 5 mm, then down the lumen. The gains
     written for the sequence follow the controller: settled on the wall, one under-exposed
     frame after the step, then the drive rises until the open lumen reaches the target."""
     from synth.pipeline import build_scene, make_renderer, with_light_control
+    from synth.sequence import SequenceLayout
     from synth.trajectory import Trajectory
 
     cfg = load_config(None, [parse_assignment(a) for a in (
@@ -151,7 +152,7 @@ def test_rendered_step_from_a_near_wall_to_the_open_lumen():
     scene = dataclasses.replace(scene, trajectory=Trajectory(np.arange(len(poses)) / 3.0, poses))
     renderer = make_renderer(scene, probe=True)
     try:
-        lit = with_light_control(scene, renderer, _NoTable())
+        lit = with_light_control(scene, renderer, SequenceLayout(tmp_path / "none", "colon"))
         target = cfg.light_control.target
         assert lit.light_luminance[4] == pytest.approx(target, rel=0.02)
         assert lit.light_luminance[5] < 0.6 * target  # the lag: the wall's gain on the dark lumen
@@ -163,14 +164,3 @@ def test_rendered_step_from_a_near_wall_to_the_open_lumen():
         assert bright.mean() > 1.3 * dark.mean()
     finally:
         renderer.close()
-
-
-class _NoTable:
-    """A layout without a frames.csv (nothing to resume from)."""
-
-    class _Missing:
-        @staticmethod
-        def is_file() -> bool:
-            return False
-
-    frames_csv = _Missing()

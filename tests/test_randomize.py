@@ -69,3 +69,20 @@ def test_sequences_checks_every_target_before_writing(tmp_path, capsys):
     assert render_small(tmp_path, frames=2, extra=["--sequences", "2"]) == 2
     assert "not empty" in capsys.readouterr().err
     assert not (tmp_path / "colon_mirocam_seed0003").exists()
+
+
+def test_randomized_domain_is_drawn_per_seed_with_its_defaults():
+    from synth.config import ConfigError, load_config, parse_assignment
+
+    sets = [parse_assignment("randomize.enabled=true"), parse_assignment("randomize.domains=[in-vivo, ex-vivo]")]
+    cfgs = [load_config(None, [*sets, {"seed": s}]) for s in range(12)]
+    assert {c.domain for c in cfgs} == {"in-vivo", "ex-vivo"}
+    again = [load_config(None, [*sets, {"seed": s}]).domain for s in range(12)]
+    assert again == [c.domain for c in cfgs]  # a function of the seed
+    for c in cfgs:  # the drawn domain's defaults apply (scenes.yaml domain_defaults)
+        assert c.trajectory.clearance_m == (0.002 if c.domain == "ex-vivo" else 0.004)
+        assert c.sequence_name.startswith("colon-ex-vivo_" if c.domain == "ex-vivo" else "colon_")
+    # randomization off: the configured domain
+    assert load_config(None, [sets[1], {"seed": 2}]).domain == "in-vivo"
+    with pytest.raises(ConfigError, match="randomize.domains"):
+        load_config(None, [sets[0], parse_assignment("randomize.domains=[mars]")])

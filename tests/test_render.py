@@ -261,13 +261,17 @@ def test_claimed_frames_hand_out_every_frame_once():
 class _SlowRenderer:
     """The parent's renderer, slowed down so that the spawned worker claims frames too."""
 
-    def __init__(self, inner, delay_s: float) -> None:
-        self.inner, self.delay_s, self.frames = inner, delay_s, 0
+    def __init__(self, inner, delay_s: float, probe_delay_s: float = 0.0) -> None:
+        self.inner, self.delay_s, self.probe_delay_s = inner, delay_s, probe_delay_s
+        self.frames = self.probes = 0
 
     def render(self, pose_c2w, light_gain=1.0, probe=False):
         import time
 
-        if not probe:  # the light control's coarse probe pass runs at full speed
+        if probe:  # the light control's coarse probe pass
+            time.sleep(self.probe_delay_s)
+            self.probes += 1
+        else:
             time.sleep(self.delay_s)
             self.frames += 1
         return self.inner.render(pose_c2w, light_gain, probe)
@@ -277,8 +281,9 @@ class _SlowRenderer:
 
 
 def test_parent_and_spawned_worker_frames_are_byte_identical(small_sequence, tmp_path):
-    """Frames rendered by the spawned worker equal the single-process ones (the 4-frame fixture
-    is too short for its worker to get a frame: the parent renders slowly here)."""
+    """Frames rendered and light-control probes taken by the spawned worker equal the
+    single-process ones (the 4-frame fixture is too short for its worker to get a frame or a
+    probe: the parent renders and probes slowly here)."""
     import dataclasses
 
     from synth.pipeline import _write_stream, make_renderer
@@ -290,12 +295,13 @@ def test_parent_and_spawned_worker_frames_are_byte_identical(small_sequence, tmp
     scene = build_scene(cfg)
     layout = SequenceLayout(tmp_path / small_sequence.name, cfg.organ)
     layout.root.mkdir()
-    renderer = _SlowRenderer(make_renderer(scene, probe=True), delay_s=1.0)
+    renderer = _SlowRenderer(make_renderer(scene, probe=True), delay_s=1.0, probe_delay_s=2.0)
     try:
         _write_stream(cfg, scene, layout, {}, 2, False, StageTimer(), renderer)
     finally:
         renderer.close()
     assert 1 <= renderer.frames < cfg.frames, "the spawned worker rendered no frame"
+    assert 1 <= renderer.probes < cfg.frames, "the spawned worker took no light-control probe"
     ref = sorted(p.relative_to(small_sequence) for p in small_sequence.rglob("*") if p.is_file()
                  and p.name != "meta.json")
     assert ref and all(filecmp.cmp(layout.root / rel, small_sequence / rel, shallow=False) for rel in ref)
@@ -339,7 +345,7 @@ def test_a_failing_render_worker_stops_the_parent_with_its_error(small_sequence,
         d.mkdir(parents=True)
     bombed = dataclasses.replace(scene)
     object.__setattr__(bombed, "_test_bomb", _WorkerBomb(how))  # pickled with the scene for the worker
-    renderer = _SlowRenderer(make_renderer(scene), delay_s=0.5)
+    renderer = _SlowRenderer(make_renderer(scene, probe=True), delay_s=0.5)
     try:
         with pytest.raises(RuntimeError, match=message), tqdm(disable=True) as bar:
             _render_parallel(bombed, layout, list(range(cfg.frames)), 2, bar, StageTimer(), renderer)
