@@ -47,6 +47,7 @@ texture:
   texel_size_m: 0.00016
   roughness: 0.15
   specular: 0.5
+  translucency: 0.3  # wrap-lighting share of the diffuse term (soft shading of translucent mucosa)
 lighting:
   ring_radius_m: 0.0045
   intensity: 2.5
@@ -67,7 +68,7 @@ light_control:
   loop_gain: 0.8
   lag_frames: 1
   min_gain: 0.05
-  max_gain: 16.0
+  max_gain: 64.0
   probe_scale: 8
 trajectory:
   speed_median_mm_s: 12.0
@@ -125,14 +126,17 @@ randomize:
   principal_point_jitter_px: 3.0
   effect_strength: [0.5, 1.5]
 # Lens and sensor effects on RGB only (depth, masks, normals, flow stay exact), applied in this
-# order: vignetting, defocus, motion blur, chromatic aberration, noise, exposure (auto-exposure +
-# LED flicker), specular saturation, compression. All off by default; `synth render --effects
-# realistic` switches on the preset in synth/effects/params.py (REALISTIC).
+# order: vignetting, defocus, motion blur, chromatic aberration, sensor blur, noise, exposure
+# (auto-exposure + LED flicker), specular saturation, colour response, compression. All off
+# here; the capsule presets switch on their calibrated response (assets/cameras/*.yaml,
+# render_defaults; docs/calibration.md); `--effects realistic` switches on the preset in
+# synth/effects/params.py (REALISTIC), `--effects none` switches every effect off.
 effects:
-  vignetting: {enabled: false, corner_factor: 0.6}
+  vignetting: {enabled: false, corner_factor: 0.6, profile: [], radius_px: 0.0}
   defocus: {enabled: false, coc_at_limits_px: 2.0, max_sigma_px: 5.0, layers: 6}
   motion_blur: {enabled: false, exposure_fraction: 0.1, samples: 9, max_length_px: 40.0}
   chromatic_aberration: {enabled: false, k: 0.004}
+  sensor_blur: {enabled: false, sigma_px: 0.8}
   noise: {enabled: false, gain: 0.0003, read_std: 0.004}
   exposure:
     enabled: false
@@ -144,6 +148,8 @@ effects:
     flicker_frequencies_hz: [0.23, 0.71, 1.9]
     flicker_jitter: 0.02
   specular: {enabled: false, threshold: 0.9, softness: 0.1, halo_sigma_px: 2.0, halo_strength: 0.3}
+  color_response: {enabled: false, white_balance: [1.0, 1.0, 1.0], saturation: 1.0, gamma: [2.2, 2.2, 2.2],
+    black_point: 0.0, white_clip: 0.0}
   compression: {enabled: false, quality: 85}
 # Shape of the other organs (used with --organ small-intestine / stomach).
 small_intestine:
@@ -244,8 +250,11 @@ domain_defaults:
       color_variation: 0.7
       vessel_density: 0.25
       vessel_opacity: 0.12
-      roughness: 0.1
-      specular: 0.8
+      # smoother and more translucent than the in-vivo default, glossier (benchmarks/realism.py)
+      bump_height_m: 2.0e-05
+      roughness: 0.2
+      specular: 2.0
+      translucency: 0.5
     # a robot arm: slower, steadier motion and little roll; the channel is open above, so the
     # camera may come closer to the tissue (the small intestine's channel is 12-20 mm wide)
     trajectory: {speed_median_mm_s: 8.0, roll_std_deg: 10.0, jitter_mm: 0.2, clearance_m: 0.002,

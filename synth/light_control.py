@@ -14,6 +14,9 @@ that has settled before the sequence starts). The lag makes a step from a near, 
 to an open, dark lumen under-expose for a few frames (and the reverse over-expose, up to
 saturation) before the loop settles again, as on real capsule video.
 
+m_i is measured on the image the device delivers: the renderer's output through the
+device's vignetting and colour response (`device_response`), before noise and JPEG.
+
 Frames are rendered in any order by several processes, while g_i depends on the frames
 before it: so the brightness is first estimated for every frame from a cheap, low-resolution
 render at unit gain (`exposure_samples`: the renderer's 8-bit output inverted through its
@@ -25,11 +28,13 @@ with its own gain. The gains are ground truth: they are written per frame.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from synth.effects.color import LUMA
+from synth.effects.params import EffectsParams
 from synth.errors import ConfigError
 
 KINDS = ("alc", "auto-exposure")
@@ -53,7 +58,7 @@ class LightControlParams:
     loop_gain: float = 0.8
     lag_frames: int = 1
     min_gain: float = 0.05
-    max_gain: float = 16.0
+    max_gain: float = 64.0
     probe_scale: int = 8
 
     def __post_init__(self) -> None:
@@ -89,50 +94,90 @@ def exposure_samples(rgb: np.ndarray, black_level: float) -> np.ndarray:
     return np.where(y > 0.0, x * (1.0 - black_level) + black_level, 0.0)
 
 
-def sensor_luminance(samples: np.ndarray, gain: float, black_level: float) -> float:
-    """Mean linear luminance of the tone-mapped frame when its LED drive is `gain` times
-    the unit drive; samples (K, 3) from `exposure_samples` (0 for no samples)."""
+Response = Callable[[np.ndarray], np.ndarray]
+
+
+def sensor_luminance(samples: np.ndarray, gain: float, black_level: float, response: Response | None = None
+                     ) -> float:
+    """Mean linear luminance of the frame when its LED drive is `gain` times the unit drive;
+    samples (K, 3) from `exposure_samples` (0 for no samples). `response` maps the renderer's
+    (K, 3) linear output to the device's (its vignetting and colour response, see
+    `device_response`), so that the loop measures the image the device delivers."""
     if len(samples) == 0:
         return 0.0
     x = np.maximum(gain * samples - black_level, 0.0) / (1.0 - black_level)
     y = -np.expm1(-x)
+    if response is not None:
+        y = response(y)
     return float(np.mean(y @ LUMA.astype(np.float64)))
 
 
-def control_gains(samples: list[np.ndarray], black_level: float, p: LightControlParams
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def device_response(effects: EffectsParams, camera, valid: np.ndarray, scale: int) -> Response | None:
+    """The part of the lens and sensor effects that changes a frame's mean brightness (the
+    vignetting and the colour response, in their chain order), as a function of the (K, 3)
+    linear samples of a `probe_scale` probe: `valid` (H, W) is the full frame's content mask
+    and the samples are its pixels [scale // 2 :: scale] in both axes inside it. None when
+    neither effect is on."""
+    from synth.effects.color_response import apply_color_response
+    from synth.effects.context import EffectContext
+    from synth.effects.vignetting import apply_vignetting
+
+    vig, col = effects.vignetting, effects.color_response
+    if not (vig.enabled or col.enabled):
+        return None
+    ctx = EffectContext(camera=camera, mask=valid)
+    rows = slice(scale // 2, None, scale)
+    weight = None
+    if vig.enabled:
+        ones = np.ones((*valid.shape, 3), np.float32)
+        weight = apply_vignetting(ones, ctx, vig)[..., 0][rows, rows][valid[rows, rows]].astype(np.float64)
+
+    def response(y: np.ndarray) -> np.ndarray:
+        if weight is not None:
+            y = y * weight[:, None]
+        if col.enabled:
+            y = apply_color_response(y.astype(np.float32)[:, None, :], ctx, col)[:, 0, :].astype(np.float64)
+        return y
+
+    return response
+
+
+def control_gains(samples: list[np.ndarray], black_level: float, p: LightControlParams,
+                  response: Response | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The controller (module docstring) over a whole sequence: per frame, the gain g_i and
     the luminance m_i the sensor records at that gain. samples: one (K_i, 3) array per frame
-    (`exposure_samples`). Returns (gains (N,), luminance (N,)), float64."""
+    (`exposure_samples`); response: see `sensor_luminance`. Returns (gains (N,), luminance
+    (N,)), float64."""
     n = len(samples)
     gains, lum = np.ones(n), np.zeros(n)
     if n == 0:
         return gains, lum
     if not p.enabled:
-        lum[:] = [sensor_luminance(s, 1.0, black_level) for s in samples]
+        lum[:] = [sensor_luminance(s, 1.0, black_level, response) for s in samples]
         return gains, lum
-    g = _settled_gain(samples[0], black_level, p)
+    g = _settled_gain(samples[0], black_level, p, response)
     log_t = math.log(p.target)
     for i in range(n):
         if i >= p.lag_frames:
             m = max(lum[i - p.lag_frames], 1e-6)
             g = float(np.clip(g * math.exp(p.loop_gain * (log_t - math.log(m))), p.min_gain, p.max_gain))
         gains[i] = g
-        lum[i] = sensor_luminance(samples[i], g, black_level)
+        lum[i] = sensor_luminance(samples[i], g, black_level, response)
     return gains, lum
 
 
-def _settled_gain(samples: np.ndarray, black_level: float, p: LightControlParams) -> float:
+def _settled_gain(samples: np.ndarray, black_level: float, p: LightControlParams, response: Response | None
+                  ) -> float:
     """The gain in [min_gain, max_gain] that brings these samples to the target (bisection in
     log gain; the luminance grows monotonically with the gain)."""
     lo, hi = math.log(p.min_gain), math.log(p.max_gain)
-    if sensor_luminance(samples, p.max_gain, black_level) <= p.target:
+    if sensor_luminance(samples, p.max_gain, black_level, response) <= p.target:
         return p.max_gain
-    if sensor_luminance(samples, p.min_gain, black_level) >= p.target:
+    if sensor_luminance(samples, p.min_gain, black_level, response) >= p.target:
         return p.min_gain
     for _ in range(40):
         mid = 0.5 * (lo + hi)
-        if sensor_luminance(samples, math.exp(mid), black_level) < p.target:
+        if sensor_luminance(samples, math.exp(mid), black_level, response) < p.target:
             lo = mid
         else:
             hi = mid

@@ -28,7 +28,7 @@ from synth.io.frame_table import FRAME_TABLE_COLUMNS, read_frame_table, write_fr
 from synth.io.gt_files import FLOW_PNG_ENCODING, NORMALS_PNG_ENCODING, encode_flow_png, encode_normals_png
 from synth.io.images import encode_depth_exr, encode_depth_png16, encode_mask_png, encode_rgb_png
 from synth.io.poses import write_tum, write_vrcaps_csv
-from synth.light_control import control_gains, exposure_samples
+from synth.light_control import control_gains, device_response, exposure_samples
 from synth.organs.colon import Colon, build_colon
 from synth.organs.polyps import Polyp, SurfaceMesh, clear_radius_with_polyps, merge_surfaces, sample_polyps
 from synth.organs.scaffold import build_scaffold
@@ -224,7 +224,9 @@ def controlled_scene(scene: Scene, probes: list[np.ndarray] | None) -> Scene:
     if probes is None:
         return dataclasses.replace(scene, light_gains=np.ones(n), light_luminance=np.full(n, np.nan))
     black = scene.lighting.black_level
-    gains, luminance = control_gains([exposure_samples(p, black) for p in probes], black, scene.config.light_control)
+    lc = scene.config.light_control
+    response = device_response(scene.effects, scene.camera, scene.plan.maps.valid, lc.probe_scale)
+    gains, luminance = control_gains([exposure_samples(p, black) for p in probes], black, lc, response)
     return dataclasses.replace(scene, light_gains=gains, light_luminance=luminance)
 
 

@@ -60,7 +60,7 @@ HIGHLIGHT_L = 250
 MAX_SAMPLES = 200_000
 
 # std of each channel over the pooled pillcam + highcam + lowcam reference frames, as
-# reference_scale computes it from /work/shared/reference_frames (L, a, b in 8-bit Lab
+# reference_scale computes it from ../shared/reference_frames (L, a, b in 8-bit Lab
 # levels, log_grad in log10 units).
 DEFAULT_SCALE: dict[str, float] = {"L": 62.44, "a": 5.419, "b": 11.59, "log_grad": 0.4088}
 

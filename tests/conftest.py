@@ -8,11 +8,13 @@ import pytest
 
 from synth.cli import main as synth_main
 
-# Small but real: default colon and camera, reduced texture and frame count.
+# Small but real: default colon and camera, reduced texture and frame count, clean frames (no
+# device response: the geometry tests compare pixels; tests/test_light_control.py renders the
+# default response and checks it stays deterministic).
 SMALL = [
     "--set", "texture.height_px=256", "--set", "texture.width_px=512",
     "--set", "texture.texel_size_m=0.00064",
-    "--no-progress",
+    "--effects", "none", "--no-progress",
 ]
 
 

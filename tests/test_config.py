@@ -4,7 +4,7 @@ import pytest
 import yaml
 
 from synth.cli import main
-from synth.config import DOMAINS, ORGANS, RenderConfig, load_config, parse_assignment
+from synth.config import DOMAINS, ORGANS, ConfigError, RenderConfig, load_config, parse_assignment
 from synth.resources import default_scenes_path
 
 
@@ -102,3 +102,9 @@ def test_bad_mesh_suffix(tmp_path, capsys):
     code = main(["render", "--out", str(tmp_path / "o"), "--export-mesh", str(tmp_path / "m.stl")])
     assert code == 2 and ".ply" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_translucency_must_be_below_one():
+    assert load_config().texture.translucency == 0.3
+    with pytest.raises(ConfigError, match="texture.translucency"):
+        load_config(None, [parse_assignment("texture.translucency=1.0")])

@@ -9,9 +9,11 @@ import pytest
 
 from synth.config import ConfigError
 from synth.effects import (
+    EFFECT_IDS,
     EFFECT_ORDER,
     REALISTIC,
     ChromaticAberrationParams,
+    ColorResponseParams,
     CompressionParams,
     DefocusParams,
     EffectContext,
@@ -19,6 +21,7 @@ from synth.effects import (
     ExposureParams,
     MotionBlurParams,
     NoiseParams,
+    SensorBlurParams,
     SpecularParams,
     VignettingParams,
     apply_effects,
@@ -26,10 +29,14 @@ from synth.effects import (
     defocus_sigma,
     effects_params_from_dict,
     flicker_gain,
+    frame_rng,
     image_motion,
     noise_std,
+    profile_gain,
     realistic_params,
+    response_curve,
     vignetting_gain,
+    vignetting_profile_gain,
 )
 from synth.effects.apply import LINEAR_EFFECTS
 from synth.effects.color import to_linear, to_uint8
@@ -62,8 +69,8 @@ def lin(img: np.ndarray) -> np.ndarray:
 
 
 def test_order_constant_and_defaults():
-    assert EFFECT_ORDER == ("vignetting", "defocus", "motion_blur", "chromatic_aberration", "noise", "exposure",
-                            "specular", "compression")
+    assert EFFECT_ORDER == ("vignetting", "defocus", "motion_blur", "chromatic_aberration", "sensor_blur", "noise",
+                            "exposure", "specular", "color_response", "compression")
     assert tuple(f.name for f in dataclasses.fields(EffectsParams)) == EFFECT_ORDER
     assert tuple(LINEAR_EFFECTS) == EFFECT_ORDER[:-1]
     assert EffectsParams().enabled == ()
@@ -312,3 +319,195 @@ def test_effect_order_is_the_params_field_order_and_the_apply_order():
 
     assert tuple(f.name for f in dataclasses.fields(EffectsParams)) == EFFECT_ORDER
     assert tuple(LINEAR_EFFECTS) + ("compression",) == EFFECT_ORDER
+
+
+# --- sensor blur, colour response, polynomial vignetting -----------------------------------------
+
+
+def test_random_stream_ids_are_stable():
+    # the ids of the original effects never move when effects are added (same draws as before)
+    assert EFFECT_IDS == {"vignetting": 1, "defocus": 2, "motion_blur": 3, "chromatic_aberration": 4, "noise": 5,
+                          "exposure": 6, "specular": 7, "compression": 8, "sensor_blur": 9, "color_response": 10}
+    a = frame_rng(3, 4, "noise").standard_normal(5)
+    assert np.array_equal(a, np.random.default_rng([3, 4, 5]).standard_normal(5))
+
+
+def test_new_effects_disabled_or_neutral_keep_frames_unchanged():
+    rng = np.random.default_rng(4)
+    rgb = rng.integers(0, 256, (56, 56, 3), dtype=np.uint8)
+    ctx = EffectContext(1, 0.5, 2)
+    neutral = only(sensor_blur={"sigma_px": 0.0}, color_response={}, vignetting={"profile": (), "corner_factor": 1.0})
+    assert np.array_equal(apply_effects(rgb, ctx, neutral), rgb)
+    assert EffectsParams().sensor_blur.enabled is False and EffectsParams().color_response.enabled is False
+    # REALISTIC has the new effects on but neutral: the same frame as without them
+    base = dataclasses.replace(realistic_params(), sensor_blur=SensorBlurParams(),
+                               color_response=ColorResponseParams())
+    depth = np.full((56, 56), 0.012, np.float32)
+    full = EffectContext(3, 1.0, 7, depth=depth, camera=pinhole(56), depth_of_field_m=DOF,
+                         T_prev_from_cur=make_pose(np.eye(3), [0.001, 0, 0]))
+    assert np.array_equal(apply_effects(rgb, full, realistic_params()), apply_effects(rgb, full, base))
+
+
+def test_sensor_blur_keeps_flat_and_mean_and_widens_edges():
+    p = only(sensor_blur={"sigma_px": 1.5})
+    flat_img = flat(137, 48, 48)
+    out = apply_effects(flat_img, EffectContext(), p)
+    assert out.dtype == np.uint8 and out.shape == flat_img.shape
+    assert np.array_equal(out, flat_img)  # a flat frame stays flat
+    rng = np.random.default_rng(0)
+    img = rng.integers(0, 256, (64, 64, 3), dtype=np.uint8)
+    blurred = apply_effects(img, EffectContext(), p)
+    assert lin(blurred).mean() == pytest.approx(lin(img).mean(), rel=0.01)  # the PSF keeps the mean
+    assert lin(blurred).std() < 0.5 * lin(img).std()
+    assert np.array_equal(blurred, apply_effects(img, EffectContext(), p))  # deterministic
+    edge = flat(30)
+    edge[:, 32:] = 220
+    widths = []
+    for sigma in (0.8, 2.0):
+        row = lin(apply_effects(edge, EffectContext(), only(sensor_blur={"sigma_px": sigma})))[32, :, 1]
+        lo, hi = row.min(), row.max()
+        widths.append(((row > lo + 0.1 * (hi - lo)) & (row < hi - 0.1 * (hi - lo))).sum())
+    assert widths[0] < widths[1]
+    # equals a Gaussian of that sigma: the 10-90 % width of an erf edge is 2.56 sigma
+    row = lin(apply_effects(edge, EffectContext(), only(sensor_blur={"sigma_px": 3.0})))[32, :, 1]
+    t = (row - row.min()) / (row.max() - row.min())
+    x = np.arange(64)
+    width = np.interp(0.9, t, x) - np.interp(0.1, t, x)
+    assert width == pytest.approx(2.563 * 3.0, rel=0.05)
+
+
+def test_sensor_blur_respects_the_mask():
+    mask = np.zeros((48, 48), bool)
+    mask[8:40, 8:40] = True
+    out = apply_effects(flat(180, 48, 48), EffectContext(mask=mask), only(sensor_blur={"sigma_px": 2.0}))
+    assert not out[~mask].any()
+    assert np.all(out[mask] == 180)  # the black outside does not darken the rim
+
+
+def test_color_response_white_patch_gets_the_white_balance_gains():
+    gains = (0.6, 1.0, 1.25)
+    img = flat(150, 16, 16)
+    x = float(lin(img)[0, 0, 0])
+    out = apply_effects(img, EffectContext(), only(color_response={"white_balance": gains}))
+    expected = to_uint8(np.array([[[x * g for g in gains]]], np.float32))[0, 0]
+    assert np.array_equal(out[0, 0], expected) and np.all(out == out[0, 0])
+    assert lin(out)[0, 0, 0] / lin(out)[0, 0, 1] == pytest.approx(0.6, rel=0.02)
+    assert lin(out)[0, 0, 2] / lin(out)[0, 0, 1] == pytest.approx(1.25, rel=0.02)
+
+
+def test_color_response_white_clip_renders_saturated_pixels_white():
+    params = {"white_balance": (0.6, 1.0, 1.1), "gamma": (1.7, 1.1, 1.3), "white_clip": 0.9}
+    out = apply_effects(flat(255, 8, 8), EffectContext(), only(color_response=params))
+    assert np.all(out == 255)  # a saturated sensor pixel has lost its colour: white
+    dim = flat(150, 8, 8)  # far below the clip: exactly as without it
+    no_clip = apply_effects(dim, EffectContext(), only(color_response={**params, "white_clip": 0.0}))
+    assert np.array_equal(apply_effects(dim, EffectContext(), only(color_response=params)), no_clip)
+    with pytest.raises(ConfigError, match="white_clip"):
+        only(color_response={"white_clip": 1.0})
+
+
+def test_color_response_curve_gamma_and_black_point():
+    x = np.linspace(0.0, 1.0, 11, dtype=np.float32)
+    assert np.allclose(response_curve(x, 2.2), x, atol=1e-6)  # 2.2: the chain's own encoding
+    # gamma 1: the 8-bit value becomes linear in light
+    enc = to_uint8(np.repeat(response_curve(x, 1.0)[:, None, None], 3, 2))[:, 0, 0]
+    assert np.abs(enc.astype(int) - 255 * x).max() <= 0.5 + 1e-3
+    # black point: encoded levels <= b map to 0, 1 stays 1, in between linear in the encoded value
+    b = 0.1
+    e = np.array([0.05, 0.1, 0.55, 1.0], np.float32)
+    got = response_curve(e**2.2, 2.2, b) ** (1 / 2.2)
+    np.testing.assert_allclose(got, [0.0, 0.0, 0.5, 1.0], atol=1e-5)
+    # per-channel gamma through the chain: a grey becomes 255 * x^(1 / gamma_c)
+    p = only(color_response={"gamma": (1.5, 2.2, 3.0)})
+    out = apply_effects(flat(100, 8, 8), EffectContext(), p)[0, 0].astype(int)
+    xg = (100 / 255) ** 2.2
+    assert np.abs(out - 255 * xg ** (1 / np.array([1.5, 2.2, 3.0]))).max() <= 1
+
+
+def test_color_response_saturation():
+    img = flat(90, 8, 8)
+    img[..., 0] = 200
+    grey = apply_effects(img, EffectContext(), only(color_response={"saturation": 0.0}))
+    assert np.abs(grey[..., 0].astype(int) - grey[..., 1]).max() <= 1  # saturation 0: grey
+    y = float(lin(img)[0, 0] @ np.array([0.2126, 0.7152, 0.0722]))
+    assert lin(grey)[0, 0, 0] == pytest.approx(y, rel=0.02)  # at the luminance
+    vivid = lin(apply_effects(img, EffectContext(), only(color_response={"saturation": 1.5})))
+    assert vivid[0, 0, 0] - vivid[0, 0, 1] > lin(img)[0, 0, 0] - lin(img)[0, 0, 1]
+    neutral_grey = flat(120, 8, 8)
+    assert np.array_equal(apply_effects(neutral_grey, EffectContext(), only(color_response={"saturation": 2.0})),
+                          neutral_grey)  # grey stays grey
+
+
+def test_vignetting_polynomial_profile():
+    coeffs = (-0.9, 2.2, -1.8)
+    rho = np.array([0.0, 0.3, 0.6, 0.9, 1.2])
+    expected = np.maximum(1 + coeffs[0] * rho**2 + coeffs[1] * rho**4 + coeffs[2] * rho**6, 0)
+    np.testing.assert_allclose(profile_gain(rho, coeffs), expected, atol=1e-6)
+    g = vignetting_profile_gain((81, 81), (40.0, 40.0), coeffs, radius_px=40.0)
+    assert g[40, 40] == 1.0
+    assert g[40, 76] == pytest.approx(float(profile_gain(np.array([0.9]), coeffs)[0]), abs=1e-5)
+    assert g[0, 0] == 0.0  # rho 1.41: clamped at 0, never negative
+    p = only(vignetting={"profile": coeffs, "radius_px": 40.0})
+    out = lin(apply_effects(flat(200, 81, 81), EffectContext(), p))
+    assert out[40, 76, 0] / out[40, 40, 0] == pytest.approx(float(g[40, 76]), rel=0.02)
+    assert np.array_equal(out[..., 0], out[..., 2])
+    # radius_px 0: rho relative to the farthest content pixel, like the cos^4 profile
+    g0 = vignetting_profile_gain((81, 81), (40.0, 40.0), (-0.5,), radius_px=0.0)
+    assert g0[0, 0] == pytest.approx(0.5, abs=1e-6)
+    # an empty profile is the cos^4 path, whatever radius_px says
+    cos4 = apply_effects(flat(200, 33, 33), EffectContext(), only(vignetting={"corner_factor": 0.5}))
+    same = apply_effects(flat(200, 33, 33), EffectContext(),
+                         only(vignetting={"corner_factor": 0.5, "profile": (), "radius_px": 10.0}))
+    assert np.array_equal(cos4, same)
+
+
+def test_new_params_build_and_validate():
+    p = effects_params_from_dict({
+        "vignetting": {"enabled": True, "profile": [-0.5, 0.1], "radius_px": 178},
+        "sensor_blur": {"enabled": True, "sigma_px": 1},
+        "color_response": {"enabled": True, "white_balance": [0.6, 1, 1.1], "gamma": [1.7, 1.05, 1.3],
+                           "black_point": 0.06},
+    })
+    assert p.vignetting.profile == (-0.5, 0.1) and p.vignetting.radius_px == 178.0
+    assert p.sensor_blur.sigma_px == 1.0 and p.color_response.gamma == (1.7, 1.05, 1.3)
+    assert p.enabled == ("vignetting", "sensor_blur", "color_response")
+    assert effects_params_from_dict(p.to_dict()) == p
+    bad = [
+        {"sensor_blur": {"sigma_px": -0.1}},
+        {"sensor_blur": {"sigma_px": 50.0}},
+        {"color_response": {"white_balance": [1.0, 1.0]}},
+        {"color_response": {"white_balance": [0.0, 1.0, 1.0]}},
+        {"color_response": {"gamma": [2.2, 0.1, 2.2]}},
+        {"color_response": {"saturation": -1.0}},
+        {"color_response": {"black_point": 0.7}},
+        {"color_response": {"tint": 1.0}},
+        {"vignetting": {"profile": [0.1] * 9}},
+        {"vignetting": {"profile": "steep"}},
+        {"vignetting": {"radius_px": -1.0}},
+    ]
+    for data in bad:
+        with pytest.raises(ConfigError) as err:
+            effects_params_from_dict(data)
+        assert "\n" not in str(err.value) and "effects." in str(err.value)
+    with pytest.raises(ConfigError):
+        VignettingParams(profile=(float("nan"),))
+
+
+def test_new_effects_keep_depth_and_mask_and_are_deterministic():
+    rng = np.random.default_rng(7)
+    img = rng.integers(40, 256, (64, 64, 3), dtype=np.uint8)
+    v, u = np.mgrid[0:64, 0:64]
+    mask = np.hypot(u - 31.5, v - 31.5) < 28
+    depth = np.where(mask, 0.01, 0.0).astype(np.float32)
+    depth_before = depth.copy()
+    mask_before = mask.copy()
+    ctx = EffectContext(4, 1.0, 3, depth=depth, camera=pinhole(), mask=mask)
+    p = only(vignetting={"profile": (-0.4,), "radius_px": 30.0}, sensor_blur={"sigma_px": 1.2},
+             noise={"gain": 1e-4, "read_std": 0.01},
+             color_response={"white_balance": (0.63, 1.0, 1.07), "gamma": (1.7, 1.05, 1.3), "black_point": 0.06},
+             compression={"quality": 75})
+    out = apply_effects(img, ctx, p)
+    assert out.dtype == np.uint8 and out.shape == img.shape
+    assert not out[~mask].any() and out[mask].any()
+    assert np.array_equal(out, apply_effects(img, ctx, p))
+    assert np.array_equal(depth, depth_before) and np.array_equal(mask, mask_before)

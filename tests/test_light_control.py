@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from synth.config import ConfigError, load_config, parse_assignment
 from synth.effects.color import LUMA
 from synth.geometry.render_plan import coarse_plan, plan_render
+from synth.io.camera_files import read_meta_json
 from synth.io.frame_table import read_frame_table, write_frame_table
 from synth.light_control import LightControlParams, control_gains, exposure_samples, sensor_luminance
 from synth.resources import load_camera
@@ -156,7 +157,7 @@ def test_rendered_step_from_a_near_wall_to_the_open_lumen(tmp_path):
         target = cfg.light_control.target
         assert lit.light_luminance[4] == pytest.approx(target, rel=0.02)
         assert lit.light_luminance[5] < 0.6 * target  # the lag: the wall's gain on the dark lumen
-        assert np.all(np.diff(lit.light_gains[5:9]) > 0)
+        assert lit.light_gains[6] > 3 * lit.light_gains[5]  # the drive opens up after the step
         assert lit.light_luminance[-1] == pytest.approx(target, rel=0.05)
         # the frames are rendered with those gains: brighter drive, brighter frame
         dark, _, _ = renderer.render(poses[5], float(lit.light_gains[5]))
@@ -164,3 +165,27 @@ def test_rendered_step_from_a_near_wall_to_the_open_lumen(tmp_path):
         assert bright.mean() > 1.3 * dark.mean()
     finally:
         renderer.close()
+
+
+def test_default_device_response_and_light_control_are_deterministic(tmp_path):
+    """The default MiroCam render (light control, calibrated response: noise, blur, JPEG):
+    1 vs 2 workers and an interrupted then resumed run write identical bytes."""
+    import filecmp
+
+    from synth.cli import main as synth_main
+
+    def render(out, *extra):
+        return synth_main(["render", "--frames", "5", "--seed", "5", "--out", str(out), "--no-progress",
+                           "--set", "texture.height_px=256", "--set", "texture.width_px=512", *extra])
+
+    assert render(tmp_path / "one", "--workers", "1") == 0
+    assert render(tmp_path / "two", "--workers", "2") == 0
+    one, two = tmp_path / "one" / "colon_mirocam_seed0005", tmp_path / "two" / "colon_mirocam_seed0005"
+    (two / "Frames" / "image_000003.png").unlink()
+    (two / "frames.csv").unlink()  # the gains are estimated again, identically
+    assert render(tmp_path / "two", "--workers", "2", "--resume") == 0
+    files = sorted(p.relative_to(one) for p in one.rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(two) for p in two.rglob("*") if p.is_file())
+    assert all(filecmp.cmp(one / f, two / f, shallow=False) for f in files)
+    meta = read_meta_json(one / "meta.json")
+    assert meta["light_control"]["file"] == "frames.csv" and meta["config"]["effects"]["compression"]["enabled"]

@@ -57,8 +57,9 @@ def test_frames_look_like_capsule_video(small_sequence):
     lum = rgb.mean(axis=2)
     seen = depth > 0  # inside the image circle
     near, far = seen & (depth < np.percentile(depth[seen], 20)), seen & (depth > np.percentile(depth[seen], 95))
-    assert lum[near].mean() > 3 * lum[far].mean()  # far lumen falls to dark
-    assert lum[far].mean() < 60
+    # far lumen falls to dark (the light control opens up the drive, the tone curve compresses the near wall)
+    assert lum[near].mean() > 2 * lum[far].mean()
+    assert lum[far].mean() < 70
     # the light control brings the frame to a real capsule's brightness (median L 95-140)
     assert 80 < np.median(lum[seen]) < 160
     assert (rgb[..., 0] >= rgb[..., 1])[seen].mean() > 0.95  # reddish tissue
@@ -159,7 +160,9 @@ def test_ground_truth_warp_is_consistent(which, request):
         # What the geometry cannot explain remains: view-dependent specular, and the LED falloff
         # that moves with the capsule. In the stomach the capsule moves ~2 mm per frame at 4-8 cm
         # from the wall, so the unwarped frames are already close and the lighting change weighs more.
-        bound = 0.75 if meta["organ"] == "stomach" else 0.6
+        # (0.85: measured 0.80 once the light control opens the LED drive up to 64x in the stomach's
+        # wide sac, where more of the frame is specular and near saturation)
+        bound = 0.85 if meta["organ"] == "stomach" else 0.6
         assert err_warp < bound * err_none, (i, err_warp, err_none)
 
 

@@ -23,3 +23,30 @@ source: EndoSLAM dataset calibration folder, MATLAB fisheyeIntrinsics, Cam1 (DES
 rig:
   back_camera: pillcam-fisheye-cam2
   baseline_m: 0.026
+
+# Calibrated PillCam COLON2 response (scripts/calibrate_response.py on the camera-1 checkerboard
+# frame; camera 2 has no calibration frame and shares these values). Method, assumptions and
+# what one frame cannot identify: docs/calibration.md. CLI flags / --set override it.
+render_defaults:
+  effects:
+    vignetting:
+      enabled: true
+      profile: [0.0192, -0.2574]  # docs/calibration.md: white squares / LED irradiance vs radius, 1 frame, 22-117 px only (weak)
+      radius_px: 151.0            # docs/calibration.md: rho = r / image-circle radius (151 px)
+    sensor_blur:
+      enabled: true
+      sigma_px: 0.45  # docs/calibration.md: erf fits of 49 checker edges, 0.47 px; pixel aperture taken out
+    noise:
+      enabled: true
+      gain: 0.00044   # docs/calibration.md: 14 flat cells at 165-239 DN through response + JPEG q88 forward model
+      read_std: 0.0   # docs/calibration.md: not identifiable (no dark flat cells); the gain carries the measured noise
+    color_response:
+      enabled: true
+      white_balance: [0.901, 1.0, 1.085]  # docs/calibration.md: white squares' R,B curves vs G, 1 frame
+      saturation: 1.0                     # docs/calibration.md: not identifiable from a grey target (tuned on tissue later)
+      gamma: [2.05, 2.2, 2.0]             # docs/calibration.md: G 2.2 assumed (not identifiable from 1 frame); R, B relative to G from the paper
+      black_point: 0.0                    # docs/calibration.md: not identifiable from 1 frame
+      white_clip: 0.9  # assumed, not measured: sensor-saturated highlights render white (the ISP's clip)
+    compression:
+      enabled: true
+      quality: 88  # docs/calibration.md: PNG with 8x8 block artefacts; IJG quality whose artefacts match (no IJG table dip)

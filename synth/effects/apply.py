@@ -8,6 +8,7 @@ import numpy as np
 
 from synth.effects.chromatic import apply_chromatic_aberration
 from synth.effects.color import to_linear, to_uint8
+from synth.effects.color_response import apply_color_response
 from synth.effects.compression import jpeg_roundtrip
 from synth.effects.context import EffectContext
 from synth.effects.defocus import apply_defocus
@@ -15,6 +16,7 @@ from synth.effects.exposure import apply_exposure
 from synth.effects.motion_blur import apply_motion_blur
 from synth.effects.noise import apply_noise
 from synth.effects.params import EffectsParams
+from synth.effects.sensor_blur import apply_sensor_blur
 from synth.effects.specular import apply_specular
 from synth.effects.vignetting import apply_vignetting
 
@@ -24,9 +26,11 @@ LINEAR_EFFECTS: dict[str, Callable] = {
     "defocus": apply_defocus,
     "motion_blur": apply_motion_blur,
     "chromatic_aberration": apply_chromatic_aberration,
+    "sensor_blur": apply_sensor_blur,
     "noise": apply_noise,
     "exposure": apply_exposure,
     "specular": apply_specular,
+    "color_response": apply_color_response,
 }
 
 
@@ -41,7 +45,7 @@ def _check(rgb: np.ndarray, ctx: EffectContext) -> None:
 
 def apply_effects(rgb: np.ndarray, ctx: EffectContext, params: EffectsParams) -> np.ndarray:
     """(H, W, 3) uint8 RGB -> (H, W, 3) uint8 RGB with the enabled effects applied in
-    EFFECT_ORDER: gamma-2.2 decode to linear light, effects 1-7, re-encode, JPEG (8).
+    EFFECT_ORDER: gamma-2.2 decode to linear light, effects 1-9, re-encode, JPEG (10).
     Pixels outside ctx.mask are 0 after every effect. Depth and masks are never changed.
     With no effect enabled the input is returned unchanged (a copy)."""
     _check(rgb, ctx)

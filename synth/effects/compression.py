@@ -1,4 +1,4 @@
-"""8. JPEG compression artefacts: cv2.imencode at `quality`, decoded back (8-bit, 4:2:0)."""
+"""10. JPEG compression artefacts: cv2.imencode at `quality`, decoded back (8-bit, 4:2:0)."""
 
 from __future__ import annotations
 

@@ -14,17 +14,23 @@ import numpy as np
 
 # The order in which `apply_effects` applies the effects (also the field order of EffectsParams).
 EFFECT_ORDER: tuple[str, ...] = (
-    "vignetting",            # 1. lens: radial cos^4-like falloff
+    "vignetting",            # 1. lens: radial falloff (cos^4-like, or a calibrated polynomial profile)
     "defocus",               # 2. lens: depth-dependent thin-lens blur
     "motion_blur",           # 3. exposure: blur along the image motion of the pose change
     "chromatic_aberration",  # 4. lens: lateral R/B magnification
-    "noise",                 # 5. sensor: shot + read noise
-    "exposure",              # 6. sensor: auto-exposure gain times LED flicker
-    "specular",              # 7. sensor: saturated highlights bloom to white
-    "compression",           # 8. codec: JPEG round trip (on the 8-bit image)
+    "sensor_blur",           # 5. lens + sensor: constant Gaussian PSF (optics, pixel, demosaicing)
+    "noise",                 # 6. sensor: shot + read noise
+    "exposure",              # 7. sensor: auto-exposure gain times LED flicker
+    "specular",              # 8. sensor: saturated highlights bloom to white
+    "color_response",        # 9. ISP: white balance, saturation, per-channel response curve
+    "compression",           # 10. codec: JPEG round trip (on the 8-bit image)
 )
 # Stable ids of the random streams: np.random.default_rng([seed, frame_index, EFFECT_IDS[name]]).
-EFFECT_IDS: dict[str, int] = {name: i + 1 for i, name in enumerate(EFFECT_ORDER)}
+# Fixed numbers, not positions in EFFECT_ORDER: adding an effect never changes the draws of the others.
+EFFECT_IDS: dict[str, int] = {
+    "vignetting": 1, "defocus": 2, "motion_blur": 3, "chromatic_aberration": 4, "noise": 5, "exposure": 6,
+    "specular": 7, "compression": 8, "sensor_blur": 9, "color_response": 10,
+}
 
 
 class CameraLike(Protocol):

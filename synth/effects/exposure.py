@@ -1,4 +1,4 @@
-"""6. Auto-exposure and LED brightness flicker: frame gain = flicker(t) * AE.
+"""7. Auto-exposure and LED brightness flicker: frame gain = flicker(t) * AE.
 
 AE (measured on the current frame, no temporal state, so frames render independently):
     AE = clip((target_mean / mean) ** ae_strength, min_gain, max_gain),

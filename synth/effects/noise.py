@@ -1,4 +1,4 @@
-"""5. Sensor noise in linear units: shot noise (Poisson-like) plus Gaussian read noise.
+"""6. Sensor noise in linear units: shot noise (Poisson-like) plus Gaussian read noise.
 
 Per pixel and channel, x' = x + sqrt(gain * x + read_std^2) * n, n ~ N(0, 1): the Gaussian
 limit of Poisson photon noise with `gain` linear units per photo-electron (variance

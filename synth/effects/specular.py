@@ -1,4 +1,4 @@
-"""7. Specular saturation: highlights clip to white and bloom into a small halo.
+"""8. Specular saturation: highlights clip to white and bloom into a small halo.
 
 With m = max over channels of the linear value, the highlight weight
 w = clip((m - threshold) / softness, 0, 1) mixes the pixel toward white (1, 1, 1) (the sensor

@@ -436,6 +436,7 @@ class PyrenderEndoscopeRenderer:
             "BLACK_LEVEL": repr(float(light_cfg.black_level)),
             "SPECULAR": repr(float(texture.specular)),
             "HEIGHT_SCALE": repr(float(texture.height_scale_m)),
+            **({"WRAP": repr(float(texture.translucency))} if texture.translucency > 0 else {}),
             "F0": "0.02",
         }
         gl_renderer = self._offscreen._renderer

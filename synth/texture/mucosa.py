@@ -34,6 +34,15 @@ class MucosaParams:
     texel_size_m: float = 0.00016
     roughness: float = 0.15
     specular: float = 0.5
+    # wrap-lighting share of the diffuse term, in [0, 1): light reaching a point of the
+    # translucent mucosa from under its surface softens the shading (0: Lambert)
+    translucency: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.translucency < 1.0:
+            from synth.errors import ConfigError
+
+            raise ConfigError(f"'texture.translucency' must be in [0, 1), got {self.translucency!r}")
 
 
 @dataclass(frozen=True)
@@ -46,6 +55,7 @@ class MucosaTexture:
     height_scale_m: float
     roughness: float
     specular: float
+    translucency: float = 0.0
 
     @property
     def rgba(self) -> np.ndarray:
@@ -158,4 +168,5 @@ def make_mucosa(
         height_scale_m=hi - lo,
         roughness=params.roughness,
         specular=params.specular,
+        translucency=params.translucency,
     )

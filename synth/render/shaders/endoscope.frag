@@ -90,7 +90,13 @@ void main()
         float x2 = x * x;
         float F = F0 + (1.0 - F0) * x2 * x2 * x;
         // GGX D = a2 / (pi t^2); Kelemen visibility ~ 1 / (4 (v.h)^2): one division.
+#ifdef WRAP
+        // translucent mucosa: wrapped diffuse (n.l + w) / (1 + w) softens the shading
+        float ndl_wrap = max((dot(n, l) + WRAP) / (1.0 + WRAP), 0.0);
+        diffuse += LED_LOBE(cos_t) * cone * ndl_wrap * (inv_d * inv_d) * (1.0 - F);
+#else
         diffuse += irradiance * (1.0 - F);
+#endif
         float tv = t * vdh;
         specular += irradiance * F / (tv * tv);
     }
