@@ -79,11 +79,27 @@ def vignetting_profile_gain(shape: tuple[int, int], centre: tuple[float, float],
     return profile_gain(np.sqrt(r2 / norm2), profile)
 
 
+# The gain image of the last few (shape, centre, params, mask) seen: it is the same for every
+# frame of a sequence (about 4 ms to recompute at 320 x 320).
+_GAIN_CACHE: dict[tuple, np.ndarray] = {}
+_GAIN_CACHE_SIZE = 4
+
+
+def _gain(shape: tuple[int, int], centre: tuple[float, float], p: VignettingParams, mask: np.ndarray | None
+          ) -> np.ndarray:
+    key = (shape, centre, p, None if mask is None else (mask.shape, hash(np.asarray(mask, bool).tobytes())))
+    gain = _GAIN_CACHE.get(key)
+    if gain is None:
+        if p.profile:
+            gain = vignetting_profile_gain(shape, centre, p.profile, p.radius_px, mask)
+        else:
+            gain = vignetting_gain(shape, centre, p.corner_factor, mask)
+        if len(_GAIN_CACHE) >= _GAIN_CACHE_SIZE:
+            _GAIN_CACHE.pop(next(iter(_GAIN_CACHE)))
+        _GAIN_CACHE[key] = gain
+    return gain
+
+
 def apply_vignetting(lin: np.ndarray, ctx: EffectContext, p: VignettingParams) -> np.ndarray:
     """(H, W, 3) linear -> (H, W, 3) linear with the radial falloff."""
-    centre = principal_point(ctx, lin.shape)
-    if p.profile:
-        gain = vignetting_profile_gain(lin.shape[:2], centre, p.profile, p.radius_px, ctx.mask)
-    else:
-        gain = vignetting_gain(lin.shape[:2], centre, p.corner_factor, ctx.mask)
-    return lin * gain[..., None]
+    return lin * _gain(lin.shape[:2], principal_point(ctx, lin.shape), p, ctx.mask)[..., None]
