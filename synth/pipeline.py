@@ -19,16 +19,16 @@ from tqdm import tqdm
 from synth import __version__
 from synth.config import ORGAN_SECTIONS, ConfigError, RenderConfig, config_from_dict
 from synth.effects import EffectContext, apply_effects
-from synth.geometry.render_plan import RenderPlan, coarse_plan, plan_render, view_sample_masks
+from synth.geometry.render_plan import RenderPlan, plan_render, view_sample_masks
 from synth.geometry.transforms import invert_pose
 from synth.ground_truth import forward_flow, normals_from_depth
 from synth.io.atomic import TMP_PREFIX, atomic_write_bytes
 from synth.io.camera_files import read_meta_json, write_cam_txt, write_meta_json
-from synth.io.frame_table import FRAME_TABLE_COLUMNS, read_frame_table, write_frame_table
+from synth.io.frame_table import FRAME_TABLE_COLUMNS, write_frame_table
 from synth.io.gt_files import FLOW_PNG_ENCODING, NORMALS_PNG_ENCODING, encode_flow_png, encode_normals_png
 from synth.io.images import encode_depth_exr, encode_depth_png16, encode_mask_png, encode_rgb_png
 from synth.io.poses import write_tum, write_vrcaps_csv
-from synth.light_control import control_gains, device_response, exposure_samples
+from synth.light_pass import controlled_scene, probe_frame, probe_plan, stored_light_control, with_light_control
 from synth.organs.colon import Colon, build_colon
 from synth.organs.polyps import Polyp, SurfaceMesh, clear_radius_with_polyps, merge_surfaces, sample_polyps
 from synth.organs.scaffold import build_scaffold
@@ -176,12 +176,6 @@ def _trajectory_at_rate(scene: Scene, rate_hz: float) -> Trajectory | None:
     return Trajectory(capsule.times, capsule.poses @ scene.offset)
 
 
-def probe_plan(scene: Scene) -> RenderPlan | None:
-    """The coarse plan of the light control's brightness estimate (None when it is off)."""
-    lc = scene.config.light_control
-    return coarse_plan(scene.plan, lc.probe_scale) if lc.enabled else None
-
-
 def make_renderer(scene: Scene, timer: StageTimer | None = None, probe: bool = False) -> Renderer:
     """The scene's renderer; with `probe`, it also holds the coarse probe views."""
     cfg = scene.config
@@ -196,51 +190,6 @@ def make_renderer(scene: Scene, timer: StageTimer | None = None, probe: bool = F
         # portal culling needs a closed lumen; the ex-vivo channel is open above
         occlusion_culling=cfg.domain == "in-vivo",
     )
-
-
-def stored_light_control(scene: Scene, layout: SequenceLayout) -> Scene | None:
-    """`scene` with the gains of the sequence's frames.csv (a resumed sequence: the exact
-    values its frames were rendered with), or None when the folder has no complete one."""
-    try:
-        table = read_frame_table(layout.frames_csv)
-    except (OSError, ValueError):
-        return None
-    if len(table["light_gain"]) != len(scene.trajectory.poses):
-        return None
-    return dataclasses.replace(scene, light_gains=table["light_gain"], light_luminance=table["luminance"])
-
-
-def probe_frame(scene: Scene, renderer: Renderer, coarse: RenderPlan, i: int) -> np.ndarray:
-    """The light control's view of frame i: the coarse render at unit gain, (K, 3) uint8, the
-    valid pixels of the coarse plan (`renderer` must hold its probe views)."""
-    atlas, _, _ = renderer.render(scene.trajectory.poses[i], 1.0, probe=True)
-    return distort_rgb(atlas, coarse.maps)[coarse.maps.valid]
-
-
-def controlled_scene(scene: Scene, probes: list[np.ndarray] | None) -> Scene:
-    """`scene` with the gains the controller sets from every frame's probe (`probe_frame`,
-    in frame order); light control off (probes None): every frame at gain 1."""
-    n = len(scene.trajectory.poses)
-    if probes is None:
-        return dataclasses.replace(scene, light_gains=np.ones(n), light_luminance=np.full(n, np.nan))
-    black = scene.lighting.black_level
-    lc = scene.config.light_control
-    response = device_response(scene.effects, scene.camera, scene.plan.maps.valid, lc.probe_scale)
-    gains, luminance = control_gains([exposure_samples(p, black) for p in probes], black, lc, response)
-    return dataclasses.replace(scene, light_gains=gains, light_luminance=luminance)
-
-
-def with_light_control(scene: Scene, renderer: Renderer, layout: SequenceLayout) -> Scene:
-    """`scene` with every frame's light-control gain (synth.light_control): stored
-    (`stored_light_control`), else estimated in this process from a coarse render of every
-    frame at unit gain and the controller run over the sequence."""
-    stored = stored_light_control(scene, layout)
-    if stored is not None:
-        return stored
-    coarse = probe_plan(scene)
-    probes = None if coarse is None else [probe_frame(scene, renderer, coarse, i)
-                                          for i in range(len(scene.trajectory.poses))]
-    return controlled_scene(scene, probes)
 
 
 def check_output_dir(out: Path) -> None:

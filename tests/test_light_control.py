@@ -132,7 +132,8 @@ def test_rendered_step_from_a_near_wall_to_the_open_lumen(tmp_path):
     """A real render: the camera looks at the wall from 5 mm, then down the lumen. The gains
     written for the sequence follow the controller: settled on the wall, one under-exposed
     frame after the step, then the drive rises until the open lumen reaches the target."""
-    from synth.pipeline import build_scene, make_renderer, with_light_control
+    from synth.light_pass import with_light_control
+    from synth.pipeline import build_scene, make_renderer
     from synth.sequence import SequenceLayout
     from synth.trajectory import Trajectory
 
