@@ -298,7 +298,7 @@ def build_meta(scene: Scene, layout: SequenceLayout, status: str, gl: dict[str, 
             "model": "log-domain loop: log g_i = log g_(i-1) + loop_gain * (log target - log m_(i-lag)), clipped to "
                      "[min_gain, max_gain]; frames before the lag use the gain that brings frame 0 to the target; "
                      "m = mean linear luminance inside the image circle of a 1/probe_scale render at the "
-                     "frame's gain (see synth/light_control.py)",
+                     "frame's gain through the device's vignetting and colour response (synth/light_control.py)",
             "applies_to": "LED drive" if cfg.light_control.kind == "alc" else "sensor exposure",
             "file": layout.file_patterns()["frames_csv"],
             "columns": FRAME_TABLE_COLUMNS,
