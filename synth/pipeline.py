@@ -122,7 +122,7 @@ def _build_organ(cfg: RenderConfig, rng: np.random.Generator, backdrop_rng: np.r
         try:
             bench = build_scaffold(cfg.organ, cfg.ex_vivo, rng)
         except ValueError as exc:
-            raise ConfigError(f"ex_vivo: {exc}") from None
+            raise ConfigError(str(exc) if str(exc).startswith("ex_vivo") else f"ex_vivo: {exc}") from None
         return Colon(bench.mesh, bench.radius, bench.clear_radius), ((bench.foam, make_foam_material(backdrop_rng)),)
     return ORGAN_BUILDERS[cfg.organ](getattr(cfg, ORGAN_SECTIONS[cfg.organ]), rng), ()
 
