@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from synth import realism
+from synth.io.images import read_rgb_png
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_REFERENCE_DIR = REPO.parent / "shared" / "reference_frames"
@@ -125,7 +126,7 @@ def main() -> None:
         paths, circle = _frame_paths(folder)
         chosen = _even_subsample(paths, args.max_frames)
         try:
-            frames = [realism.read_rgb(p) for p in chosen]
+            frames = [read_rgb_png(p) for p in chosen]
             masks = None
             if args.meta_circle and circle is not None:
                 c = (circle["cx"], circle["cy"], circle["radius"])

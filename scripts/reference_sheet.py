@@ -20,7 +20,6 @@ import numpy as np
 
 from synth.cli import main as synth_main
 from synth.io.images import read_rgb_png
-from synth.realism import read_rgb
 
 ROWS = {  # camera preset -> its real reference frames
     "pillcam": ("pillcam_colon2_1.png", "pillcam_colon2_2.png"),
@@ -63,7 +62,7 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for camera, files in ROWS.items():
-            tiles = [_tile(read_rgb(ref / f), f"real {camera}") for f in files]
+            tiles = [_tile(read_rgb_png(ref / f), f"real {camera}") for f in files]
             for domain in ("ex-vivo", "in-vivo"):
                 seq = _render(Path(tmp), camera, domain, args.frames, args.seed)
                 for i in (args.frames // 3, args.frames - 1):

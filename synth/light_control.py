@@ -38,6 +38,7 @@ from synth.effects.params import EffectsParams
 from synth.errors import ConfigError
 
 KINDS = ("alc", "auto-exposure")
+_LUMA64 = LUMA.astype(np.float64)
 
 
 @dataclass(frozen=True)
@@ -109,7 +110,7 @@ def sensor_luminance(samples: np.ndarray, gain: float, black_level: float, respo
     y = -np.expm1(-x)
     if response is not None:
         y = response(y)
-    return float(np.mean(y @ LUMA.astype(np.float64)))
+    return float(np.mean(y @ _LUMA64))
 
 
 def device_response(effects: EffectsParams, camera, valid: np.ndarray, scale: int) -> Response | None:

@@ -50,6 +50,8 @@ import cv2
 import numpy as np
 from scipy.stats import wasserstein_distance
 
+from synth.io.images import read_rgb_png
+
 CHANNELS: tuple[str, ...] = ("L", "a", "b", "log_grad")
 CONTENT_THRESHOLD = 10
 CONTENT_OPEN_PX = 5
@@ -76,14 +78,6 @@ EXTRA_REFERENCE_SETS: dict[str, tuple[str, ...]] = {
 }
 
 Stats = dict[str, np.ndarray]
-
-
-def read_rgb(path: str | Path) -> np.ndarray:
-    """8-bit PNG or JPEG -> (H, W, 3) uint8 RGB."""
-    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise OSError(f"cannot read image {path}")
-    return np.ascontiguousarray(bgr[..., ::-1])
 
 
 def _check_rgb(rgb: np.ndarray) -> None:
@@ -240,5 +234,5 @@ def load_reference_sets(directory: str | Path, names: Sequence[str] | None = Non
     for name in names:
         if name not in known:
             raise ValueError(f"unknown reference set {name!r} (known: {', '.join(known)})")
-        out[name] = [read_rgb(directory / f) for f in known[name]]
+        out[name] = [read_rgb_png(directory / f) for f in known[name]]
     return out

@@ -50,7 +50,7 @@ def read_mask_png(path: str | Path) -> np.ndarray:
 
 
 def read_rgb_png(path: str | Path) -> np.ndarray:
-    """8-bit PNG -> (H, W, 3) uint8 RGB."""
+    """8-bit PNG (or JPEG) -> (H, W, 3) uint8 RGB."""
     bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if bgr is None:
         raise OSError(f"cannot read image {path}")
