@@ -27,15 +27,12 @@ from learn.data.sequence import SequenceInfo, find_sequences
 from learn.data.snippets import Undistorter
 from learn.metrics import ate, constant_velocity_baseline, depth_metrics, median_depth_prior, zero_motion_baseline
 from learn.report import markdown_table
+from synth.errors import ExperimentError
 from synth.io.images import read_depth_exr
 from synth.io.poses import read_vrcaps_csv
 
 SPEC_KEYS = {"organ", "domain", "camera", "seed", "frames", "set"}
 TOP_KEYS = {"name", "render", "train", "variants", "variant_train", "max_depth_m", "description"}
-
-
-class ExperimentError(ValueError):
-    """The experiment config is invalid (one-line message)."""
 
 
 def load_experiment(path: str | Path) -> dict:

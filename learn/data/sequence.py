@@ -15,14 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
+from synth.errors import DataError
 from synth.geometry.camera import CameraModel
 from synth.io.camera_files import camera_from_meta
 
 FRAME_RE = re.compile(r"^image_(\d+)\.png$")
-
-
-class DataError(ValueError):
-    """A sequence folder is missing files or is inconsistent; the message names the file."""
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from synth.errors import ConfigError
+
 # The order in which `apply_effects` applies the effects (also the field order of EffectsParams).
 EFFECT_ORDER: tuple[str, ...] = (
     "vignetting",            # 1. lens: radial falloff (cos^4-like, or a calibrated polynomial profile)
@@ -84,7 +86,5 @@ def principal_point(ctx: EffectContext, shape: tuple[int, ...]) -> tuple[float, 
 
 
 def fail(message: str) -> None:
-    """Raise synth.config.ConfigError (imported lazily: synth.config may import this package)."""
-    from synth.config import ConfigError
-
+    """Raise ConfigError with this one-line message."""
     raise ConfigError(message)

@@ -11,13 +11,13 @@ import sys
 from collections.abc import Callable
 from typing import TypeVar
 
+from synth.errors import GLPlatformError
+
+__all__ = ["PLATFORMS", "GLPlatformError", "select_platform"]
+
 T = TypeVar("T")
 
 PLATFORMS = ("egl", "osmesa")
-
-
-class GLPlatformError(RuntimeError):
-    """No OpenGL context could be created with the requested platform."""
 
 
 def select_platform(name: str) -> None:
