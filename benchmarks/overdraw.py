@@ -27,7 +27,8 @@ def main() -> None:
     import numpy as np
 
     from synth.config import load_config
-    from synth.pipeline import build_scene, make_renderer
+    from synth.render.frames import make_renderer
+    from synth.scene import build_scene
 
     scene = build_scene(load_config(None, [{"frames": args.frames}]))
     renderer = make_renderer(scene)
@@ -55,7 +56,7 @@ def main() -> None:
     covered, render_px = [], 0
     start = time.perf_counter()
     for i in range(0, args.frames, args.every):
-        _, depth, _ = renderer.render(scene.trajectory.poses[i])
+        depth = renderer.render(scene.trajectory.poses[i])["depth"]
         covered.append(int((depth > 0).sum()))
         render_px = depth.size
     wall = time.perf_counter() - start

@@ -94,9 +94,9 @@ def _run_baseline(frames: int, sets: list[str], queue) -> None:
     from synth.geometry.transforms import cv_pose_to_gl
     from synth.io.atomic import atomic_write_bytes
     from synth.io.images import encode_depth_exr, encode_depth_png16, encode_rgb_png
-    from synth.pipeline import build_scene
     from synth.render.distortion import distort_depth, distort_rgb
     from synth.render.renderer import led_positions
+    from synth.scene import build_scene
 
     cfg = load_config(None, [*(parse_assignment(a) for a in sets), {"frames": frames}])
     scene = build_scene(cfg)

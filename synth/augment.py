@@ -59,7 +59,7 @@ from synth.io.camera_files import camera_from_meta, read_meta_json, write_cam_tx
 from synth.io.images import encode_depth_exr, encode_rgb_png, read_depth_exr, read_rgb_png
 from synth.io.png import encode_png
 from synth.io.poses import read_tum, read_vrcaps_csv
-from synth.sequence import FORMAT, SequenceLayout
+from synth.sequence import FORMAT, SequenceLayout, StreamOptions
 
 APPLY_ORDER = ("fps", "fisheye", "resize", "vignette", "dof", "blur")
 GEOMETRIC_OPS = ("fisheye", "resize")
@@ -274,7 +274,8 @@ def _load_source(src_dir: str | Path) -> _Source:
         raise ConfigError(f"{str(meta_path)!r} lacks or has a bad camera/frames/depth entry ({exc})") from exc
     has_exr = bool(meta.get("depth_exr"))
     has_masks = frames > 0 and layout.mask(0).is_file()
-    missing = [p for i in range(frames) for p in layout.frame_files(i, has_exr, has_masks) if not p.is_file()]
+    options = StreamOptions(write_exr=has_exr, write_normals=False, write_flow=False, polyps=has_masks)
+    missing = [p for i in range(frames) for p in layout.frame_files(options, i, frames) if not p.is_file()]
     missing += [p for p in (layout.poses_csv, layout.tum, layout.cam_txt) if not p.is_file()]
     if frames < 1 or missing:
         what = f"{len(missing)} files missing, e.g. {str(missing[0])!r}" if missing else "no frames"

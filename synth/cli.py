@@ -6,7 +6,8 @@ import argparse
 import sys
 
 from synth.config import DOMAINS, ORGANS, ConfigError, load_config, parse_assignment
-from synth.render.gl_platform import PLATFORMS, GLPlatformError
+from synth.errors import GLPlatformError, UserError
+from synth.render.gl_platform import PLATFORMS
 from synth.resources import camera_names
 
 
@@ -59,12 +60,12 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         outputs = _render(args) if args.command == "render" else [_run_tool(args)]
-    except ConfigError as exc:
-        print(f"synth: error: {exc}", file=sys.stderr)
-        return 2
     except GLPlatformError as exc:
         print(f"synth: error: {exc}", file=sys.stderr)
         return 3
+    except UserError as exc:
+        print(f"synth: error: {exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("synth: interrupted; rerun with --resume to finish", file=sys.stderr)
         return 130
@@ -85,7 +86,7 @@ def _render(args: argparse.Namespace) -> list:
     if args.effects is not None:
         overrides.append({"effects": _effects_preset(args.effects)})
     cfg = load_config(args.config, overrides)
-    from synth.pipeline import prepare_sequence_dir, render_sequence
+    from synth.pipeline import prepare_render_dir, render_sequence
 
     if args.sequences < 1:
         raise ConfigError(f"--sequences must be a positive integer, got {args.sequences}")
@@ -96,7 +97,7 @@ def _render(args: argparse.Namespace) -> list:
         load_config(args.config, [*overrides, {"seed": cfg.seed + k, "name": f"{cfg.name}_{k:03d}" if cfg.name
                                                 else None}]) for k in range(args.sequences)]
     for c in cfgs:  # every target checked before anything is written
-        prepare_sequence_dir(c, args.overwrite, args.resume)
+        prepare_render_dir(c, args.overwrite, args.resume)
     roots = [render_sequence(c, overwrite=args.overwrite, resume=args.resume,
                              export_mesh=args.export_mesh, progress=not args.no_progress,
                              workers=args.workers) for c in cfgs]

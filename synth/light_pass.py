@@ -1,6 +1,6 @@
 """The light control's pass over a sequence (synth.light_control does the maths): the
 coarse probe plan, every frame's probe render at unit gain, the controller over the probes, and
-the gains a resumed sequence stored in its frames.csv. `scene` is a synth.pipeline.Scene."""
+the gains a resumed sequence stored in its frames.csv. `scene` is a synth.scene.Scene."""
 
 from __future__ import annotations
 
@@ -14,10 +14,10 @@ from synth.io.frame_table import read_frame_table
 from synth.light_control import control_gains, device_response, exposure_samples
 from synth.render.distortion import distort_rgb
 from synth.render.renderer import Renderer
-from synth.sequence import SequenceLayout
+from synth.sequence.layout import SequenceLayout
 
 if TYPE_CHECKING:
-    from synth.pipeline import Scene
+    from synth.scene import Scene
 
 
 def probe_plan(scene: Scene) -> RenderPlan | None:
@@ -41,7 +41,7 @@ def stored_light_control(scene: Scene, layout: SequenceLayout) -> Scene | None:
 def probe_frame(scene: Scene, renderer: Renderer, coarse: RenderPlan, i: int) -> np.ndarray:
     """The light control's view of frame i: the coarse render at unit gain, (K, 3) uint8, the
     valid pixels of the coarse plan (`renderer` must hold its probe views)."""
-    atlas, _, _ = renderer.render(scene.trajectory.poses[i], 1.0, probe=True)
+    atlas = renderer.render(scene.trajectory.poses[i], 1.0, probe=True)["rgb"]
     return distort_rgb(atlas, coarse.maps)[coarse.maps.valid]
 
 

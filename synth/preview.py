@@ -140,7 +140,7 @@ def sequence_camera(meta: dict[str, Any]):
 
 def _organ_mesh(scene: Any):
     """The organ surface of a pipeline Scene (with its polyps) as a trimesh.Trimesh."""
-    from synth.pipeline import organ_trimesh
+    from synth.scene import organ_trimesh
 
     return organ_trimesh(scene)
 
@@ -148,7 +148,7 @@ def _organ_mesh(scene: Any):
 def rebuild_mesh(meta: dict[str, Any]):
     """(trimesh.Trimesh, camera) rebuilt deterministically from meta.json's config."""
     from synth.config import config_from_dict
-    from synth.pipeline import build_scene
+    from synth.scene import build_scene
 
     if "config" not in meta:
         raise ConfigError("meta.json has no 'config' block: cannot rebuild the organ mesh (pass mesh=)")

@@ -7,9 +7,10 @@ import pytest
 
 from synth.config import ORGANS, load_config, parse_assignment
 from synth.geometry.render_plan import plan_render
-from synth.pipeline import build_scene, make_renderer
 from synth.render.distortion import distort_depth, distort_rgb
+from synth.render.frames import make_renderer
 from synth.resources import camera_names, load_camera, load_rig
+from synth.scene import build_scene
 
 SMALL = ["texture.height_px=256", "texture.width_px=512", "texture.texel_size_m=0.00064"]
 
@@ -27,7 +28,7 @@ def test_every_camera_renders_every_organ(organ):
                                     config=dataclasses.replace(cfg, camera=name))
         renderer = make_renderer(scene)
         try:
-            frames = [renderer.render(scene.trajectory.poses[i]) for i in (0, 2)]
+            frames = [tuple(renderer.render(scene.trajectory.poses[i]).values()) for i in (0, 2)]
         finally:
             renderer.close()
         valid = camera.valid_pixels()

@@ -133,7 +133,8 @@ def test_rendered_step_from_a_near_wall_to_the_open_lumen(tmp_path):
     written for the sequence follow the controller: settled on the wall, one under-exposed
     frame after the step, then the drive rises until the open lumen reaches the target."""
     from synth.light_pass import with_light_control
-    from synth.pipeline import build_scene, make_renderer
+    from synth.render.frames import make_renderer
+    from synth.scene import build_scene
     from synth.sequence import SequenceLayout
     from synth.trajectory import Trajectory
 
@@ -161,8 +162,8 @@ def test_rendered_step_from_a_near_wall_to_the_open_lumen(tmp_path):
         assert lit.light_gains[6] > 3 * lit.light_gains[5]  # the drive opens up after the step
         assert lit.light_luminance[-1] == pytest.approx(target, rel=0.05)
         # the frames are rendered with those gains: brighter drive, brighter frame
-        dark, _, _ = renderer.render(poses[5], float(lit.light_gains[5]))
-        bright, _, _ = renderer.render(poses[5], float(lit.light_gains[-1]))
+        dark = renderer.render(poses[5], float(lit.light_gains[5]))["rgb"]
+        bright = renderer.render(poses[5], float(lit.light_gains[-1]))["rgb"]
         assert bright.mean() > 1.3 * dark.mean()
     finally:
         renderer.close()

@@ -352,7 +352,7 @@ def test_every_organ_exports_its_mesh_with_polyps(organ, tmp_path):
     import trimesh
 
     from synth.config import load_config
-    from synth.pipeline import build_scene, export_organ_mesh
+    from synth.scene import build_scene, export_organ_mesh
 
     cfg = load_config(None, [{"organ": organ, "frames": 2, "polyps": {"count": 3},
                               "texture": {"height_px": 64, "width_px": 128}}])

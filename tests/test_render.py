@@ -16,7 +16,7 @@ from synth.geometry.transforms import invert_pose
 from synth.io.camera_files import camera_from_meta, read_cam_txt, read_meta_json
 from synth.io.images import read_depth_exr, read_depth_png16, read_rgb_png
 from synth.io.poses import read_tum, read_vrcaps_csv
-from synth.pipeline import build_scene
+from synth.scene import build_scene
 
 from .conftest import render_small
 
@@ -244,13 +244,13 @@ def test_gl_failure_is_a_clear_error(tmp_path):
 def test_claimed_frames_hand_out_every_frame_once():
     import multiprocessing as mp
 
-    from synth.pipeline import _claimed_frames, frame_chunk
+    from synth.render.parallel import claimed_frames, frame_chunk
 
     todo = [3, 5, 6, 7, 10, 11, 12, 20, 21, 22, 23]
     counter = mp.get_context("spawn").Value("q", 0)
     chunk = frame_chunk(len(todo), 2)
     assert chunk == 2 and frame_chunk(2000, 2) == 8 and frame_chunk(1, 4) == 1
-    a, b = _claimed_frames(todo, counter, chunk), _claimed_frames(todo, counter, chunk)
+    a, b = claimed_frames(todo, counter, chunk), claimed_frames(todo, counter, chunk)
     got = []
     for _ in range(3):  # two consumers taking turns, as the parent and a worker would
         got.append(("a", next(a)))
@@ -289,8 +289,9 @@ def test_parent_and_spawned_worker_frames_are_byte_identical(small_sequence, tmp
     probe: the parent renders and probes slowly here)."""
     import dataclasses
 
-    from synth.pipeline import _write_stream, make_renderer
+    from synth.pipeline import _write_stream
     from synth.profiling import StageTimer
+    from synth.render.frames import make_renderer
     from synth.sequence import SequenceLayout
 
     meta = read_meta_json(small_sequence / "meta.json")
@@ -300,7 +301,7 @@ def test_parent_and_spawned_worker_frames_are_byte_identical(small_sequence, tmp
     layout.root.mkdir()
     renderer = _SlowRenderer(make_renderer(scene, probe=True), delay_s=1.0, probe_delay_s=2.0)
     try:
-        _write_stream(cfg, scene, layout, {}, 2, False, StageTimer(), renderer)
+        _write_stream(scene, layout, {}, 2, False, StageTimer(), renderer)
     finally:
         renderer.close()
     assert 1 <= renderer.frames < cfg.frames, "the spawned worker rendered no frame"
@@ -336,8 +337,9 @@ def test_a_failing_render_worker_stops_the_parent_with_its_error(small_sequence,
 
     from tqdm import tqdm
 
-    from synth.pipeline import _render_parallel, make_renderer
     from synth.profiling import StageTimer
+    from synth.render.frames import make_renderer
+    from synth.render.parallel import render_parallel
     from synth.sequence import SequenceLayout
 
     meta = read_meta_json(small_sequence / "meta.json")
@@ -351,6 +353,6 @@ def test_a_failing_render_worker_stops_the_parent_with_its_error(small_sequence,
     renderer = _SlowRenderer(make_renderer(scene, probe=True), delay_s=0.5)
     try:
         with pytest.raises(RuntimeError, match=message), tqdm(disable=True) as bar:
-            _render_parallel(bombed, layout, list(range(cfg.frames)), 2, bar, StageTimer(), renderer)
+            render_parallel(bombed, layout, list(range(cfg.frames)), 2, bar, StageTimer(), renderer)
     finally:
         renderer.close()

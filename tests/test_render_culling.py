@@ -8,12 +8,13 @@ import pytest
 
 from synth.config import load_config
 from synth.geometry.render_plan import RenderPlan, plan_render, unused_rectangles, view_sample_masks
-from synth.pipeline import build_scene
-from synth.render import renderer as renderer_module
+from synth.render import gl_passes as renderer_module
+from synth.render.chunks import chunk_faces
 from synth.render.distortion import distort_depth, distort_labels, distort_rgb
 from synth.render.occlusion import camera_chunk, guarding_portals, ring_radii, tube_portals
-from synth.render.renderer import PyrenderEndoscopeRenderer, chunk_faces
+from synth.render.renderer import PyrenderEndoscopeRenderer
 from synth.resources import load_camera
+from synth.scene import build_scene
 
 SMALL_TEXTURE = {"texture": {"height_px": 256, "width_px": 512, "texel_size_m": 0.00064}}
 
@@ -107,7 +108,7 @@ def _render_all(scene, poses, **kwargs):
     try:
         frames = []
         for pose in poses:
-            rgb, depth, labels = renderer.render(pose)
+            rgb, depth, labels = renderer.render(pose).values()
             maps = scene.plan.maps
             frames.append((distort_rgb(rgb, maps), distort_depth(depth, maps), distort_labels(labels, maps)))
         return frames, dict(renderer.chunk_stats)

@@ -9,8 +9,8 @@ from synth.geometry.transforms import invert_pose
 from synth.io.camera_files import camera_from_meta, read_meta_json
 from synth.io.images import read_depth_exr, read_mask_png
 from synth.io.poses import read_vrcaps_csv
-from synth.pipeline import build_scene
 from synth.resources import load_rig
+from synth.scene import build_scene
 
 from .conftest import render_small
 from .test_render import _ray_triangle_depth

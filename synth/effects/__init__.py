@@ -18,7 +18,7 @@ REALISTIC is a preset dict for scenes.yaml; the capsule camera presets carry the
 response in `render_defaults: {effects: ...}` (docs/calibration.md).
 """
 
-from synth.effects.apply import apply_effects
+from synth.effects.apply import apply_effects, render_effects
 from synth.effects.chromatic import ChromaticAberrationParams
 from synth.effects.color_response import ColorResponseParams, response_curve
 from synth.effects.compression import CompressionParams
@@ -37,5 +37,6 @@ __all__ = [
     "CompressionParams", "DefocusParams", "EffectContext", "EffectsParams", "ExposureParams", "MotionBlurParams",
     "NoiseParams", "SensorBlurParams", "SpecularParams", "VignettingParams", "apply_effects", "auto_exposure_gain",
     "defocus_sigma", "effects_params_from_dict", "flicker_gain", "frame_rng", "image_motion", "noise_std",
-    "profile_gain", "realistic_params", "response_curve", "vignetting_gain", "vignetting_profile_gain",
+    "profile_gain", "realistic_params", "render_effects", "response_curve", "vignetting_gain",
+    "vignetting_profile_gain",
 ]

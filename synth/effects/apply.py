@@ -1,4 +1,4 @@
-"""apply_effects: the whole chain on one frame, in the fixed order EFFECT_ORDER."""
+"""apply_effects / render_effects: the whole chain on one frame, in the fixed order EFFECT_ORDER."""
 
 from __future__ import annotations
 
@@ -70,3 +70,11 @@ def apply_effects(rgb: np.ndarray, ctx: EffectContext, params: EffectsParams) ->
         out = out.copy() if out is rgb else out
         out[~mask] = 0
     return out
+
+
+def render_effects(rgb: np.ndarray, ctx: EffectContext, params: EffectsParams) -> dict[str, np.ndarray]:
+    """The effect chain as frame layers: {"rgb": the frame after `apply_effects`}, plus any
+    auxiliary layer an effect produces (none of the current effects does: an effect that
+    yields one, e.g. a specular-highlight mask, adds it here under its layer name and a stream
+    in synth.sequence.streams writes it). The renderer's depth and labels are never changed."""
+    return {"rgb": apply_effects(rgb, ctx, params)}

@@ -36,3 +36,15 @@ def distort_labels(labels: np.ndarray, maps: DistortionMaps) -> np.ndarray:
                     borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     out[~maps.valid] = 0
     return out
+
+
+# How each render layer is resampled into the distorted frame (a new layer adds its entry).
+LAYER_RESAMPLERS = {"rgb": distort_rgb, "depth": distort_depth, "labels": distort_labels}
+
+
+def distort_layers(layers: dict[str, np.ndarray], maps: DistortionMaps, names: tuple[str, ...] | None = None
+                   ) -> dict[str, np.ndarray]:
+    """Resample the render layers `names` (default: all) into the distorted frame, each with its
+    resampler from LAYER_RESAMPLERS (RGB bilinear, depth and labels nearest)."""
+    names = tuple(layers) if names is None else names
+    return {k: LAYER_RESAMPLERS[k](layers[k], maps) for k in names}

@@ -1,0 +1,104 @@
+"""One frame's path from the scene to its files: render -> distortion -> effects -> streams -> disk.
+
+`render_frames` renders frames of a scene with one GL context; the files do not depend on which
+process renders which frame, so the parallel scheduler (synth.render.parallel) calls it too.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+from synth.effects import EffectContext, render_effects
+from synth.geometry.render_plan import view_sample_masks
+from synth.geometry.transforms import invert_pose
+from synth.io.atomic import atomic_write_bytes
+from synth.light_pass import probe_plan
+from synth.profiling import StageTimer
+from synth.render.distortion import distort_layers
+from synth.render.renderer import PyrenderEndoscopeRenderer, Renderer
+from synth.scene import Scene
+from synth.sequence.layout import SequenceLayout
+from synth.sequence.meta import stream_options
+from synth.sequence.streams import FrameLayers, encode_frame
+
+EFFECT_SEED_STREAM_OFFSET = 1_000_003  # effect noise of the rig's back stream
+
+
+def make_renderer(scene: Scene, timer: StageTimer | None = None, probe: bool = False) -> Renderer:
+    """The scene's renderer; with `probe`, it also holds the coarse probe views."""
+    cfg = scene.config
+    coarse = probe_plan(scene) if probe else None
+    return PyrenderEndoscopeRenderer(
+        scene.organ.mesh, scene.texture, scene.plan.views, scene.lighting, scene.camera.leds,
+        platform=cfg.gl, znear=cfg.render.znear_m, zfar=cfg.render.zfar_m,
+        chunk_length_m=cfg.render.chunk_length_m, timer=timer,
+        extra_surfaces=[p.mesh for p in scene.polyps], extra_tint=cfg.polyps.tint,
+        used_pixels=view_sample_masks(scene.plan), probe_views=coarse.views if coarse else (),
+        backdrops=scene.backdrops,
+        # portal culling needs a closed lumen; the ex-vivo channel is open above
+        occlusion_culling=cfg.domain == "in-vivo",
+    )
+
+
+def gl_info() -> dict[str, str]:
+    """The current GL context's renderer and version strings (for meta.json)."""
+    from OpenGL.GL import GL_RENDERER, GL_VERSION, glGetString
+
+    return {k: (glGetString(e) or b"").decode() for k, e in (("renderer", GL_RENDERER), ("version", GL_VERSION))}
+
+
+def effect_context(scene: Scene, i: int, depth) -> EffectContext:
+    """Per-frame inputs of the lens and sensor effects (stateless: any frame alone)."""
+    poses, times = scene.trajectory.poses, scene.trajectory.times
+    stream = 1 if scene.rig is not None and scene.back is None else 0  # the rig's back stream
+    return EffectContext(
+        frame_index=i, time_s=float(times[i]), seed=scene.config.seed + stream * EFFECT_SEED_STREAM_OFFSET,
+        depth=depth, camera=scene.camera,
+        T_prev_from_cur=invert_pose(poses[i - 1]) @ poses[i] if i > 0 else None,
+        mask=scene.plan.maps.valid, depth_of_field_m=scene.camera.depth_of_field_m,
+    )
+
+
+def expected_files(scene: Scene, layout: SequenceLayout, i: int) -> list[Path]:
+    """The files frame `i` of `scene` has once rendered (one per enabled stream)."""
+    return layout.frame_files(stream_options(scene.config, bool(scene.polyps)), i, scene.config.frames)
+
+
+def render_frames(
+    scene: Scene,
+    layout: SequenceLayout,
+    indices: Iterable[int],
+    timer: StageTimer,
+    on_frame: Callable[[int], None] = lambda i: None,
+    renderer: Renderer | None = None,
+) -> None:
+    """Render and write frames `indices` of `scene` into `layout` with one GL context
+    (`renderer`, or a new one that is closed at the end)."""
+    own = renderer is None
+    renderer = renderer or make_renderer(scene, timer)
+    maps = scene.plan.maps
+    effects = scene.effects
+    gains = scene.light_gains
+    options = stream_options(scene.config, bool(scene.polyps))
+    names = ("rgb", "depth", "labels") if scene.polyps else ("rgb", "depth")
+    try:
+        for i in indices:
+            gain = 1.0 if gains is None else float(gains[i])
+            atlas = renderer.render(scene.trajectory.poses[i], gain)
+            with timer("distortion"):
+                layers = distort_layers(atlas, maps, names)
+            if effects.enabled:
+                with timer("effects"):
+                    layers.update(render_effects(layers["rgb"], effect_context(scene, i, layers["depth"]), effects))
+            with timer("encoding"):
+                frame = FrameLayers(i, layers["rgb"], layers["depth"], layers.get("labels"), scene.camera,
+                                    scene.trajectory.poses, scene.config.output.depth_png_unit_m)
+                blobs = encode_frame(frame, options)
+            with timer("disk"):
+                for s, data in blobs:
+                    atomic_write_bytes(s.path(layout.root, i), data)
+            on_frame(i)
+    finally:
+        if own:
+            renderer.close()

@@ -1,0 +1,24 @@
+"""The renderer interface the pipeline uses (backend-free; synth.render.renderer implements it)."""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+# The layers every render returns, in this order (see Renderer.render).
+RENDER_LAYERS = ("rgb", "depth", "labels")
+
+
+class Renderer(Protocol):
+    """Renders undistorted pinhole frames of a fixed scene from camera poses."""
+
+    def render(self, pose_c2w: np.ndarray, light_gain: float = 1.0, probe: bool = False) -> dict[str, np.ndarray]:
+        """(4, 4) OpenCV camera-to-world pose -> the atlas of the plan's views (with
+        probe=True: of the probe views, a coarse copy for brightness estimates) as layers:
+        "rgb" (H, W, 3) uint8, "depth" each view's z-depth (H, W) float32 metres (0 where no
+        surface), "labels" (H, W) uint8 (0 wall, 1 polyp). light_gain scales the LED drive
+        (light control)."""
+
+    def close(self) -> None:
+        """Release the GL context; calling it twice is harmless."""

@@ -1,0 +1,179 @@
+"""Rendering one sequence's frames in several processes, each with its own GL context.
+
+The parent (with its open renderer, so it starts at once) and workers - 1 spawned workers claim
+chunks of frames from a shared counter as they go; the files do not depend on who renders which
+frame (tested byte-identical for 1 and 2 workers). The light control's probe pass is shared the
+same way before the first frame.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import multiprocessing as mp
+import os
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from queue import Empty
+
+import numpy as np
+from tqdm import tqdm
+
+from synth.light_pass import controlled_scene, probe_frame, probe_plan
+from synth.profiling import StageTimer
+from synth.render.frames import make_renderer, render_frames
+from synth.render.renderer import Renderer
+from synth.scene import Scene
+from synth.sequence.layout import SequenceLayout
+
+
+def _lp_threads(workers: int) -> str:
+    return str(max(1, (os.cpu_count() or 1) // workers))
+
+
+@contextlib.contextmanager
+def llvmpipe_threads(workers: int):
+    """Give GL contexts created inside the block llvmpipe's share of cores for `workers`
+    rendering processes (Mesa reads LP_NUM_THREADS when the context's screen is created)."""
+    saved = os.environ.get("LP_NUM_THREADS")
+    os.environ["LP_NUM_THREADS"] = _lp_threads(workers)
+    try:
+        yield
+    finally:
+        if saved is None:
+            os.environ.pop("LP_NUM_THREADS", None)
+        else:
+            os.environ["LP_NUM_THREADS"] = saved
+
+
+# Frames are handed out in chunks of up to this many on demand, so that a process that
+# started later or renders slower frames takes fewer of them (the files do not depend on who
+# renders which frame).
+FRAME_CHUNK = 8
+
+
+def frame_chunk(n_frames: int, workers: int) -> int:
+    """Chunk size for `n_frames` shared by `workers` processes: FRAME_CHUNK, less for short
+    renders so that every process can get at least two chunks."""
+    return max(1, min(FRAME_CHUNK, n_frames // (2 * workers)))
+
+
+def claimed_frames(todo: list[int], next_chunk, chunk: int) -> Iterator[int]:
+    """Frames of `todo`, `chunk` at a time, as claimed from the shared counter `next_chunk`
+    (a multiprocessing Value holding the next unclaimed position in `todo`)."""
+    while True:
+        with next_chunk.get_lock():
+            start = next_chunk.value
+            next_chunk.value = start + chunk
+        if start >= len(todo):
+            return
+        yield from todo[start:start + chunk]
+
+
+WORKER_POLL_S = 1.0  # how often the waiting parent checks whether a worker has died
+
+
+def _worker(scenes, root: str, todo: list[int], next_chunk, chunk: int, workers: int, queue, next_probe) -> None:
+    """Worker process: the parent's scene (pickled, from the queue `scenes`), its own GL
+    context. If the scene has no light-control gains yet, it first probes the chunks of
+    frames it claims from `next_probe` and reports them, then takes the gains from `scenes`;
+    then it renders the chunks of `todo` it claims and reports frames and its stage timer."""
+    try:
+        scene = scenes.get()
+        timer = StageTimer()
+        layout = SequenceLayout(Path(root), scene.config.organ)
+        with llvmpipe_threads(workers):
+            renderer = make_renderer(scene, timer, probe=scene.light_gains is None)
+        try:
+            if scene.light_gains is None:
+                coarse = probe_plan(scene)
+                n = len(scene.trajectory.poses)
+                for i in claimed_frames(list(range(n)), next_probe, frame_chunk(n, workers)):
+                    queue.put(("probe", (i, probe_frame(scene, renderer, coarse, i))))
+                gains, luminance = scenes.get()
+                scene = dataclasses.replace(scene, light_gains=gains, light_luminance=luminance)
+            render_frames(scene, layout, claimed_frames(todo, next_chunk, chunk), timer,
+                          lambda i: queue.put(("frame", i)), renderer)
+        finally:
+            renderer.close()
+        queue.put(("done", dict(timer.seconds)))
+    except BaseException as exc:  # noqa: BLE001 - reported to the parent, which raises
+        queue.put(("error", f"{type(exc).__name__}: {exc}"))
+
+
+def render_parallel(scene: Scene, layout: SequenceLayout, todo: list[int], workers: int,
+                     bar: tqdm, timer: StageTimer, renderer: Renderer,
+                     on_gains: Callable[[Scene], None] = lambda scene: None) -> None:
+    """Render `todo` with `workers` processes: the parent (with its open `renderer`, so it
+    starts at once) and workers - 1 spawned workers, all claiming chunks of frames.
+
+    A scene without light-control gains is first probed by all of them (every frame's coarse
+    render, chunks claimed the same way); the parent runs the controller over the probes in
+    frame order, calls `on_gains` with the scene that has them (it writes frames.csv and
+    meta.json before any frame), and hands the gains to the workers."""
+    ctx = mp.get_context("spawn")  # fresh interpreters: GL contexts are not fork-safe
+    queue, scenes = ctx.Queue(), ctx.Queue()
+    next_chunk, chunk = ctx.Value("q", 0), frame_chunk(len(todo), workers)
+    next_probe = ctx.Value("q", 0)
+    procs = [ctx.Process(target=_worker, args=(scenes, str(layout.root), todo, next_chunk, chunk, workers, queue,
+                                               next_probe), daemon=True) for _ in range(workers - 1)]
+    for p in procs:
+        p.start()
+        # Through a queue, whose feeder thread writes the ~20 MB while this process renders
+        # (as a Process argument it would block start() until the child has imported synth).
+        scenes.put(scene)
+    remaining = len(procs)
+    n = len(scene.trajectory.poses)
+    probes: list[np.ndarray | None] = [None] * n
+    missing = n if scene.light_gains is None else 0
+
+    def handle(block: bool, until=lambda: not remaining) -> None:
+        nonlocal remaining, missing
+        while not until():
+            try:
+                kind, payload = queue.get(timeout=WORKER_POLL_S) if block else queue.get(block=False)
+            except Empty:
+                # A worker that crashed (killed, out of memory, a fault in the GL driver) never
+                # reports; the frames it had claimed are missing, so stop rather than wait.
+                if dead := [p.exitcode for p in procs if p.exitcode not in (None, 0)]:
+                    raise RuntimeError(f"render worker died with exit code {dead[0]} before finishing its frames"
+                                       ) from None
+                if block:
+                    continue
+                return
+            if kind == "frame":
+                bar.update(1)
+            elif kind == "probe":
+                probes[payload[0]] = payload[1]
+                missing -= 1
+            elif kind == "done":
+                remaining -= 1
+                for stage, sec in payload.items():
+                    timer.add(stage, sec)
+            else:
+                raise RuntimeError(f"render worker failed: {payload}")
+
+    def on_frame(i: int) -> None:
+        bar.update(1)
+        handle(block=False)
+
+    try:
+        if missing:
+            with timer("light_control"):
+                coarse = probe_plan(scene)
+                for i in claimed_frames(list(range(n)), next_probe, frame_chunk(n, workers)):
+                    probes[i] = probe_frame(scene, renderer, coarse, i)
+                    missing -= 1
+                    handle(block=False, until=lambda: False)
+                handle(block=True, until=lambda: not missing)
+                scene = controlled_scene(scene, probes)
+            on_gains(scene)
+            for _ in procs:
+                scenes.put((scene.light_gains, scene.light_luminance))
+        render_frames(scene, layout, claimed_frames(todo, next_chunk, chunk), timer, on_frame, renderer)
+        handle(block=True)
+    finally:
+        for p in procs:
+            if p.is_alive() and remaining:
+                p.terminate()
+            p.join()

@@ -1,0 +1,194 @@
+"""The scene model of a sequence: organ, polyps, texture, camera, trajectory and render plan,
+generated deterministically from the seed (backend-free: nothing here touches GL).
+
+Each part draws from its own stream of the seed (`seed_streams`), so changing one part's
+settings does not move the others.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from synth.config import ORGAN_SECTIONS, ConfigError, RenderConfig
+from synth.geometry.render_plan import RenderPlan, plan_render
+from synth.organs.colon import Colon, build_colon
+from synth.organs.polyps import Polyp, SurfaceMesh, clear_radius_with_polyps, merge_surfaces, sample_polyps
+from synth.organs.scaffold import build_scaffold
+from synth.organs.small_intestine import build_small_intestine
+from synth.organs.stomach import build_stomach
+from synth.randomize import (
+    randomize_camera,
+    randomize_effects,
+    randomize_lighting,
+    randomize_texture,
+    sample_randomization,
+)
+from synth.resources import Rig, load_camera, load_rig
+from synth.texture.families import ORGAN_FAMILY
+from synth.texture.foam import make_foam_material
+from synth.texture.mucosa import MucosaTexture, make_mucosa
+from synth.trajectory import Trajectory, min_wall_distance, motion_statistics, sample_trajectory
+
+ORGAN_BUILDERS = {"colon": build_colon, "small-intestine": build_small_intestine, "stomach": build_stomach}
+MESH_FORMATS = (".ply", ".obj")
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Everything a sequence is rendered from, generated deterministically from the seed."""
+
+    config: RenderConfig
+    camera: object  # CameraModel, KannalaBrandtCamera or ScaramuzzaCamera
+    organ: Colon
+    polyps: tuple[Polyp, ...]
+    texture: MucosaTexture
+    trajectory: Trajectory
+    plan: RenderPlan
+    # capsule-to-camera transform (4, 4): identity unless the camera sits on a two-camera rig
+    offset: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(4))
+    rig: Rig | None = None
+    back: Scene | None = None  # the rig's second (backward-looking) stream
+    randomization: dict = dataclasses.field(default_factory=dict)  # the sampled values ({}: off)
+    # surfaces with their own material around the organ (ex-vivo: the foam scaffold)
+    backdrops: tuple[tuple[SurfaceMesh, MucosaTexture], ...] = ()
+    # per frame, the light control's gain and measured luminance ((N,) each; None until
+    # `with_light_control` has run: every frame at gain 1)
+    light_gains: np.ndarray | None = None
+    light_luminance: np.ndarray | None = None
+
+    @property
+    def effects(self):
+        """The lens and sensor effects after domain randomization."""
+        return randomize_effects(self.config.effects, self.randomization)
+
+    @property
+    def lighting(self):
+        """The lighting after domain randomization."""
+        return randomize_lighting(self.config.lighting, self.randomization)
+
+    @property
+    def clear_radius(self) -> np.ndarray:
+        """Free radius around the centerline (N,), reduced next to polyps."""
+        if not self.polyps:
+            return self.organ.clear_radius
+        line = self.organ.mesh.centerline
+        return clear_radius_with_polyps(line.s, self.organ.clear_radius, self.organ.radius.min(axis=1),
+                                        list(self.polyps))
+
+    @property
+    def surface_vertices(self) -> np.ndarray:
+        """Every rendered vertex (organ, polyps, backdrops), for wall-distance checks."""
+        return np.concatenate([self.organ.mesh.vertices, *(p.mesh.vertices for p in self.polyps),
+                               *(b.vertices for b, _ in self.backdrops)])
+
+
+def seed_streams(seed: int) -> list[np.random.SeedSequence]:
+    """Independent seed streams for the organ, the texture, the trajectory, the polyps, the
+    domain randomization and the backdrop texture (a SeedSequence's children depend only on
+    their index: the first ones are those of earlier format versions, so sequences reproduce)."""
+    return np.random.SeedSequence(seed).spawn(6)
+
+
+def _build_organ(cfg: RenderConfig, rng: np.random.Generator, backdrop_rng: np.random.Generator
+                 ) -> tuple[Colon, tuple[tuple[SurfaceMesh, MucosaTexture], ...]]:
+    """The organ surface (in-vivo: the closed lumen; ex-vivo: the opened organ lining a foam
+    scaffold's channel, whose centerline is the camera path) and its backdrop surfaces."""
+    if cfg.domain == "ex-vivo":
+        try:
+            bench = build_scaffold(cfg.organ, cfg.ex_vivo, rng)
+        except ValueError as exc:
+            raise ConfigError(str(exc) if str(exc).startswith("ex_vivo") else f"ex_vivo: {exc}") from None
+        return Colon(bench.mesh, bench.radius, bench.clear_radius), ((bench.foam, make_foam_material(backdrop_rng)),)
+    return ORGAN_BUILDERS[cfg.organ](getattr(cfg, ORGAN_SECTIONS[cfg.organ]), rng), ()
+
+
+def build_scene(cfg: RenderConfig) -> Scene:
+    """Organ, texture, trajectory and polyps each draw from their own stream of the seed."""
+    organ_seq, texture_seq, traj_seq, polyp_seq, random_seq, backdrop_seq = seed_streams(cfg.seed)
+    randomization = sample_randomization(cfg.randomize, np.random.default_rng(random_seq))
+    camera = randomize_camera(load_camera(cfg.camera), randomization)
+    section = ORGAN_SECTIONS[cfg.organ]
+    organ, backdrops = _build_organ(cfg, np.random.default_rng(organ_seq), np.random.default_rng(backdrop_seq))
+    polyps = tuple(sample_polyps(organ.mesh, organ.radius, cfg.polyps, np.random.default_rng(polyp_seq)))
+    family = randomization.get("texture_family") or cfg.texture_family or ORGAN_FAMILY[section]
+    texture = make_mucosa(randomize_texture(cfg.texture, randomization), np.random.default_rng(texture_seq),
+                          family=family)
+    plan = plan_render(camera, oversample=cfg.render.oversample, density_quantile=cfg.render.density_quantile)
+    rig = load_rig(cfg.camera)
+    offset = rig.front_offset if rig else np.eye(4)
+    scene = Scene(cfg, camera, organ, polyps, texture, None, plan, offset, rig,  # type: ignore[arg-type]
+                  randomization=randomization, backdrops=backdrops)
+    capsule = _sample_capsule_trajectory(scene, cfg.frames, camera.fps)
+    scene = dataclasses.replace(scene, trajectory=Trajectory(capsule.times, capsule.poses @ offset))
+    if rig is None:
+        return scene
+    back_camera = randomize_camera(load_camera(rig.back_camera), randomization)
+    back_plan = plan_render(back_camera, oversample=cfg.render.oversample,
+                            density_quantile=cfg.render.density_quantile)
+    back = dataclasses.replace(scene, camera=back_camera, plan=back_plan, offset=rig.back_offset,
+                               trajectory=Trajectory(capsule.times, capsule.poses @ rig.back_offset))
+    return dataclasses.replace(scene, back=back)
+
+
+def _sample_capsule_trajectory(scene: Scene, n: int, rate_hz: float) -> Trajectory:
+    """The capsule's motion from the seed's trajectory stream; on a rig the capsule centre
+    keeps the clearance plus half the rig's baseline from the wall."""
+    cfg = scene.config
+    params = cfg.trajectory
+    if scene.rig is not None:
+        params = dataclasses.replace(params, clearance_m=params.clearance_m + 0.5 * scene.rig.baseline_m)
+    return sample_trajectory(scene.organ.mesh.centerline, scene.clear_radius, n, rate_hz, params,
+                             np.random.default_rng(seed_streams(cfg.seed)[2]))
+
+
+def trajectory_at_rate(scene: Scene, rate_hz: float) -> Trajectory | None:
+    """The sequence's motion (same seed stream, same continuous processes) sampled at
+    `rate_hz`, e.g. 20 Hz to compare with the EndoSLAM motion tables."""
+    n = int(scene.trajectory.times[-1] * rate_hz) + 1
+    if n < 3:
+        return None
+    capsule = _sample_capsule_trajectory(scene, n, rate_hz)
+    return Trajectory(capsule.times, capsule.poses @ scene.offset)
+
+
+def motion(scene: Scene) -> dict[str, dict]:
+    """meta.json's motion statistics: at the frame rate and at 20 Hz (the EndoSLAM tables' rate)."""
+    traj = scene.trajectory
+    fine = trajectory_at_rate(scene, 20.0)
+    return {"at_frame_rate": motion_statistics(traj.times, traj.poses[:, :3, 3]),
+            "at_20hz": motion_statistics(fine.times, fine.poses[:, :3, 3]) if fine else {}}
+
+
+def min_wall_distance_m(scene: Scene) -> float:
+    """The closest the camera comes to any rendered surface over the sequence (metres)."""
+    return float(min_wall_distance(scene.surface_vertices, scene.trajectory.poses[:, :3, 3]).min())
+
+
+def check_scene(scene: Scene) -> None:
+    """Settings that the scene's camera cannot honour. Raises ConfigError."""
+    cfg = scene.config
+    for s in (scene, scene.back):
+        if s is not None and cfg.effects.defocus.enabled and s.camera.depth_of_field_m is None:
+            raise ConfigError(f"effects.defocus needs the camera's depth of field; preset {s.camera.name!r} "
+                              "has none (depth_of_field_m: null): disable effects.defocus")
+
+
+def organ_trimesh(scene: Scene):
+    """The organ surface with its polyps and backdrops as one trimesh.Trimesh (world metres)."""
+    import trimesh
+
+    mesh = scene.organ.mesh.to_trimesh()
+    extra = [p.mesh for p in scene.polyps] + [b for b, _ in scene.backdrops]
+    if extra:
+        more = merge_surfaces(extra)
+        mesh = trimesh.util.concatenate([mesh, trimesh.Trimesh(more.vertices, more.faces, process=False)])
+    return mesh
+
+
+def export_organ_mesh(scene: Scene, path: str | Path) -> None:
+    """Write the organ surface (and its polyps) as PLY or OBJ (format from the suffix)."""
+    organ_trimesh(scene).export(str(path))

@@ -1,0 +1,132 @@
+"""Sequence folders on disk: the writable probe, prepare / resume / overwrite, temp cleanup.
+
+Everything here validates before anything is written; problems raise ConfigError (one line).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+from typing import Any
+
+from synth.errors import ConfigError, DataError
+from synth.io.atomic import TMP_PREFIX
+from synth.io.camera_files import read_meta_json
+from synth.sequence.layout import FORMAT, FORMAT_VERSION, SequenceLayout
+from synth.sequence.meta import config_key
+
+STATES = ("absent", "complete", "partial", "stale")
+
+
+def check_writable(out: Path) -> None:
+    """Raise ConfigError unless `out` is (or can be created as) a writable folder."""
+    probe = out
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ConfigError(f"output folder {str(out)!r} is not writable: {str(probe)!r} is not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ConfigError(f"output folder {str(out)!r} is not writable (no write permission on {str(probe)!r})")
+
+
+def clear_temp_files(root: Path) -> None:
+    """Remove the temporary files an interrupted atomic write left under `root`."""
+    for tmp in root.rglob(f"{TMP_PREFIX}*"):
+        tmp.unlink(missing_ok=True)
+
+
+def _synth_meta(root: Path) -> dict | None:
+    """meta.json of a sequence of this format in `root`, or None."""
+    try:
+        meta = read_meta_json(root / "meta.json")
+    except (OSError, ValueError):
+        return None
+    return meta if isinstance(meta, dict) and meta.get("format") == FORMAT else None
+
+
+def _stored_config_key(meta: dict) -> dict:
+    from synth.config import config_from_dict
+
+    return config_key(config_from_dict(meta["config"]).to_dict())
+
+
+def sequence_state(cfg: Any) -> str:
+    """What <out>/<sequence name> holds for a cache deciding whether to reuse it: 'absent'
+    (nothing there), 'complete' or 'partial' (a finished or interrupted render of this synth's
+    format with `cfg`'s content settings: reuse or resume), or 'stale' (anything else)."""
+    root = Path(cfg.out) / cfg.sequence_name
+    if not root.exists():
+        return "absent"
+    meta = _synth_meta(root)
+    try:
+        same = (meta is not None and meta.get("format_version") == FORMAT_VERSION
+                and _stored_config_key(meta) == config_key(cfg.to_dict()))
+    except (ValueError, KeyError, TypeError):
+        return "stale"
+    if not same:
+        return "stale"
+    return {"complete": "complete", "rendering": "partial"}.get(meta.get("status"), "stale")
+
+
+def prepare_render_dir(cfg: Any, overwrite: bool, resume: bool) -> SequenceLayout:
+    """Validate the target folder of a render of `cfg` without writing anything."""
+    if overwrite and resume:
+        raise ConfigError("--overwrite and --resume exclude each other; choose one")
+    out = Path(cfg.out)
+    check_writable(out)
+    layout = SequenceLayout(out / cfg.sequence_name, cfg.organ)
+    root = layout.root
+    if root.exists() and not root.is_dir():
+        raise ConfigError(f"sequence path {str(root)!r} exists and is not a folder")
+    if root.is_dir() and any(root.iterdir()):
+        if not (overwrite or resume):
+            raise ConfigError(f"sequence folder {str(root)!r} is not empty; use --overwrite or --resume")
+        if not layout.meta.is_file():
+            raise ConfigError(f"refusing to reuse {str(root)!r}: it holds no meta.json of a synth sequence")
+        meta = read_meta_json(layout.meta)
+        if meta.get("format") != FORMAT:
+            raise ConfigError(f"refusing to reuse {str(root)!r}: meta.json is not a {FORMAT}")
+        if resume and meta.get("format_version") != FORMAT_VERSION:
+            raise ConfigError(f"cannot --resume {str(root)!r}: written as format version {meta.get('format_version')}, "
+                              f"this synth writes version {FORMAT_VERSION}; use --overwrite")
+        if resume and meta.get("augmentation"):
+            raise ConfigError(f"cannot --resume {str(root)!r}: it was written by synth augment, not rendered")
+        if resume:
+            old, new = _stored_config_key(meta), config_key(cfg.to_dict())
+            if old != new:
+                diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+                raise ConfigError(
+                    f"cannot --resume {str(root)!r}: it was rendered with different settings ({', '.join(diff)})"
+                )
+    return layout
+
+
+def prepare_derived_dir(source: Path, out: Path, overwrite: bool) -> None:
+    """Validate the folder of a sequence derived from `source` (synth augment) without writing:
+    outside the source, empty or (with `overwrite`) a synth sequence, writable."""
+    src_r, out_r = source.resolve(), out.resolve()
+    if out_r == src_r or src_r in out_r.parents or out_r in src_r.parents:
+        raise ConfigError(f"output folder {str(out)!r} must lie outside the source sequence (and not contain it)")
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"output path {str(out)!r} exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()):
+        if not overwrite:
+            raise ConfigError(f"output folder {str(out)!r} is not empty; use --overwrite")
+        if _synth_meta(out) is None:
+            raise ConfigError(f"refusing to overwrite {str(out)!r}: it holds no meta.json of a synth sequence")
+    check_writable(out)
+
+
+def start_dir(root: Path, overwrite: bool) -> None:
+    """Create (with `overwrite`: first empty) the sequence folder `root` and clear stale temp files."""
+    if overwrite and root.exists():
+        shutil.rmtree(root)
+    root.mkdir(parents=True, exist_ok=True)
+    clear_temp_files(root)
+
+
+__all__ = ["STATES", "DataError", "check_writable", "clear_temp_files", "prepare_derived_dir", "prepare_render_dir",
+           "sequence_state", "start_dir"]
