@@ -18,7 +18,7 @@ from synth.io.frame_table import write_frame_table
 from synth.io.poses import write_tum, write_vrcaps_csv
 from synth.light_pass import probe_plan, stored_light_control, with_light_control
 from synth.profiling import StageTimer
-from synth.render.frames import expected_files, gl_info, make_renderer, render_frames
+from synth.render.frames import RendererFactory, expected_files, make_renderer, render_frames
 from synth.render.parallel import llvmpipe_threads, render_parallel
 from synth.render.renderer import Renderer
 from synth.scene import (
@@ -51,12 +51,15 @@ def render_sequence(
     progress: bool = True,
     workers: int | None = None,
     timer: StageTimer | None = None,
+    renderer_factory: RendererFactory = make_renderer,
 ) -> Path:
     """Render `cfg` into <out>/<sequence name>; returns the sequence folder.
 
     workers: processes rendering the frames in parallel, this one and workers - 1 spawned
     ones, each with its own GL context and share of llvmpipe threads, claiming chunks of
     frames as they go (default: one per CPU core); the files are identical for any count.
+    renderer_factory: makes each process's renderer (a module-level function; tests pass a
+    stand-in that needs no GL).
     """
     workers = workers or default_workers()
     if workers < 1:
@@ -72,25 +75,25 @@ def render_sequence(
         check_scene(scene)
         # Starting GL here checks the platform before anything is written.
         with llvmpipe_threads(workers):
-            renderer = make_renderer(scene, timer, probe=True)
-        gl = gl_info()
+            renderer = renderer_factory(scene, timer, True)
+        gl = renderer.gl_info()
     try:
         start_dir(layout.root, overwrite)
         if export_mesh is not None:
             export_organ_mesh(scene, export_mesh)
-        _write_stream(scene, layout, gl, workers, progress, timer, renderer)
+        _write_stream(scene, layout, gl, workers, progress, timer, renderer, renderer_factory)
         if scene.back is not None:
             renderer.close()  # one EGL context at a time: closing a second one would end the display of both
             with llvmpipe_threads(workers):
-                renderer = make_renderer(scene.back, timer, probe=True)
-            _write_stream(scene.back, layout.back(), gl, workers, progress, timer, renderer)
+                renderer = renderer_factory(scene.back, timer, True)
+            _write_stream(scene.back, layout.back(), gl, workers, progress, timer, renderer, renderer_factory)
     finally:
         renderer.close()
     return layout.root
 
 
 def _write_stream(scene: Scene, layout: SequenceLayout, gl: dict, workers: int, progress: bool, timer: StageTimer,
-                  renderer: Renderer) -> None:
+                  renderer: Renderer, factory: RendererFactory = make_renderer) -> None:
     """Render one camera stream of `scene` (the front one, or a rig's back one) into `layout`."""
     cfg = scene.config
     wall = min_wall_distance_m(scene)
@@ -125,6 +128,6 @@ def _write_stream(scene: Scene, layout: SequenceLayout, gl: dict, workers: int, 
         if not parallel:
             render_frames(scene, layout, todo, timer, lambda i: bar.update(1), renderer)
         else:
-            render_parallel(scene, layout, todo, min(workers, len(todo)), bar, timer, renderer, on_gains)
+            render_parallel(scene, layout, todo, min(workers, len(todo)), bar, timer, renderer, on_gains, factory)
     meta["status"] = "complete"
     write_meta_json(layout.meta, meta)

@@ -23,6 +23,8 @@ from synth.sequence.meta import stream_options
 from synth.sequence.streams import FrameLayers, encode_frame
 
 EFFECT_SEED_STREAM_OFFSET = 1_000_003  # effect noise of the rig's back stream
+# (scene, timer, probe) -> renderer: `make_renderer`, or a stand-in (tests/fakes.py)
+RendererFactory = Callable[[Scene, StageTimer | None, bool], Renderer]
 
 
 def make_renderer(scene: Scene, timer: StageTimer | None = None, probe: bool = False) -> Renderer:
@@ -39,13 +41,6 @@ def make_renderer(scene: Scene, timer: StageTimer | None = None, probe: bool = F
         # portal culling needs a closed lumen; the ex-vivo channel is open above
         occlusion_culling=cfg.domain == "in-vivo",
     )
-
-
-def gl_info() -> dict[str, str]:
-    """The current GL context's renderer and version strings (for meta.json)."""
-    from OpenGL.GL import GL_RENDERER, GL_VERSION, glGetString
-
-    return {k: (glGetString(e) or b"").decode() for k, e in (("renderer", GL_RENDERER), ("version", GL_VERSION))}
 
 
 def effect_context(scene: Scene, i: int, depth) -> EffectContext:

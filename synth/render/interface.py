@@ -20,5 +20,8 @@ class Renderer(Protocol):
         surface), "labels" (H, W) uint8 (0 wall, 1 polyp). light_gain scales the LED drive
         (light control)."""
 
+    def gl_info(self) -> dict[str, str]:
+        """{"renderer": ..., "version": ...} of the backend (recorded in meta.json)."""
+
     def close(self) -> None:
         """Release the GL context; calling it twice is harmless."""

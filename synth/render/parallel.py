@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 from synth.light_pass import controlled_scene, probe_frame, probe_plan
 from synth.profiling import StageTimer
-from synth.render.frames import make_renderer, render_frames
+from synth.render.frames import RendererFactory, make_renderer, render_frames
 from synth.render.renderer import Renderer
 from synth.scene import Scene
 from synth.sequence.layout import SequenceLayout
@@ -73,7 +73,8 @@ def claimed_frames(todo: list[int], next_chunk, chunk: int) -> Iterator[int]:
 WORKER_POLL_S = 1.0  # how often the waiting parent checks whether a worker has died
 
 
-def _worker(scenes, root: str, todo: list[int], next_chunk, chunk: int, workers: int, queue, next_probe) -> None:
+def _worker(scenes, root: str, todo: list[int], next_chunk, chunk: int, workers: int, queue, next_probe,
+            factory: RendererFactory) -> None:
     """Worker process: the parent's scene (pickled, from the queue `scenes`), its own GL
     context. If the scene has no light-control gains yet, it first probes the chunks of
     frames it claims from `next_probe` and reports them, then takes the gains from `scenes`;
@@ -83,7 +84,7 @@ def _worker(scenes, root: str, todo: list[int], next_chunk, chunk: int, workers:
         timer = StageTimer()
         layout = SequenceLayout(Path(root), scene.config.organ)
         with llvmpipe_threads(workers):
-            renderer = make_renderer(scene, timer, probe=scene.light_gains is None)
+            renderer = factory(scene, timer, probe=scene.light_gains is None)
         try:
             if scene.light_gains is None:
                 coarse = probe_plan(scene)
@@ -103,20 +104,22 @@ def _worker(scenes, root: str, todo: list[int], next_chunk, chunk: int, workers:
 
 def render_parallel(scene: Scene, layout: SequenceLayout, todo: list[int], workers: int,
                      bar: tqdm, timer: StageTimer, renderer: Renderer,
-                     on_gains: Callable[[Scene], None] = lambda scene: None) -> None:
+                     on_gains: Callable[[Scene], None] = lambda scene: None,
+                     factory: RendererFactory = make_renderer) -> None:
     """Render `todo` with `workers` processes: the parent (with its open `renderer`, so it
     starts at once) and workers - 1 spawned workers, all claiming chunks of frames.
 
     A scene without light-control gains is first probed by all of them (every frame's coarse
     render, chunks claimed the same way); the parent runs the controller over the probes in
     frame order, calls `on_gains` with the scene that has them (it writes frames.csv and
-    meta.json before any frame), and hands the gains to the workers."""
+    meta.json before any frame), and hands the gains to the workers. `factory` makes each
+    worker's renderer (a module-level function: it is pickled by name)."""
     ctx = mp.get_context("spawn")  # fresh interpreters: GL contexts are not fork-safe
     queue, scenes = ctx.Queue(), ctx.Queue()
     next_chunk, chunk = ctx.Value("q", 0), frame_chunk(len(todo), workers)
     next_probe = ctx.Value("q", 0)
     procs = [ctx.Process(target=_worker, args=(scenes, str(layout.root), todo, next_chunk, chunk, workers, queue,
-                                               next_probe), daemon=True) for _ in range(workers - 1)]
+                                               next_probe, factory), daemon=True) for _ in range(workers - 1)]
     for p in procs:
         p.start()
         # Through a queue, whose feeder thread writes the ~20 MB while this process renders

@@ -250,6 +250,13 @@ class PyrenderEndoscopeRenderer:
             color[rows, cols], depth[rows, cols], labels[rows, cols] = c, d, lab
         return dict(zip(RENDER_LAYERS, (color, depth, labels), strict=True))
 
+    def gl_info(self) -> dict[str, str]:
+        """The GL context's renderer and version strings (recorded in meta.json)."""
+        from OpenGL.GL import GL_RENDERER, GL_VERSION, glGetString
+
+        self._offscreen._platform.make_current()
+        return {k: (glGetString(e) or b"").decode() for k, e in (("renderer", GL_RENDERER), ("version", GL_VERSION))}
+
     def close(self) -> None:
         if self._offscreen is not None:
             if self._offscreen._renderer.occlusion is not None:
