@@ -9,7 +9,8 @@ import numpy as np
 from scipy.ndimage import minimum_filter1d
 
 from synth.geometry.centerline import Centerline, relaxed_centerline
-from synth.organs.tube import OrganMesh, tube_mesh
+from synth.organs.geometry import OrganGeometry
+from synth.organs.tube import tube_mesh
 
 # Rough colon path (metres) in the world frame: x to the patient's left, y anterior,
 # z cranial. Cecum (start) -> ascending -> hepatic flexure -> transverse (sagging) ->
@@ -59,14 +60,8 @@ class ColonParams:
     texture_tile_m: float = 0.32
 
 
-@dataclass(frozen=True)
-class Colon:
-    """The generated colon: its mesh and the analytic wall description used to keep the
-    camera off the wall."""
-
-    mesh: OrganMesh
-    radius: np.ndarray  # (N, M) wall radius per ring and angle, metres
-    clear_radius: np.ndarray  # (N,) free radius around the centerline near each ring
+# Deprecated alias of OrganGeometry (the result of every organ builder, not only the colon's).
+Colon = OrganGeometry
 
 
 def colon_centerline(params: ColonParams, rng: np.random.Generator) -> Centerline:
@@ -151,7 +146,7 @@ def sample_colon_wall(params: ColonParams, length: float, rng: np.random.Generat
     return ColonWall(params, length, diameters, phase, tuple(centres), tuple(heights))
 
 
-def build_colon(params: ColonParams, rng: np.random.Generator) -> Colon:
+def build_colon(params: ColonParams, rng: np.random.Generator) -> OrganGeometry:
     """Generate a colon mesh from `params` with the generator `rng`."""
     line = colon_centerline(params, rng)
     wall = sample_colon_wall(params, line.length, rng)
@@ -167,4 +162,4 @@ def build_colon(params: ColonParams, rng: np.random.Generator) -> Colon:
     # Free radius: the smallest wall radius within 3 cm along the axis.
     window = max(int(np.ceil(0.03 / fine_step)), 1)
     clear_fine = minimum_filter1d(r_fine.min(axis=1), size=2 * window + 1, mode="nearest")
-    return Colon(mesh=mesh, radius=radius, clear_radius=np.interp(s_rings, s_fine, clear_fine))
+    return OrganGeometry(mesh=mesh, radius=radius, clear_radius=np.interp(s_rings, s_fine, clear_fine))

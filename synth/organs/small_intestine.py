@@ -15,7 +15,7 @@ from scipy.ndimage import minimum_filter1d
 from scipy.spatial import cKDTree
 
 from synth.geometry.centerline import Centerline, centerline_from_control_points
-from synth.organs.colon import Colon
+from synth.organs.geometry import OrganGeometry
 from synth.organs.tube import OrganMesh, tube_mesh
 
 _FWHM_PER_SIGMA = 2.0 * np.sqrt(2.0 * np.log(2.0))  # Gaussian full width at half maximum / sigma
@@ -271,10 +271,10 @@ def limit_to_mesh(clear: np.ndarray, mesh: OrganMesh) -> np.ndarray:
     return np.maximum(np.minimum(clear, dist - 0.5 * edge), 0.0)
 
 
-def build_small_intestine(params: SmallIntestineParams, rng: np.random.Generator) -> Colon:
+def build_small_intestine(params: SmallIntestineParams, rng: np.random.Generator) -> OrganGeometry:
     """Generate a small-intestine segment mesh from `params` with the generator `rng`.
 
-    Returns the `Colon` container (mesh, per-ring wall radii, free radius per ring).
+    Returns the `OrganGeometry` (mesh, per-ring wall radii, free radius per ring).
     """
     line = small_intestine_centerline(params, rng)
     wall = sample_small_intestine_wall(params, line.length, rng)
@@ -286,4 +286,4 @@ def build_small_intestine(params: SmallIntestineParams, rng: np.random.Generator
     mesh = tube_mesh(rings, radius, params.texture_tile_m)
     s_fine = np.linspace(0.0, line.length, int(np.ceil(line.length / (params.ring_spacing_m / 3.0))) + 1)
     clear = free_radius(s_rings, s_fine, wall.radius(s_fine, theta), window_m=0.02)
-    return Colon(mesh=mesh, radius=radius, clear_radius=limit_to_mesh(clear, mesh))
+    return OrganGeometry(mesh=mesh, radius=radius, clear_radius=limit_to_mesh(clear, mesh))

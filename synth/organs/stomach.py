@@ -13,7 +13,7 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from synth.geometry.centerline import Centerline, relaxed_centerline
-from synth.organs.colon import Colon
+from synth.organs.geometry import OrganGeometry
 from synth.organs.small_intestine import dome, free_radius, limit_to_mesh
 from synth.organs.tube import tube_mesh
 
@@ -234,10 +234,10 @@ def ring_positions(s_fine: np.ndarray, r_fine: np.ndarray, spacing_m: float) -> 
     return np.interp(np.linspace(0.0, arc[-1], n), arc, s_fine)
 
 
-def build_stomach(params: StomachParams, rng: np.random.Generator) -> Colon:
+def build_stomach(params: StomachParams, rng: np.random.Generator) -> OrganGeometry:
     """Generate a stomach mesh from `params` with the generator `rng`.
 
-    Returns the `Colon` container (mesh, per-ring wall radii, free radius per ring).
+    Returns the `OrganGeometry` (mesh, per-ring wall radii, free radius per ring).
     """
     knots = sample_profile(params, rng)
     line = stomach_centerline(params, knots, rng)
@@ -254,4 +254,4 @@ def build_stomach(params: StomachParams, rng: np.random.Generator) -> Colon:
     # distance to the wall in any direction.
     s_even = np.linspace(0.0, line.length, int(np.ceil(line.length / 0.001)) + 1)
     clear = free_radius(s_rings, s_even, wall.radius(s_even, theta), window_m=0.02)
-    return Colon(mesh=mesh, radius=radius, clear_radius=limit_to_mesh(clear, mesh))
+    return OrganGeometry(mesh=mesh, radius=radius, clear_radius=limit_to_mesh(clear, mesh))
