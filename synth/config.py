@@ -20,6 +20,7 @@ from synth.errors import ConfigError
 from synth.light_control import LightControlParams
 from synth.organs.colon import ColonParams
 from synth.organs.polyps import PolypParams
+from synth.organs.registry import ORGAN_SPECS
 from synth.organs.scaffold import SHAPES as SCAFFOLD_SHAPES
 from synth.organs.scaffold import ScaffoldParams
 from synth.organs.small_intestine import SmallIntestineParams
@@ -32,12 +33,13 @@ from synth.texture.families import FAMILIES
 from synth.texture.mucosa import MucosaParams
 from synth.trajectory import TrajectoryParams
 
-ORGANS = ("colon", "small-intestine", "stomach")
+# The organs (synth.organs.registry, in its order) and each one's config section.
+ORGANS: tuple[str, ...] = tuple(ORGAN_SPECS)
 # in-vivo: the closed lumen of a patient; ex-vivo: the EndoSLAM bench (opened porcine organs
 # on foam scaffolds in a dark room).
 DOMAINS = ("in-vivo", "ex-vivo")
-# Config section holding each organ's shape parameters.
-ORGAN_SECTIONS = {"colon": "colon", "small-intestine": "small_intestine", "stomach": "stomach"}
+# Config section holding each organ's shape parameters (RenderConfig has one field per organ).
+ORGAN_SECTIONS: dict[str, str] = {name: spec.section for name, spec in ORGAN_SPECS.items()}
 
 
 @dataclass(frozen=True)
