@@ -7,10 +7,20 @@ K = [[fx, skew, cx], [0, fy, cy], [0, 0, 1]]; distortion coefficients (k1, k2, p
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import numpy as np
+
+from synth.geometry.device import (  # noqa: F401 - ImageCircle, pixel_grid: re-exported
+    CameraDevice,
+    ImageCircle,
+    circle_mask,
+    pixel_grid,
+    resized_affine,
+)
 
 
 @dataclass(frozen=True)
@@ -101,52 +111,25 @@ def undistort(
     return xy, valid
 
 
-@dataclass(frozen=True)
-class ImageCircle:
-    """The lit image circle of a capsule camera: pixels farther than `radius` px from
-    (cx, cy) are black in real frames (and written as 0 in RGB and depth)."""
-
-    cx: float
-    cy: float
-    radius: float
-
-
-def circle_mask(width: int, height: int, circle: ImageCircle | None) -> np.ndarray:
-    """(H, W) bool: True inside `circle` (everywhere if None)."""
-    if circle is None:
-        return np.ones((height, width), dtype=bool)
-    uv = pixel_grid(width, height)
-    return np.hypot(uv[..., 0] - circle.cx, uv[..., 1] - circle.cy) <= circle.radius
-
-
-def pixel_grid(width: int, height: int) -> np.ndarray:
-    """(H, W, 2) pixel-centre coordinates (u, v), OpenCV convention."""
-    u, v = np.meshgrid(np.arange(width, dtype=float), np.arange(height, dtype=float))
-    return np.stack([u, v], axis=-1)
+_DISTORTION_KEYS = ("k1", "k2", "p1", "p2", "k3")
 
 
 @dataclass(frozen=True)
-class CameraModel:
-    """A calibrated camera preset: image size, intrinsics, distortion, device facts."""
+class CameraModel(CameraDevice):
+    """A pinhole camera with OpenCV radial-tangential distortion (`model: opencv`):
+    fx, fy, skew, cx, cy in pixels and the `Distortion` coefficients; device facts in
+    `CameraDevice`."""
 
-    name: str
-    width: int
-    height: int
     fx: float
     fy: float
     cx: float
     cy: float
     skew: float = 0.0
     distortion: Distortion = field(default_factory=Distortion)
-    fps: float = 30.0
-    leds: int = 6
-    description: str = ""
-    fov_deg_spec: float | None = None
-    depth_of_field_m: tuple[float, float] | None = None
-    source: str = ""
-    image_circle: ImageCircle | None = None
 
-    model = "opencv"
+    model: ClassVar[str] = "opencv"
+    intrinsic_keys: ClassVar[tuple[str, ...]] = ("fx", "fy", "skew", "cx", "cy", *_DISTORTION_KEYS)
+    required_keys: ClassVar[tuple[str, ...]] = ("fx", "fy", "cx", "cy")
 
     @property
     def K(self) -> np.ndarray:  # noqa: N802 - the standard name of the intrinsic matrix
@@ -184,10 +167,6 @@ class CameraModel:
         points = np.concatenate([xy * depth[..., None], depth[..., None]], axis=-1)
         return points, valid & (depth > 0)
 
-    def pixel_grid(self) -> np.ndarray:
-        """(H, W, 2) pixel-centre coordinates (u, v)."""
-        return pixel_grid(self.width, self.height)
-
     def pixel_rays(self, uv: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Pixels (..., 2) (default: every pixel) -> unit rays (..., 3) and a validity mask."""
         uv = self.pixel_grid() if uv is None else np.asarray(uv, dtype=float)
@@ -203,6 +182,28 @@ class CameraModel:
     def meta_dict(self) -> dict:
         """The model's parameters as written into meta.json."""
         return {"model": self.model, "K": self.K.tolist(), "distortion": self.distortion.as_dict()}
+
+    @classmethod
+    def _intrinsics_from_dict(cls, data: dict[str, Any]) -> dict[str, Any]:
+        return dict(fx=float(data["fx"]), fy=float(data["fy"]), cx=float(data["cx"]), cy=float(data["cy"]),
+                    skew=float(data.get("skew", 0.0)),
+                    distortion=Distortion(*(float(data.get(k, 0.0)) for k in _DISTORTION_KEYS)))
+
+    def _intrinsics_to_dict(self) -> dict[str, Any]:
+        return {"fx": self.fx, "fy": self.fy, "skew": self.skew, "cx": self.cx, "cy": self.cy,
+                **self.distortion.as_dict()}
+
+    @classmethod
+    def _intrinsics_from_meta(cls, block: dict[str, Any]) -> dict[str, Any]:
+        K = np.array(block["K"], dtype=float)  # noqa: N806
+        return dict(fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2], skew=K[0, 1],
+                    distortion=Distortion(**{k: float(v) for k, v in (block.get("distortion") or {}).items()}))
+
+    def _intrinsics_scaled(self, sx: float, sy: float) -> dict[str, Any]:
+        return {**resized_affine(self.fx, self.fy, self.cx, self.cy, sx, sy), "skew": self.skew * sx}
+
+    def focal_scaled(self, sx: float, sy: float) -> CameraModel:
+        return dataclasses.replace(self, fx=self.fx * sx, fy=self.fy * sy)
 
 
 @dataclass(frozen=True)

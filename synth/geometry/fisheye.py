@@ -10,14 +10,19 @@ theta < 90 degrees is modelled (z-depth is undefined beyond it).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 
-from synth.geometry.camera import ImageCircle, circle_mask, pixel_grid
+from synth.errors import ConfigError
+from synth.geometry.device import CameraDevice, circle_mask, resized_affine, resized_coordinate
 
 THETA_LIMIT = math.radians(89.5)  # beyond this z-depth becomes meaningless
+_KB_KEYS = ("k1", "k2", "k3", "k4")
+_SCARAMUZZA_KEYS = ("a0", "a2", "a3", "a4", "cx", "cy")
 
 
 def _axis_angles(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -35,12 +40,9 @@ def _rays_to_points(rays: np.ndarray, depth: np.ndarray) -> np.ndarray:
     return rays * (depth / cz)[..., None]
 
 
-class _RayCamera:
+@dataclass(frozen=True)
+class _RayCamera(CameraDevice):
     """Methods shared by the ray-based models: everything follows from `pixel_rays`."""
-
-    width: int
-    height: int
-    image_circle: ImageCircle | None
 
     def pixel_rays(self, uv: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
@@ -49,9 +51,6 @@ class _RayCamera:
         """Pixels (..., 2) with z-depth (...) metres -> camera-frame points (..., 3), valid."""
         rays, valid = self.pixel_rays(uv)
         return _rays_to_points(rays, depth), valid & (depth > 0)
-
-    def pixel_grid(self) -> np.ndarray:
-        return pixel_grid(self.width, self.height)
 
     def valid_pixels(self) -> np.ndarray:
         """(H, W) bool: inside the model's range and the image circle."""
@@ -64,9 +63,6 @@ class KannalaBrandtCamera(_RayCamera):
     """OpenCV fisheye model (cv2.fisheye): theta_d = theta (1 + k1 t^2 + k2 t^4 + k3 t^6 + k4 t^8),
     u = fx theta_d cos(phi) + cx, v = fy theta_d sin(phi) + cy."""
 
-    name: str
-    width: int
-    height: int
     fx: float
     fy: float
     cx: float
@@ -75,15 +71,10 @@ class KannalaBrandtCamera(_RayCamera):
     k2: float = 0.0
     k3: float = 0.0
     k4: float = 0.0
-    fps: float = 30.0
-    leds: int = 6
-    description: str = ""
-    fov_deg_spec: float | None = None
-    depth_of_field_m: tuple[float, float] | None = None
-    source: str = ""
-    image_circle: ImageCircle | None = None
 
-    model = "kannala-brandt"
+    model: ClassVar[str] = "kannala-brandt"
+    intrinsic_keys: ClassVar[tuple[str, ...]] = ("fx", "fy", "cx", "cy", *_KB_KEYS)
+    required_keys: ClassVar[tuple[str, ...]] = ("fx", "fy", "cx", "cy")
 
     @property
     def K(self) -> np.ndarray:  # noqa: N802
@@ -141,6 +132,27 @@ class KannalaBrandtCamera(_RayCamera):
             "theta_max_deg": math.degrees(self.theta_max),
         }
 
+    @classmethod
+    def _intrinsics_from_dict(cls, data: dict[str, Any]) -> dict[str, Any]:
+        return dict(fx=float(data["fx"]), fy=float(data["fy"]), cx=float(data["cx"]), cy=float(data["cy"]),
+                    **{k: float(data.get(k, 0.0)) for k in _KB_KEYS})
+
+    def _intrinsics_to_dict(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in self.intrinsic_keys}
+
+    @classmethod
+    def _intrinsics_from_meta(cls, block: dict[str, Any]) -> dict[str, Any]:
+        K = np.array(block["K"], dtype=float)  # noqa: N806
+        return dict(fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2],
+                    **{k: float(v) for k, v in block["kannala_brandt"].items()})
+
+    def _intrinsics_scaled(self, sx: float, sy: float) -> dict[str, Any]:
+        # theta_d is unchanged; the affine part (fx, fy, cx, cy) scales like a pinhole K
+        return resized_affine(self.fx, self.fy, self.cx, self.cy, sx, sy)
+
+    def focal_scaled(self, sx: float, sy: float) -> KannalaBrandtCamera:
+        return dataclasses.replace(self, fx=self.fx * sx, fy=self.fy * sy)
+
 
 @dataclass(frozen=True)
 class ScaramuzzaCamera(_RayCamera):
@@ -148,24 +160,16 @@ class ScaramuzzaCamera(_RayCamera):
     identity): the pixel (u, v) sees the ray (u - cx, v - cy, a0 + a2 rho^2 + a3 rho^3 + a4 rho^4),
     rho = |(u - cx, v - cy)| in pixels."""
 
-    name: str
-    width: int
-    height: int
     a0: float
     a2: float
     a3: float
     a4: float
     cx: float
     cy: float
-    fps: float = 30.0
-    leds: int = 6
-    description: str = ""
-    fov_deg_spec: float | None = None
-    depth_of_field_m: tuple[float, float] | None = None
-    source: str = ""
-    image_circle: ImageCircle | None = None
 
-    model = "scaramuzza"
+    model: ClassVar[str] = "scaramuzza"
+    intrinsic_keys: ClassVar[tuple[str, ...]] = _SCARAMUZZA_KEYS
+    required_keys: ClassVar[tuple[str, ...]] = _SCARAMUZZA_KEYS
 
     @property
     def K(self) -> np.ndarray:  # noqa: N802
@@ -228,3 +232,27 @@ class ScaramuzzaCamera(_RayCamera):
             "distortion": None,
             "theta_max_deg": math.degrees(self.theta_max),
         }
+
+    @classmethod
+    def _intrinsics_from_dict(cls, data: dict[str, Any]) -> dict[str, Any]:
+        return {k: float(data[k]) for k in _SCARAMUZZA_KEYS}
+
+    def _intrinsics_to_dict(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in _SCARAMUZZA_KEYS}
+
+    @classmethod
+    def _intrinsics_from_meta(cls, block: dict[str, Any]) -> dict[str, Any]:
+        return {k: float(block["scaramuzza"][k]) for k in _SCARAMUZZA_KEYS}
+
+    def _intrinsics_scaled(self, sx: float, sy: float) -> dict[str, Any]:
+        # rho -> s rho and f(rho) -> s f(rho): every pixel keeps its ray (no stretch: sx == sy)
+        if abs(sx - sy) > 1e-12:
+            raise ConfigError(f"camera {self.name!r}: the scaramuzza model needs sx == sy (it has no stretch), "
+                              f"got ({sx!r}, {sy!r})")
+        return dict(a0=self.a0 * sx, a2=self.a2 / sx, a3=self.a3 / sx**2, a4=self.a4 / sx**3,
+                    cx=resized_coordinate(self.cx, sx), cy=resized_coordinate(self.cy, sy))
+
+    def focal_scaled(self, sx: float, sy: float) -> ScaramuzzaCamera:
+        # the whole polynomial scaled by s about the centre (rho -> rho s keeps its shape)
+        s = float(np.sqrt(sx * sy))
+        return dataclasses.replace(self, a0=self.a0 * s, a2=self.a2 / s, a3=self.a3 / s**2, a4=self.a4 / s**3)
