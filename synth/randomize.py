@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from synth.geometry.device import CameraDevice
+
 COLOR_KEYS = ("base_color", "dark_color", "pale_color", "vessel_color", "deep_vessel_color")
 
 
@@ -104,26 +106,21 @@ def randomize_lighting(lighting, sample: dict[str, Any]):
                                exposure=lighting.exposure * sample["exposure_scale"])
 
 
-def randomize_camera(camera, sample: dict[str, Any]):
-    """The camera with jittered focal lengths / principal point and the sampled LED count
-    (any synth camera model: fx, fy for OpenCV and Kannala-Brandt, a0 for Scaramuzza)."""
+def randomize_camera(camera: CameraDevice, sample: dict[str, Any]) -> CameraDevice:
+    """The camera with jittered focal lengths (its model's `focal_scaled`: fx, fy for OpenCV
+    and Kannala-Brandt, the polynomial for Scaramuzza), principal point (px) and image
+    circle shifted, and the sampled LED count."""
     if not sample:
         return camera
     sx, sy = sample["focal_scale"]
     du, dv = sample["principal_point_shift_px"]
     changes: dict[str, Any] = {"cx": camera.cx + du, "cy": camera.cy + dv}
-    if camera.model == "scaramuzza":
-        # Scaling the whole polynomial by s about the centre: rho -> rho * s keeps the shape.
-        s = float(np.sqrt(sx * sy))
-        changes.update(a0=camera.a0 * s, a2=camera.a2 / s, a3=camera.a3 / s**2, a4=camera.a4 / s**3)
-    else:
-        changes.update(fx=camera.fx * sx, fy=camera.fy * sy)
     if sample["led_count"] is not None:
         changes["leds"] = sample["led_count"]
     if camera.image_circle is not None:
         changes["image_circle"] = dataclasses.replace(camera.image_circle, cx=camera.image_circle.cx + du,
                                                       cy=camera.image_circle.cy + dv)
-    return dataclasses.replace(camera, **changes)
+    return dataclasses.replace(camera.focal_scaled(sx, sy), **changes)
 
 
 def randomize_effects(effects, sample: dict[str, Any]):

@@ -13,8 +13,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from synth.geometry.camera import CameraModel, Distortion, ImageCircle
-from synth.geometry.fisheye import KannalaBrandtCamera, ScaramuzzaCamera
+from synth.geometry.camera_registry import CAMERA_MODELS as _REGISTERED_MODELS
+from synth.geometry.camera_registry import camera_from_dict as _registry_from_dict
+from synth.geometry.device import CameraDevice
 
 
 def _roots() -> list[Path]:
@@ -46,54 +47,23 @@ def camera_names() -> list[str]:
     return sorted(p.stem for p in camera_dir().glob("*.yaml"))
 
 
-_COMMON_KEYS = {"name", "description", "width", "height", "fps", "leds", "fov_deg_spec", "depth_of_field_m",
-                "source", "model", "image_circle", "rig", "render_defaults"}
-_MODEL_KEYS = {
-    "opencv": {"fx", "fy", "skew", "cx", "cy", "k1", "k2", "p1", "p2", "k3"},
-    "kannala-brandt": {"fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4"},
-    "scaramuzza": {"a0", "a2", "a3", "a4", "cx", "cy"},
-}
-CAMERA_MODELS = tuple(_MODEL_KEYS)
+CAMERA_MODELS = _REGISTERED_MODELS  # the camera model names (synth.geometry.camera_registry)
 
 
-def load_camera(name: str):
+def load_camera(name: str) -> CameraDevice:
     """Load the camera preset `name` from assets/cameras/<name>.yaml (a CameraModel,
-    KannalaBrandtCamera or ScaramuzzaCamera by its `model` key; default opencv)."""
+    KannalaBrandtCamera or ScaramuzzaCamera by its `model` key; default opencv). KeyError
+    for an unknown name."""
     path = camera_dir() / f"{name}.yaml"
     if not path.is_file():
         raise KeyError(f"unknown camera {name!r}; allowed: {', '.join(camera_names())}")
     return camera_from_dict(yaml.safe_load(path.read_text()), str(path))
 
 
-def camera_from_dict(data: dict, where: str = "camera"):
-    """A camera model from a preset's mapping (see assets/cameras/*.yaml)."""
-    model = data.get("model", "opencv")
-    if model not in _MODEL_KEYS:
-        raise ValueError(f"{where}: unknown camera model {model!r}; allowed: {', '.join(CAMERA_MODELS)}")
-    unknown = set(data) - _COMMON_KEYS - _MODEL_KEYS[model]
-    if unknown:
-        raise ValueError(f"{where}: unknown keys {sorted(unknown)} for model {model!r}")
-    dof = data.get("depth_of_field_m")
-    circle = data.get("image_circle")
-    common = dict(
-        name=data["name"], width=int(data["width"]), height=int(data["height"]),
-        fps=float(data["fps"]), leds=int(data["leds"]), description=str(data.get("description", "")),
-        fov_deg_spec=data.get("fov_deg_spec"), depth_of_field_m=tuple(dof) if dof else None,
-        source=str(data.get("source", "")),
-        image_circle=ImageCircle(*(float(v) for v in circle)) if circle else None,
-    )
-    if model == "kannala-brandt":
-        return KannalaBrandtCamera(
-            fx=float(data["fx"]), fy=float(data["fy"]), cx=float(data["cx"]), cy=float(data["cy"]),
-            **{k: float(data.get(k, 0.0)) for k in ("k1", "k2", "k3", "k4")}, **common)
-    if model == "scaramuzza":
-        return ScaramuzzaCamera(**{k: float(data[k]) for k in ("a0", "a2", "a3", "a4", "cx", "cy")}, **common)
-    return CameraModel(
-        fx=float(data["fx"]), fy=float(data["fy"]), cx=float(data["cx"]), cy=float(data["cy"]),
-        skew=float(data.get("skew", 0.0)),
-        distortion=Distortion(*(float(data.get(k, 0.0)) for k in ("k1", "k2", "p1", "p2", "k3"))),
-        **common,
-    )
+def camera_from_dict(data: dict, where: str = "camera") -> CameraDevice:
+    """A camera model from a preset's mapping (see assets/cameras/*.yaml): the class that
+    synth.geometry.camera_registry registers for its `model` key (default opencv)."""
+    return _registry_from_dict(data, where)
 
 
 def camera_render_defaults(name: str) -> dict:

@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from synth.geometry.camera_registry import camera_from_meta_block
+from synth.geometry.device import CameraDevice
 from synth.io.atomic import atomic_write_text
 
 
@@ -33,31 +35,7 @@ def read_meta_json(path: str | Path) -> dict[str, Any]:
     return json.loads(Path(path).read_text())
 
 
-def camera_from_meta(meta: dict[str, Any]):
+def camera_from_meta(meta: dict[str, Any]) -> CameraDevice:
     """The camera model of a sequence from its meta.json (any model synth writes):
-    CameraModel, KannalaBrandtCamera or ScaramuzzaCamera."""
-    from synth.geometry.camera import CameraModel, Distortion, ImageCircle
-    from synth.geometry.fisheye import KannalaBrandtCamera, ScaramuzzaCamera
-
-    c = meta["camera"]
-    model = c.get("model", "opencv")
-    circle = c.get("image_circle")
-    dof = c.get("depth_of_field_m")
-    common = dict(
-        name=c.get("preset", "camera"), width=int(c["width"]), height=int(c["height"]),
-        fps=float(c.get("fps", 30.0)), leds=int(c.get("leds", 6)),
-        image_circle=ImageCircle(circle["cx"], circle["cy"], circle["radius"]) if circle else None,
-        depth_of_field_m=tuple(dof) if dof else None,
-    )
-    K = np.array(c["K"], dtype=float)
-    if model == "opencv":
-        return CameraModel(fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2], skew=K[0, 1],
-                           distortion=Distortion(**{k: float(v) for k, v in (c.get("distortion") or {}).items()}),
-                           **common)
-    if model == "kannala-brandt":
-        return KannalaBrandtCamera(fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2],
-                                   **{k: float(v) for k, v in c["kannala_brandt"].items()}, **common)
-    if model == "scaramuzza":
-        s = c["scaramuzza"]
-        return ScaramuzzaCamera(**{k: float(s[k]) for k in ("a0", "a2", "a3", "a4", "cx", "cy")}, **common)
-    raise ValueError(f"unknown camera model {model!r} in meta.json; allowed: opencv, kannala-brandt, scaramuzza")
+    CameraModel, KannalaBrandtCamera or ScaramuzzaCamera, by the camera block's `model`."""
+    return camera_from_meta_block(meta["camera"])
