@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from synth.io.camera_files import read_meta_json
+from synth.io.camera_files import camera_from_meta, read_meta_json
 from synth.randomize import RandomizeParams, randomize_camera, randomize_lighting, sample_randomization
 from synth.render.renderer import LightingParams
 from synth.resources import load_camera
@@ -61,6 +61,9 @@ def test_sequences_renders_k_different_randomized_domains(tmp_path):
     assert metas[0]["randomization"] != metas[1]["randomization"]
     assert metas[0]["camera"]["K"] != metas[1]["camera"]["K"]
     assert metas[0]["config"]["randomize"]["enabled"] is True
+    for meta in metas:  # the written camera block is the (randomized) camera's meta_block, key order too
+        block = camera_from_meta(meta).meta_block()
+        assert list(block.items()) == list(meta["camera"].items())
 
 
 def test_sequences_checks_every_target_before_writing(tmp_path, capsys):
