@@ -27,7 +27,7 @@ from synth.organs.small_intestine import SmallIntestineParams
 from synth.organs.stomach import StomachParams
 from synth.randomize import RandomizeParams, sample_domain
 from synth.render.gl_platform import PLATFORMS
-from synth.render.renderer import LightingParams
+from synth.render.lighting import LightingParams
 from synth.resources import camera_names, camera_render_defaults, default_scenes_path
 from synth.texture.families import FAMILIES
 from synth.texture.mucosa import MucosaParams

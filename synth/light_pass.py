@@ -13,7 +13,7 @@ from synth.geometry.render_plan import RenderPlan, coarse_plan
 from synth.io.frame_table import read_frame_table
 from synth.light_control import control_gains, device_response, exposure_samples
 from synth.render.distortion import distort_rgb
-from synth.render.renderer import Renderer
+from synth.render.interface import Renderer
 from synth.sequence.layout import SequenceLayout
 
 if TYPE_CHECKING:

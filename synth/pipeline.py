@@ -19,8 +19,8 @@ from synth.io.poses import write_tum, write_vrcaps_csv
 from synth.light_pass import probe_plan, stored_light_control, with_light_control
 from synth.profiling import StageTimer
 from synth.render.frames import RendererFactory, expected_files, make_renderer, render_frames
+from synth.render.interface import Renderer
 from synth.render.parallel import llvmpipe_threads, render_parallel
-from synth.render.renderer import Renderer
 from synth.scene import (
     MESH_FORMATS,
     Scene,

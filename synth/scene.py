@@ -13,13 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
-from synth.config import ORGAN_SECTIONS, ConfigError, RenderConfig
+from synth.config import ConfigError, RenderConfig
 from synth.geometry.render_plan import RenderPlan, plan_render
-from synth.organs.colon import Colon, build_colon
+from synth.organs.geometry import OrganGeometry
 from synth.organs.polyps import Polyp, SurfaceMesh, clear_radius_with_polyps, merge_surfaces, sample_polyps
+from synth.organs.registry import build_organ, organ_spec
 from synth.organs.scaffold import build_scaffold
-from synth.organs.small_intestine import build_small_intestine
-from synth.organs.stomach import build_stomach
 from synth.randomize import (
     randomize_camera,
     randomize_effects,
@@ -28,12 +27,10 @@ from synth.randomize import (
     sample_randomization,
 )
 from synth.resources import Rig, load_camera, load_rig
-from synth.texture.families import ORGAN_FAMILY
 from synth.texture.foam import make_foam_material
 from synth.texture.mucosa import MucosaTexture, make_mucosa
 from synth.trajectory import Trajectory, min_wall_distance, motion_statistics, sample_trajectory
 
-ORGAN_BUILDERS = {"colon": build_colon, "small-intestine": build_small_intestine, "stomach": build_stomach}
 MESH_FORMATS = (".ply", ".obj")
 
 
@@ -43,7 +40,7 @@ class Scene:
 
     config: RenderConfig
     camera: object  # CameraModel, KannalaBrandtCamera or ScaramuzzaCamera
-    organ: Colon
+    organ: OrganGeometry
     polyps: tuple[Polyp, ...]
     texture: MucosaTexture
     trajectory: Trajectory
@@ -94,7 +91,7 @@ def seed_streams(seed: int) -> list[np.random.SeedSequence]:
 
 
 def _build_organ(cfg: RenderConfig, rng: np.random.Generator, backdrop_rng: np.random.Generator
-                 ) -> tuple[Colon, tuple[tuple[SurfaceMesh, MucosaTexture], ...]]:
+                 ) -> tuple[OrganGeometry, tuple[tuple[SurfaceMesh, MucosaTexture], ...]]:
     """The organ surface (in-vivo: the closed lumen; ex-vivo: the opened organ lining a foam
     scaffold's channel, whose centerline is the camera path) and its backdrop surfaces."""
     if cfg.domain == "ex-vivo":
@@ -102,8 +99,8 @@ def _build_organ(cfg: RenderConfig, rng: np.random.Generator, backdrop_rng: np.r
             bench = build_scaffold(cfg.organ, cfg.ex_vivo, rng)
         except ValueError as exc:
             raise ConfigError(str(exc) if str(exc).startswith("ex_vivo") else f"ex_vivo: {exc}") from None
-        return Colon(bench.mesh, bench.radius, bench.clear_radius), ((bench.foam, make_foam_material(backdrop_rng)),)
-    return ORGAN_BUILDERS[cfg.organ](getattr(cfg, ORGAN_SECTIONS[cfg.organ]), rng), ()
+        return bench.organ_geometry(), ((bench.foam, make_foam_material(backdrop_rng)),)
+    return build_organ(cfg.organ, cfg, rng), ()
 
 
 def build_scene(cfg: RenderConfig) -> Scene:
@@ -111,10 +108,9 @@ def build_scene(cfg: RenderConfig) -> Scene:
     organ_seq, texture_seq, traj_seq, polyp_seq, random_seq, backdrop_seq = seed_streams(cfg.seed)
     randomization = sample_randomization(cfg.randomize, np.random.default_rng(random_seq))
     camera = randomize_camera(load_camera(cfg.camera), randomization)
-    section = ORGAN_SECTIONS[cfg.organ]
     organ, backdrops = _build_organ(cfg, np.random.default_rng(organ_seq), np.random.default_rng(backdrop_seq))
     polyps = tuple(sample_polyps(organ.mesh, organ.radius, cfg.polyps, np.random.default_rng(polyp_seq)))
-    family = randomization.get("texture_family") or cfg.texture_family or ORGAN_FAMILY[section]
+    family = randomization.get("texture_family") or cfg.texture_family or organ_spec(cfg.organ).texture_family
     texture = make_mucosa(randomize_texture(cfg.texture, randomization), np.random.default_rng(texture_seq),
                           family=family)
     plan = plan_render(camera, oversample=cfg.render.oversample, density_quantile=cfg.render.density_quantile)

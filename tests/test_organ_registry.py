@@ -9,12 +9,11 @@ import pytest
 from synth import config
 from synth.config import ORGANS, RenderConfig
 from synth.errors import ConfigError
-from synth.organs.colon import Colon
 from synth.organs.geometry import OrganGeometry
 from synth.organs.registry import ORGAN_SPECS, build_organ, organ_params, organ_spec
 from synth.organs.scaffold import SHAPES, ScaffoldParams, resolve_shape
 from synth.organs.scaffold.relief import RELIEF_KINDS
-from synth.texture.families import FAMILIES, ORGAN_FAMILY
+from synth.texture.families import FAMILIES
 
 
 def test_registry_lists_exactly_the_configurable_organs():
@@ -29,7 +28,7 @@ def test_entry_is_complete(name):
     hints = typing.get_type_hints(RenderConfig)
     assert hints[spec.section] is spec.params_type  # the organ's config section
     assert isinstance(getattr(RenderConfig(), spec.section), spec.params_type)
-    assert spec.texture_family in FAMILIES and ORGAN_FAMILY[spec.section] == spec.texture_family
+    assert spec.texture_family in FAMILIES
     scaffold_fields = {f.name for f in dataclasses.fields(ScaffoldParams)}
     bench = spec.bench
     assert bench.relief in RELIEF_KINDS and bench.channel_radius in scaffold_fields
@@ -64,7 +63,3 @@ def test_errors_name_the_allowed_organs():
         build_organ("liver", RenderConfig(), np.random.default_rng(0))
     with pytest.raises(ConfigError, match="needs ColonParams"):
         organ_params("colon", object())
-
-
-def test_colon_is_a_deprecated_alias():
-    assert Colon is OrganGeometry

@@ -17,8 +17,8 @@ from synth.sequence.streams import frame_streams
 
 from .fakes import fake_renderer
 
-SMALL = {"texture": {"height_px": 64, "width_px": 128, "texel_size_m": 0.00256}, "effects": {"noise": {"enabled": False}},
-         "output": {"write_normals": True, "write_flow": True}}
+SMALL = {"texture": {"height_px": 64, "width_px": 128, "texel_size_m": 0.00256},
+         "effects": {"noise": {"enabled": False}}, "output": {"write_normals": True, "write_flow": True}}
 
 
 def _render(out: Path, workers: int, **kw) -> Path:

@@ -60,10 +60,6 @@ class ColonParams:
     texture_tile_m: float = 0.32
 
 
-# Deprecated alias of OrganGeometry (the result of every organ builder, not only the colon's).
-Colon = OrganGeometry
-
-
 def colon_centerline(params: ColonParams, rng: np.random.Generator) -> Centerline:
     """A smooth colon centerline of length `params.length_m` with seeded variation."""
     control = _COLON_PATH.copy()

@@ -16,7 +16,8 @@ from synth.io.atomic import atomic_write_bytes
 from synth.light_pass import probe_plan
 from synth.profiling import StageTimer
 from synth.render.distortion import distort_layers
-from synth.render.renderer import PyrenderEndoscopeRenderer, Renderer
+from synth.render.interface import Renderer
+from synth.render.renderer import PyrenderEndoscopeRenderer
 from synth.scene import Scene
 from synth.sequence.layout import SequenceLayout
 from synth.sequence.meta import stream_options

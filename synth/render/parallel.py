@@ -22,7 +22,7 @@ from tqdm import tqdm
 from synth.light_pass import controlled_scene, probe_frame, probe_plan
 from synth.profiling import StageTimer
 from synth.render.frames import RendererFactory, make_renderer, render_frames
-from synth.render.renderer import Renderer
+from synth.render.interface import Renderer
 from synth.scene import Scene
 from synth.sequence.layout import SequenceLayout
 

@@ -72,23 +72,6 @@ def config_key(d: dict) -> dict:
     return key
 
 
-def camera_block(cam: Any) -> dict:
-    """meta.json's `camera` block of a camera model."""
-    circle = cam.image_circle
-    return {
-        "preset": cam.name,
-        "description": cam.description,
-        **cam.meta_dict(),
-        "width": cam.width,
-        "height": cam.height,
-        "fps": cam.fps,
-        "leds": cam.leds,
-        "image_circle": None if circle is None else {"cx": circle.cx, "cy": circle.cy, "radius": circle.radius},
-        "depth_of_field_m": list(cam.depth_of_field_m) if cam.depth_of_field_m else None,
-        "source": cam.source,
-    }
-
-
 def stream_options(cfg: Any, polyps: bool) -> StreamOptions:
     """The streams a render of `cfg` writes (RenderConfig's `output`; masks with polyps)."""
     out = cfg.output
@@ -112,7 +95,7 @@ def build_meta(scene: Any, layout: SequenceLayout, status: str, gl: dict[str, st
         "files": layout.file_patterns(),
         "organ": cfg.organ,
         "seed": cfg.seed,
-        "camera": camera_block(scene.camera),
+        "camera": scene.camera.meta_block(),
         "units": {"length": "m", "time": "s", "angle": "rad (degrees only where a key ends in _deg)"},
         "conventions": dict(CONVENTIONS),
         "depth_png": {"dtype": "uint16", "unit_m": unit, "max_m": 65535 * unit, "saturated": 65535, "no_surface": 0},
@@ -171,5 +154,5 @@ def read_meta(root: str | Path) -> dict:
     return meta
 
 
-__all__ = ["SPEED_ONLY_KEYS", "build_meta", "camera_block", "config_key", "read_meta", "stream_options", "versions",
+__all__ = ["SPEED_ONLY_KEYS", "build_meta", "config_key", "read_meta", "stream_options", "versions",
            "write_meta_json"]

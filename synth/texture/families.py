@@ -24,8 +24,6 @@ if TYPE_CHECKING:
 
 FAMILIES = ("colon", "small-intestine", "stomach")
 
-# The texture family of each organ (keys as the organ's config section / --organ name).
-ORGAN_FAMILY: dict[str, str] = {"colon": "colon", "small_intestine": "small-intestine", "stomach": "stomach"}
 
 @functools.cache
 def _shipped_organ_defaults() -> dict[str, Any]:
