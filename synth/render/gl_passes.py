@@ -1,9 +1,11 @@
 """pyrender adapted to the endoscope: the shader cache, uniform caching and the off-screen
 renderer (single-sample float-depth framebuffer, label readback, masked draws, occlusion).
 
-These subclass pyrender's classes and override private methods (`_create`,
-`Renderer._forward_pass` and friends) of the pyrender versions pinned in pyproject.toml;
-tests/test_render_gl_passes.py fails loudly when an upgrade changes them.
+These subclass pyrender's classes and override private methods (OffscreenRenderer._create and
+Renderer._compute_max_n_lights, _update_context, _bind_lighting, _configure_main_framebuffer,
+_sorted_mesh_nodes, _bind_and_draw_primitive, _read_main_framebuffer) of the pyrender2
+versions pinned in pyproject.toml; tests/test_pyrender_contract.py fails loudly when an
+upgrade changes them.
 """
 
 from __future__ import annotations
