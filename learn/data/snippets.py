@@ -17,6 +17,7 @@ from torch.utils.data import Dataset
 
 from learn.data.sequence import DataError, SequenceInfo
 from synth.geometry.camera import CameraModel
+from synth.geometry.transforms import scale_intrinsics
 
 
 @dataclass(frozen=True)
@@ -56,17 +57,6 @@ class Undistorter:
 
     def depth(self, depth: np.ndarray) -> np.ndarray:
         return cv2.remap(depth, self.map_x, self.map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT)
-
-
-def scale_intrinsics(K: np.ndarray, sx: float, sy: float) -> np.ndarray:
-    """K for an image resized by (sx, sy), OpenCV pixel centres: u' = (u + 0.5) sx - 0.5."""
-    out = K.copy()
-    out[0, 0] *= sx
-    out[0, 1] *= sx
-    out[1, 1] *= sy
-    out[0, 2] = (K[0, 2] + 0.5) * sx - 0.5
-    out[1, 2] = (K[1, 2] + 0.5) * sy - 0.5
-    return out
 
 
 def flip_intrinsics(K: np.ndarray, width: int) -> np.ndarray:

@@ -86,3 +86,13 @@ def rotation_angle(rotation: np.ndarray) -> np.ndarray:
     """Rotation angle in radians of (..., 3, 3) rotations, in [0, pi]."""
     trace = np.trace(rotation, axis1=-2, axis2=-1)
     return np.arccos(np.clip((trace - 1.0) / 2.0, -1.0, 1.0))
+
+
+def scale_intrinsics(K: np.ndarray, sx: float, sy: float) -> np.ndarray:
+    """K (3, 3) for an image resized by (sx, sy), OpenCV pixel centres at integers:
+    fx sx, skew sx, fy sy, cx' = (cx + 0.5) sx - 0.5, cy' = (cy + 0.5) sy - 0.5."""
+    K = np.asarray(K, dtype=float)
+    out = K.copy()
+    out[0, 0], out[0, 1], out[0, 2] = K[0, 0] * sx, K[0, 1] * sx, (K[0, 2] + 0.5) * sx - 0.5
+    out[1, 1], out[1, 2] = K[1, 1] * sy, (K[1, 2] + 0.5) * sy - 0.5
+    return out
