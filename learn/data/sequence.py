@@ -16,9 +16,8 @@ import numpy as np
 
 from synth.errors import DataError
 from synth.geometry.camera import CameraModel
-from synth.io.camera_files import read_cam_txt
 from synth.sequence.layout import POSES_DIR
-from synth.sequence.reader import Sequence, open_sequence, png_size
+from synth.sequence.reader import Sequence, open_sequence, png_size, read_intrinsics
 from synth.sequence.streams import stream
 
 __all__ = ["DataError", "SequenceInfo", "find_sequences", "load_sequence", "png_size"]
@@ -57,15 +56,9 @@ def _check_frames(seq: Sequence) -> list[Path]:
 
 
 def _check_cam_txt(seq: Sequence) -> None:
-    cam_txt = seq.root / "cam.txt"
-    if not cam_txt.is_file():
-        raise DataError(f"{cam_txt}: missing (3x3 intrinsic matrix)")
-    try:
-        K = read_cam_txt(cam_txt)
-    except ValueError:
-        raise DataError(f"{cam_txt}: expected 9 numbers") from None
+    K = read_intrinsics(seq.root)
     if not np.allclose(seq.camera.K, K, atol=1e-6):
-        raise DataError(f"{cam_txt}: K differs from the camera in {seq.root / 'meta.json'}")
+        raise DataError(f"{seq.root / 'cam.txt'}: K differs from the camera in {seq.root / 'meta.json'}")
 
 
 def load_sequence(root: str | Path) -> SequenceInfo:

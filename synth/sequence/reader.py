@@ -137,16 +137,21 @@ def _poses(root: Path, meta: dict | None) -> tuple[np.ndarray | None, np.ndarray
     return None, None, None
 
 
-def _camera_from_cam_txt(root: Path, indices: list[int]) -> Any:
-    from synth.geometry.camera import CameraModel
-
+def read_intrinsics(root: Path) -> np.ndarray:
+    """K (3, 3) from the sequence's cam.txt. Raises DataError naming the file."""
     cam_txt = root / CAM_TXT
     if not cam_txt.is_file():
         raise DataError(f"{cam_txt}: missing (3x3 intrinsic matrix)")
     try:
-        K = read_cam_txt(cam_txt)
+        return read_cam_txt(cam_txt)
     except ValueError:
         raise DataError(f"{cam_txt}: expected 9 numbers") from None
+
+
+def _camera_from_cam_txt(root: Path, indices: list[int]) -> Any:
+    from synth.geometry.camera import CameraModel
+
+    K = read_intrinsics(root)
     width, height = png_size(stream("rgb").path(root, indices[0])) if indices else (0, 0)
     return CameraModel(root.name, width, height, K[0, 0], K[1, 1], K[0, 2], K[1, 2], skew=K[0, 1])
 
