@@ -1,12 +1,37 @@
-"""Shared fixtures: one small rendered sequence per test session (CPU, Mesa EGL)."""
+"""Shared fixtures: one small rendered sequence per test session (CPU, Mesa EGL).
+
+Markers: `gl` (needs an OpenGL context: renders with pyrender, or VTK for the 3-D preview),
+`slow` (takes more than about 10 s). `pytest -m "not gl"` runs the pure tests in seconds;
+with SYNTH_TESTS_NO_GL=1 any GL context a test opens is an error, which checks the marking.
+Tests that use a rendered-sequence fixture are marked `gl` automatically.
+"""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
 
 from synth.cli import main as synth_main
+from synth.errors import GLPlatformError
+
+GL_FIXTURES = {"small_sequence", "small_fisheye_sequence", "small_intestine_sequence", "small_stomach_sequence"}
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    for item in items:
+        if GL_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.gl)
+
+
+if os.environ.get("SYNTH_TESTS_NO_GL"):
+    import synth.render.renderer as _renderer_module
+
+    def _no_gl(platform: str, make):
+        raise GLPlatformError("SYNTH_TESTS_NO_GL is set: this test needs GL; mark it with @pytest.mark.gl")
+
+    _renderer_module.open_context = _no_gl
 
 # Small but real: default colon and camera, reduced texture and frame count, clean frames (no
 # device response: the geometry tests compare pixels; tests/test_light_control.py renders the

@@ -12,6 +12,8 @@ from synth.render.frames import make_renderer
 from synth.resources import camera_names, load_camera, load_rig
 from synth.scene import build_scene
 
+pytestmark = [pytest.mark.gl, pytest.mark.slow]
+
 SMALL = ["texture.height_px=256", "texture.width_px=512", "texture.texel_size_m=0.00064"]
 
 

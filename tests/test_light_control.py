@@ -128,6 +128,7 @@ def test_coarse_plan_samples_the_same_rays(camera, scale):
         assert small.pinhole.width * scale >= full.pinhole.width
 
 
+@pytest.mark.gl
 def test_rendered_step_from_a_near_wall_to_the_open_lumen(tmp_path):
     """A real render: the camera looks at the wall from 5 mm, then down the lumen. The gains
     written for the sequence follow the controller: settled on the wall, one under-exposed
@@ -169,6 +170,7 @@ def test_rendered_step_from_a_near_wall_to_the_open_lumen(tmp_path):
         renderer.close()
 
 
+@pytest.mark.gl
 def test_default_device_response_and_light_control_are_deterministic(tmp_path):
     """The default MiroCam render (light control, calibrated response: noise, blur, JPEG):
     1 vs 2 workers and an interrupted then resumed run write identical bytes."""

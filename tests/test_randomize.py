@@ -54,6 +54,7 @@ def test_focal_jitter_magnifies_the_image_about_the_principal_point(name):
                                                    cy=cam.image_circle.cy - 1.0)
 
 
+@pytest.mark.gl
 def test_sequences_renders_k_different_randomized_domains(tmp_path):
     assert render_small(tmp_path, frames=2, extra=["--sequences", "2", "--randomize", "--workers", "1"]) == 0
     metas = [read_meta_json(tmp_path / f"colon_mirocam_seed{s:04d}" / "meta.json") for s in (3, 4)]

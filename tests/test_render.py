@@ -27,6 +27,7 @@ def load(seq: Path, i: int):
     return rgb, depth
 
 
+@pytest.mark.gl
 def test_sequence_files_and_conventions(small_sequence):
     seq = small_sequence
     meta = read_meta_json(seq / "meta.json")
@@ -52,6 +53,7 @@ def test_sequence_files_and_conventions(small_sequence):
     assert not list(seq.rglob(".tmp-*"))
 
 
+@pytest.mark.gl
 def test_frames_look_like_capsule_video(small_sequence):
     rgb, depth = load(small_sequence, 0)
     lum = rgb.mean(axis=2)
@@ -88,6 +90,7 @@ def _ray_triangle_depth(origin, direction, tris):
 SEQUENCES = ["small_sequence", "small_fisheye_sequence", "small_intestine_sequence", "small_stomach_sequence"]
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("which", SEQUENCES)
 def test_depth_matches_ray_cast_through_the_camera_model(which, request):
     """Rendered depth at a pixel = distance to the mesh along that pixel's ray (distortion,
@@ -122,6 +125,7 @@ def _brightness_aligned(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     return a * src + (dst.mean(axis=0) - a * src.mean(axis=0))
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("which", SEQUENCES)
 def test_ground_truth_warp_is_consistent(which, request):
     """Frame i's depth moved into frame i+1 matches frame i+1's depth; warping frame i+1's
@@ -166,6 +170,7 @@ def test_ground_truth_warp_is_consistent(which, request):
         assert err_warp < bound * err_none, (i, err_warp, err_none)
 
 
+@pytest.mark.gl
 def test_same_seed_gives_identical_files_and_resume_completes_identically(small_sequence, tmp_path):
     out = tmp_path / "again"
     assert render_small(out, frames=2) == 0
@@ -187,6 +192,7 @@ def test_same_seed_gives_identical_files_and_resume_completes_identically(small_
         assert filecmp.cmp(seq / rel, small_sequence / rel, shallow=False), rel
 
 
+@pytest.mark.gl
 def test_one_worker_writes_the_same_bytes_as_two(small_sequence, tmp_path):
     out = tmp_path / "w1"
     assert render_small(out, frames=4, extra=["--workers", "1"]) == 0  # the fixture used 2 workers
@@ -197,6 +203,7 @@ def test_one_worker_writes_the_same_bytes_as_two(small_sequence, tmp_path):
         assert filecmp.cmp(seq / rel, small_sequence / rel, shallow=False), rel
 
 
+@pytest.mark.gl
 def test_non_empty_folder_refused_and_resume_checks_settings(small_sequence, tmp_path, capsys):
     out = tmp_path / "o"
     assert render_small(out, frames=1) == 0
@@ -207,6 +214,7 @@ def test_non_empty_folder_refused_and_resume_checks_settings(small_sequence, tmp
     assert "lighting" in capsys.readouterr().err
 
 
+@pytest.mark.gl
 def test_export_mesh(tmp_path):
     out = tmp_path / "o"
     assert render_small(out, frames=1, extra=["--export-mesh", str(tmp_path / "colon.ply")]) == 0
@@ -222,6 +230,7 @@ def _subprocess_render(tmp_path, gl, env=None):
                           cwd=Path(__file__).parents[1], env={**os.environ, **(env or {})})
 
 
+@pytest.mark.gl
 def test_osmesa_renders_like_egl(small_sequence, tmp_path):
     import ctypes.util
 
@@ -234,6 +243,7 @@ def test_osmesa_renders_like_egl(small_sequence, tmp_path):
     assert np.abs(a - b).mean() < 2.0
 
 
+@pytest.mark.gl
 def test_gl_failure_is_a_clear_error(tmp_path):
     res = _subprocess_render(tmp_path, "egl", env={"EGL_DEVICE_ID": "99"})
     assert res.returncode == 3
@@ -283,6 +293,7 @@ class _SlowRenderer:
         self.inner.close()
 
 
+@pytest.mark.gl
 def test_parent_and_spawned_worker_frames_are_byte_identical(small_sequence, tmp_path):
     """Frames rendered and light-control probes taken by the spawned worker equal the
     single-process ones (the 4-frame fixture is too short for its worker to get a frame or a
@@ -328,6 +339,7 @@ class _WorkerBomb:
         return _explode_in_worker, (os.getpid(), self.how)
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize(("how", "message"), [("raise", "render worker failed: ValueError: boom in the worker"),
                                               ("exit", "render worker died with exit code 3")])
 def test_a_failing_render_worker_stops_the_parent_with_its_error(small_sequence, tmp_path, how, message):

@@ -121,6 +121,7 @@ def _render_all(scene, poses, **kwargs):
     {"camera": "mirocam-fisheye", "polyps": {"count": 6}},
     {"organ": "small-intestine"},
 ])
+@pytest.mark.gl
 def test_masking_culling_and_uniform_caching_change_no_output_pixel(overrides, monkeypatch):
     cfg = load_config(None, [SMALL_TEXTURE, overrides, {"frames": 600, "out": "/tmp/unused"}])
     scene = build_scene(cfg)
@@ -136,6 +137,7 @@ def test_masking_culling_and_uniform_caching_change_no_output_pixel(overrides, m
     assert stats["culled"] > 0, stats  # the culling did skip chunks
 
 
+@pytest.mark.gl
 def test_resume_accepts_another_chunk_length_and_completes_identically(tmp_path):
     from tests.conftest import render_small
 

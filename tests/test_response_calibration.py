@@ -283,6 +283,7 @@ def test_both_devices_presets_agree_with_their_camera_1():
 # --- the real frames -----------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not (cal.REFERENCE_DIR / "mirocam_checkerboard_1.jpg").is_file()
                     or not (cal.REFERENCE_DIR / "pillcam_cam1_checkerboard.png").is_file(),
                     reason="reference frames not available")

@@ -3,6 +3,7 @@
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from synth.config import config_from_dict
 from synth.geometry.transforms import invert_pose
@@ -14,6 +15,8 @@ from synth.scene import build_scene
 
 from .conftest import render_small
 from .test_render import _ray_triangle_depth
+
+pytestmark = pytest.mark.gl
 
 
 def test_polyp_masks_mark_the_polyp_surfaces(tmp_path):
