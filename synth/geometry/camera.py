@@ -130,6 +130,7 @@ class CameraModel(CameraDevice):
     model: ClassVar[str] = "opencv"
     intrinsic_keys: ClassVar[tuple[str, ...]] = ("fx", "fy", "skew", "cx", "cy", *_DISTORTION_KEYS)
     required_keys: ClassVar[tuple[str, ...]] = ("fx", "fy", "cx", "cy")
+    render_plan: ClassVar[str] = "pinhole"
 
     @property
     def K(self) -> np.ndarray:  # noqa: N802 - the standard name of the intrinsic matrix

@@ -86,6 +86,9 @@ class CameraDevice:
     model: ClassVar[str] = ""  # the `model` key of presets and meta.json
     intrinsic_keys: ClassVar[tuple[str, ...]] = ()  # the model's preset keys, in file order
     required_keys: ClassVar[tuple[str, ...]] = ()  # those of them without a default
+    # how synth.geometry.render_plan renders it: "pinhole" (one view, distortion maps) or
+    # "cube" (cube-map faces, for fields of view a single pinhole cannot hold)
+    render_plan: ClassVar[str] = "cube"
 
     @property
     def K(self) -> np.ndarray:  # noqa: N802 - the standard name of the intrinsic matrix

@@ -61,7 +61,7 @@ class RenderPlan:
 def plan_render(camera, oversample: float = 1.0, density_quantile: float = 0.9,
                 margin_px: int = 2, max_size: int = 4096) -> RenderPlan:
     """The render plan for `camera` (any camera model of synth.geometry)."""
-    if camera.model == "opencv":
+    if camera.render_plan == "pinhole":
         pinhole, maps = plan_pinhole_render(camera, oversample, density_quantile, margin_px, max_size)
         return RenderPlan((PinholeView("front", np.eye(3), pinhole, 0),), maps)
     return plan_cube_render(camera, oversample, density_quantile, margin_px, max_size)
