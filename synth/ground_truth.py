@@ -14,9 +14,9 @@ used here, so that other lens models (fisheye) work unchanged:
 
 from __future__ import annotations
 
-from typing import Protocol
-
 import numpy as np
+
+from synth.geometry.device import CameraLike
 
 # Neighbouring pixels whose depths differ by more than this fraction of the centre depth are
 # treated as lying on different surfaces (an occlusion edge), not as one sloped surface. At
@@ -31,16 +31,6 @@ DEFAULT_OCCLUSION_REL = 0.02
 # normals by a few degrees. Smoothing keeps planes exact (affine combinations of coplanar
 # points stay in the plane) and never mixes surfaces across a depth edge.
 DEFAULT_SMOOTH_PX = 1.5
-
-
-class CameraLike(Protocol):
-    """What ground-truth functions need from a camera model (see the module docstring)."""
-
-    def pixel_grid(self) -> np.ndarray: ...
-
-    def unproject(self, uv: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
-
-    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 def _check_depth(depth: np.ndarray, grid: np.ndarray, name: str = "depth") -> np.ndarray:

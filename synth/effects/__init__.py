@@ -22,7 +22,7 @@ from synth.effects.apply import apply_effects, render_effects
 from synth.effects.chromatic import ChromaticAberrationParams
 from synth.effects.color_response import ColorResponseParams, response_curve
 from synth.effects.compression import CompressionParams
-from synth.effects.context import EFFECT_IDS, EFFECT_ORDER, CameraLike, EffectContext, frame_rng
+from synth.effects.context import EFFECT_IDS, EFFECT_ORDER, EffectContext, frame_rng
 from synth.effects.defocus import DefocusParams, defocus_sigma
 from synth.effects.exposure import ExposureParams, auto_exposure_gain, flicker_gain
 from synth.effects.motion_blur import MotionBlurParams, image_motion
@@ -31,6 +31,7 @@ from synth.effects.params import REALISTIC, EffectsParams, effects_params_from_d
 from synth.effects.sensor_blur import SensorBlurParams
 from synth.effects.specular import SpecularParams
 from synth.effects.vignetting import VignettingParams, profile_gain, vignetting_gain, vignetting_profile_gain
+from synth.geometry.device import CameraLike
 
 __all__ = [
     "EFFECT_IDS", "EFFECT_ORDER", "REALISTIC", "CameraLike", "ChromaticAberrationParams", "ColorResponseParams",

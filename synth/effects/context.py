@@ -8,7 +8,7 @@ Images inside the effects are float32 linear light, shape (H, W, 3), nominally i
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
@@ -33,18 +33,6 @@ EFFECT_IDS: dict[str, int] = {
     "vignetting": 1, "defocus": 2, "motion_blur": 3, "chromatic_aberration": 4, "noise": 5, "exposure": 6,
     "specular": 7, "compression": 8, "sensor_blur": 9, "color_response": 10,
 }
-
-
-class CameraLike(Protocol):
-    """What the effects need from a camera model (synth.geometry.camera.CameraModel and the
-    fisheye models satisfy it). Motion blur uses project/unproject/pixel_grid; vignetting and
-    chromatic aberration use K (principal point) when present."""
-
-    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
-
-    def unproject(self, uv: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
-
-    def pixel_grid(self) -> np.ndarray: ...
 
 
 @dataclass(frozen=True, eq=False)

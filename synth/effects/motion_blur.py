@@ -13,12 +13,12 @@ the mid-exposure pose, so the blur is symmetric about the ground truth.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import cv2
 import numpy as np
 
-from synth.effects.context import CameraLike, EffectContext, fail
+from synth.effects.context import EffectContext, fail
+from synth.ground_truth import unit_depth_points
 
 MIN_BLUR_PX = 0.05  # below this longest blur streak the frame is returned unchanged
 
@@ -42,21 +42,6 @@ class MotionBlurParams:
             fail(f"'effects.motion_blur.max_length_px' must be positive, got {self.max_length_px!r}")
 
 
-def _unit_depth_points(camera: CameraLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(pixel grid (H, W, 2), camera-frame points at z-depth 1 (H, W, 3), valid (H, W))."""
-    try:
-        return _cached_unit_depth_points(camera)
-    except TypeError:  # unhashable camera object
-        return _compute_unit_depth_points(camera)
-
-
-def _compute_unit_depth_points(camera: CameraLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    grid = camera.pixel_grid()
-    points, valid = camera.unproject(grid, np.ones(grid.shape[:2]))
-    return grid, points, valid
-
-
-_cached_unit_depth_points = lru_cache(maxsize=8)(_compute_unit_depth_points)
 
 
 def image_motion(ctx: EffectContext) -> np.ndarray:
@@ -64,7 +49,7 @@ def image_motion(ctx: EffectContext) -> np.ndarray:
     undefined). Needs ctx.depth, ctx.camera and ctx.T_prev_from_cur."""
     if ctx.depth is None or ctx.camera is None or ctx.T_prev_from_cur is None:
         raise ValueError("motion blur needs EffectContext.depth, .camera and .T_prev_from_cur")
-    grid, unit, valid = _unit_depth_points(ctx.camera)
+    grid, unit, valid = unit_depth_points(ctx.camera)
     depth = np.asarray(ctx.depth, dtype=np.float64)
     if depth.shape != grid.shape[:2]:
         raise ValueError(f"depth {depth.shape} does not match the camera's {grid.shape[:2]} pixels")

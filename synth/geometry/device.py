@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
@@ -47,6 +47,17 @@ def circle_mask(width: int, height: int, circle: ImageCircle | None) -> np.ndarr
         return np.ones((height, width), dtype=bool)
     uv = pixel_grid(width, height)
     return np.hypot(uv[..., 0] - circle.cx, uv[..., 1] - circle.cy) <= circle.radius
+
+
+class CameraLike(Protocol):
+    """What pixel-level code (ground truth, effects) needs from a camera model: every
+    `CameraDevice` subclass satisfies it. uv (..., 2) px; points (..., 3) camera frame, metres."""
+
+    def pixel_grid(self) -> np.ndarray: ...
+
+    def unproject(self, uv: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 def resized_coordinate(c: float, s: float) -> float:
