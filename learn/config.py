@@ -1,40 +1,38 @@
-"""Training configuration and the paper's variants (ablations)."""
+"""Training configuration (`TrainConfig`, the one home of every training default) and the
+paper's variants (ablations)."""
 
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
-# variant -> (PoseNet attention, brightness alignment)
-VARIANTS: dict[str, tuple[str | None, str]] = {
-    "endosfm": ("paper", "affine"),
-    "no-attention": (None, "affine"),
-    "no-brightness": ("paper", "none"),
-    "sc-sfmlearner": (None, "none"),
+from learn.schedule import LR_SCHEDULES
+from synth.errors import ConfigError
+
+OBJECTIVES = ("self-supervised", "supervised")
+
+
+class Variant(NamedTuple):
+    """What a variant changes: PoseNet attention (None: none), brightness alignment, objective."""
+
+    attention: str | None
+    brightness: str
+    objective: str = "self-supervised"
+
+
+VARIANTS: dict[str, Variant] = {
+    "endosfm": Variant("paper", "affine"),
+    "no-attention": Variant(None, "affine"),
+    "no-brightness": Variant("paper", "none"),
+    "sc-sfmlearner": Variant(None, "none"),
     # Same networks trained on the synthetic ground truth instead of the photometric loss:
     # scale-invariant log depth loss + relative-pose loss (the sim-to-real upper baseline).
-    "supervised": ("paper", "none"),
+    "supervised": Variant("paper", "none", "supervised"),
 }
-SUPERVISED = ("supervised",)
-LR_SCHEDULES = ("constant", "cosine")
-
-# Below this validation disparity spread the depth network predicts one depth everywhere,
-# whatever the image: a degenerate solution that training from random weights can fall into
-# and not leave. The smoke config with train / test seeds 13 / 97 collapsed in epoch 1: every
-# channel of the decoder's scale-1 ELU layer saturated at -1 (a dead layer), so the output is
-# disparity 5.0557 at every pixel, spread exactly 0. For comparison, untrained networks (10
-# seeds, eval mode) give 0.003-0.005 and trained smoke models 0.2-0.4.
-COLLAPSED_DISP_SPREAD = 1e-4
-
-
-def depth_collapsed(disp_spread: float | None) -> bool:
-    """Whether a validation disparity spread (None: not measured) marks a collapsed depth network."""
-    return disp_spread is not None and disp_spread < COLLAPSED_DISP_SPREAD
-
-
-def restart_seed(seed: int, restart: int) -> int:
-    """Seed of the networks' initialisation and batch order in restart `restart` (0: the run's own seed)."""
-    return seed + 1_000_003 * restart
+SUPERVISED = tuple(name for name, v in VARIANTS.items() if v.objective == "supervised")
+ATTENTION_IMPLS = ("paper", "reference")
+BRIGHTNESS_OVERRIDES = ("affine", "reference", "none")
 
 
 @dataclass(frozen=True)
@@ -51,7 +49,7 @@ class TrainConfig:
     lr: float = 1e-4
     lr_schedule: str = "constant"  # constant | cosine (decay to 0 over all epochs' steps)
     warmup_steps: int = 0  # linear learning-rate ramp from lr / warmup_steps over the first steps
-    size: tuple[int, int] | None = None  # (H, W); default: the frames' size rounded down to /32
+    size: tuple[int, int] | None = None  # (H, W) pixels; default: the frames' size rounded down to /32
     skip: int = 1
     seed: int = 0
     device: str = "cpu"
@@ -63,52 +61,56 @@ class TrainConfig:
     max_steps_per_epoch: int | None = None
     num_workers: int = 0
     pretrained: str | None = None
-    # A collapsed depth network (see COLLAPSED_DISP_SPREAD) never recovers: start again from
-    # epoch 0 with a new initialisation (seed `restart_seed(seed, k)`) up to this many times.
+    # A collapsed depth network (see learn.health) never recovers: start again from epoch 0
+    # with a new initialisation (seed `restart_seed(seed, k)`) up to this many times.
     collapse_restarts: int = 2
 
     def __post_init__(self) -> None:
-        if self.variant not in VARIANTS:
-            raise ValueError(f"unknown variant {self.variant!r}; allowed: {', '.join(VARIANTS)}")
-        if self.attention_impl not in ("paper", "reference"):
-            raise ValueError(f"unknown attention {self.attention_impl!r}; allowed: paper, reference")
-        if self.brightness not in (None, "affine", "reference", "none"):
-            raise ValueError(f"unknown brightness {self.brightness!r}; allowed: affine, reference, none")
-        if self.lr_schedule not in LR_SCHEDULES:
-            raise ValueError(f"unknown lr_schedule {self.lr_schedule!r}; allowed: {', '.join(LR_SCHEDULES)}")
+        for name, value, allowed in (("variant", self.variant, tuple(VARIANTS)),
+                                     ("attention", self.attention_impl, ATTENTION_IMPLS),
+                                     ("brightness", self.brightness, (None, *BRIGHTNESS_OVERRIDES)),
+                                     ("lr_schedule", self.lr_schedule, LR_SCHEDULES)):
+            if value not in allowed:
+                raise ConfigError(f"unknown {name} {value!r}; allowed: {', '.join(a for a in allowed if a)}")
         if self.lr <= 0:
-            raise ValueError(f"lr must be > 0, got {self.lr}")
-        if self.collapse_restarts < 0:
-            raise ValueError(f"collapse_restarts must be >= 0, got {self.collapse_restarts}")
-        if self.warmup_steps < 0:
-            raise ValueError(f"warmup_steps must be >= 0, got {self.warmup_steps}")
+            raise ConfigError(f"lr must be > 0, got {self.lr}")
+        for name in ("collapse_restarts", "warmup_steps"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
         for name in ("epochs", "batch_size", "skip"):
             if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.size is not None and any(v <= 0 or v % 32 for v in self.size):
-            raise ValueError(f"size must be positive multiples of 32 (H W), got {self.size}")
+            raise ConfigError(f"size must be positive multiples of 32 (H W), got {self.size}")
 
     @property
     def attention(self) -> str | None:
-        return self.attention_impl if VARIANTS[self.variant][0] else None
+        """The PoseNet's ESAB form, None for a variant without attention."""
+        return self.attention_impl if VARIANTS[self.variant].attention else None
 
     @property
     def supervised(self) -> bool:
         """Trained on ground-truth depth and relative poses (needs them in the data)."""
-        return self.variant in SUPERVISED
+        return VARIANTS[self.variant].objective == "supervised"
 
     @property
     def brightness_mode(self) -> str:
-        return self.brightness or VARIANTS[self.variant][1]
+        """The photometric loss's brightness alignment: the override or the variant's."""
+        return self.brightness or VARIANTS[self.variant].brightness
 
     def to_dict(self) -> dict:
+        """JSON-ready fields (size as a list)."""
         d = dataclasses.asdict(self)
         d["size"] = list(self.size) if self.size else None
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> TrainConfig:
+        """Inverse of `to_dict`; unknown keys are a ConfigError."""
         d = dict(d)
+        unknown = set(d) - {f.name for f in dataclasses.fields(cls)}
+        if unknown:
+            raise ConfigError(f"unknown training settings {sorted(unknown)}")
         if d.get("size") is not None:
             d["size"] = tuple(d["size"])
         return cls(**d)

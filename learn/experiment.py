@@ -22,9 +22,10 @@ import cv2
 import numpy as np
 import yaml
 
-from learn.config import COLLAPSED_DISP_SPREAD, VARIANTS, TrainConfig, depth_collapsed, restart_seed
+from learn.config import VARIANTS, TrainConfig
 from learn.data.sequence import SequenceInfo, find_sequences
 from learn.data.snippets import Undistorter
+from learn.health import COLLAPSED_DISP_SPREAD, depth_collapsed, restart_seed
 from learn.metrics import ate, constant_velocity_baseline, depth_metrics, median_depth_prior, zero_motion_baseline
 from learn.report import markdown_table
 from synth.errors import ExperimentError

@@ -1,7 +1,9 @@
 """Training Endo-SfMLearner (and its ablations) on synth sequences.
 
-Small functions rather than one trainer class: `build_models`, `snippet_losses`,
-`train_epoch`, `validate`, `train` (the loop with checkpoints, resume and logging).
+Small functions rather than one trainer class: `build_models`, `train_epoch`, `validate`,
+`train` (the loop with checkpoints, resume, collapse restarts and logging). The loss is
+`learn.objective`, the learning rate `learn.schedule`, the NaN guard and collapse detection
+`learn.health`.
 """
 
 from __future__ import annotations
@@ -18,17 +20,24 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from learn.checkpoint import load_checkpoint, save_checkpoint
-from learn.config import COLLAPSED_DISP_SPREAD, TrainConfig, depth_collapsed, restart_seed
+from learn.config import TrainConfig
 from learn.data.sequence import find_sequences
 from learn.data.snippets import SnippetDataset, split_train_val
-from learn.losses.photometric import photo_geometric_loss
-from learn.losses.smoothness import edge_aware_smoothness
-from learn.losses.supervised import relative_pose_loss, scale_invariant_log_loss
+from learn.health import NonFiniteLossError, check_finite, collapse_warning, disparity_spread, restart_seed
+from learn.metrics.depth import median_scaled_errors
 from learn.models import DispNet, PoseNet, load_imagenet_weights
+from learn.objective import snippet_losses
+from learn.schedule import learning_rate, set_learning_rate, steps_per_epoch
+from synth.errors import ConfigError
+
+__all__ = [
+    "NonFiniteLossError", "RunExistsError", "build_models", "build_optimizer", "collapse_warning", "disparity_spread",
+    "learning_rate", "snippet_losses", "steps_per_epoch", "train", "train_epoch", "validate",
+]
 
 
-class NonFiniteLossError(RuntimeError):
-    """The loss became NaN or infinite."""
+class RunExistsError(ConfigError, FileExistsError):
+    """--out already holds a run and --resume was not given."""
 
 
 def build_models(cfg: TrainConfig, seed: int | None = None) -> tuple[DispNet, PoseNet]:
@@ -47,88 +56,6 @@ def build_optimizer(disp_net, pose_net, cfg: TrainConfig) -> torch.optim.Adam:
     return torch.optim.Adam(list(disp_net.parameters()) + list(pose_net.parameters()), lr=cfg.lr, fused=True)
 
 
-def learning_rate(step: int, total_steps: int, cfg: TrainConfig) -> float:
-    """Learning rate of optimiser step `step` (0-based) of `total_steps`: a linear ramp
-    lr * (step + 1) / warmup_steps over the first warmup_steps steps, then cfg.lr (constant)
-    or cfg.lr * (1 + cos(pi * t)) / 2 with t going from 0 to 1 over the remaining steps (cosine)."""
-    if step < 0 or total_steps < 1:
-        raise ValueError(f"need step >= 0 and total_steps >= 1, got step={step}, total_steps={total_steps}")
-    if step < cfg.warmup_steps:
-        return cfg.lr * (step + 1) / cfg.warmup_steps
-    if cfg.lr_schedule == "constant":
-        return cfg.lr
-    span = max(total_steps - cfg.warmup_steps, 1)
-    t = min((step - cfg.warmup_steps) / span, 1.0)
-    return cfg.lr * 0.5 * (1.0 + math.cos(math.pi * t))
-
-
-def steps_per_epoch(n_batches: int, cfg: TrainConfig) -> int:
-    """Optimiser steps in one epoch of a loader with n_batches batches."""
-    return min(n_batches, cfg.max_steps_per_epoch or n_batches)
-
-
-def snippet_losses(disp_net, pose_net, batch: dict, cfg: TrainConfig) -> dict[str, torch.Tensor]:
-    """Losses of a batch of 3-frame snippets, both warp directions, full resolution
-    (the supervised variant: ground-truth depth and pose losses instead).
-
-    Each network runs once per batch: the depth network on the target and reference frames
-    stacked ((1 + n_ref) B images), the pose network on all 2 n_ref ordered pairs stacked in
-    the order tgt->ref_0, ref_0->tgt, tgt->ref_1, ... (larger convolutions: measured 1.7x
-    faster on a 2-core CPU than one call per frame or pair at 64x64, batch 4). Batch-norm
-    statistics are therefore taken over all frames of the batch.
-    """
-    if cfg.supervised:
-        return supervised_losses(disp_net, pose_net, batch, cfg)
-    dev = cfg.device
-    tgt, refs, K = batch["tgt"].to(dev), batch["refs"].to(dev), batch["K"].to(dev)
-    mask, ref_masks = batch["mask"].to(dev), batch["ref_masks"].to(dev)
-    n_ref, b = refs.shape[1], tgt.shape[0]
-    frames = [tgt] + [refs[:, j] for j in range(n_ref)]
-    depths = (1.0 / disp_net(torch.cat(frames))[0]).split(b)
-    firsts = torch.cat([x for j in range(n_ref) for x in (tgt, frames[1 + j])])
-    seconds = torch.cat([x for j in range(n_ref) for x in (frames[1 + j], tgt)])
-    poses = pose_net(firsts, seconds).split(b)
-    photo = geometry = torch.zeros((), device=dev)
-    smooth = edge_aware_smoothness(depths[0], tgt)
-    for j in range(n_ref):
-        ref, ref_depth, ref_mask = frames[1 + j], depths[1 + j], ref_masks[:, j]
-        p1, g1 = photo_geometric_loss(tgt, ref, depths[0], ref_depth, poses[2 * j], K, cfg.brightness_mode,
-                                      tgt_mask=mask, ref_mask=ref_mask)
-        p2, g2 = photo_geometric_loss(ref, tgt, ref_depth, depths[0], poses[2 * j + 1], K, cfg.brightness_mode,
-                                      tgt_mask=ref_mask, ref_mask=mask)
-        photo, geometry = photo + p1 + p2, geometry + g1 + g2
-        smooth = smooth + edge_aware_smoothness(ref_depth, ref)
-    total = cfg.photo_weight * photo + cfg.smooth_weight * smooth + cfg.geometry_weight * geometry
-    return {"total": total, "photo": photo, "smooth": smooth, "geometry": geometry}
-
-
-def supervised_losses(disp_net, pose_net, batch: dict, cfg: TrainConfig) -> dict[str, torch.Tensor]:
-    """Scale-invariant log depth loss on the target and relative-pose loss both ways."""
-    dev = cfg.device
-    tgt, refs, mask = batch["tgt"].to(dev), batch["refs"].to(dev), batch["mask"].to(dev)
-    depth_loss = scale_invariant_log_loss(1.0 / disp_net(tgt)[0], batch["depth"].to(dev), mask)
-    rel = batch["rel_poses"].to(dev)
-    pose_loss = torch.zeros((), device=dev)
-    for j in range(refs.shape[1]):
-        pose_loss = pose_loss + relative_pose_loss(pose_net(tgt, refs[:, j]), rel[:, j])
-        pose_loss = pose_loss + relative_pose_loss(pose_net(refs[:, j], tgt), torch.linalg.inv(rel[:, j]))
-    return {"total": depth_loss + cfg.pose_weight * pose_loss, "depth": depth_loss, "pose": pose_loss}
-
-
-def depth_errors(pred: torch.Tensor, gt: torch.Tensor) -> dict[str, float]:
-    """Median-scaled depth errors over pixels with ground truth (gt > 0)."""
-    out = {"abs_rel": [], "rmse": []}
-    for p, g in zip(pred, gt, strict=True):
-        valid = g > 0
-        if valid.sum() < 10:
-            continue
-        p, g = p[valid], g[valid]
-        p = p * torch.median(g) / torch.median(p)
-        out["abs_rel"].append(((p - g).abs() / g).mean().item())
-        out["rmse"].append(torch.sqrt(((p - g) ** 2).mean()).item())
-    return {k: float(np.mean(v)) for k, v in out.items() if v}
-
-
 def train_epoch(disp_net, pose_net, loader, optimizer, cfg: TrainConfig, epoch: int, progress: bool = True):
     """One epoch; the learning rate of each step follows `learning_rate` over all cfg.epochs."""
     disp_net.train()
@@ -143,12 +70,8 @@ def train_epoch(disp_net, pose_net, loader, optimizer, cfg: TrainConfig, epoch: 
         if step >= total_steps:
             break
         losses = snippet_losses(disp_net, pose_net, batch, cfg)
-        if not torch.isfinite(losses["total"]):
-            raise NonFiniteLossError(f"non-finite loss at epoch {epoch}, step {step}: "
-                                + ", ".join(f"{k}={v.item():.4g}" for k, v in losses.items()))
-        lr = learning_rate(first_step + step, run_steps, cfg)
-        for group in optimizer.param_groups:
-            group["lr"] = lr
+        check_finite(losses, epoch, step)
+        set_learning_rate(optimizer, learning_rate(first_step + step, run_steps, cfg))
         optimizer.zero_grad(set_to_none=True)
         losses["total"].backward()
         optimizer.step()
@@ -161,24 +84,6 @@ def train_epoch(disp_net, pose_net, loader, optimizer, cfg: TrainConfig, epoch: 
     metrics["train/images_per_s"] = n_images / max(time.perf_counter() - start, 1e-9)
     metrics["train/lr"] = learning_rate(first_step + max(n_batches - 1, 0), run_steps, cfg)
     return metrics
-
-
-def disparity_spread(disp: torch.Tensor) -> float:
-    """Mean over images of the coefficient of variation (std / mean) of a (B, 1, H, W)
-    disparity batch: 0 for a constant prediction, ~0.2-0.5 for a tube seen from inside."""
-    if disp.ndim != 4 or disp.shape[1] != 1:
-        raise ValueError(f"disparity must be (B, 1, H, W), got {tuple(disp.shape)}")
-    flat = disp.flatten(1).double()
-    return float((flat.std(dim=1) / flat.mean(dim=1).clamp_min(1e-12)).mean())
-
-
-def collapse_warning(metrics: dict[str, float], epoch: int) -> str | None:
-    """The warning for a collapsed depth network (see COLLAPSED_DISP_SPREAD), or None."""
-    spread = metrics.get("val/disp_spread")
-    if not depth_collapsed(spread):
-        return None
-    return (f"epoch {epoch}: the depth network predicts a constant depth (validation disparity spread "
-            f"{spread:.2e} < {COLLAPSED_DISP_SPREAD:g}) and will not recover")
 
 
 @torch.no_grad()
@@ -199,7 +104,7 @@ def validate(disp_net, pose_net, loader, cfg: TrainConfig) -> tuple[dict[str, fl
         spreads.append(disparity_spread(disp))
         if "depth" in batch:
             pred = 1.0 / disp
-            for k, v in depth_errors(pred.cpu(), batch["depth"]).items():
+            for k, v in median_scaled_errors(pred.cpu(), batch["depth"]).items():
                 errs.setdefault(k, []).append(v)
             if not sample:
                 sample = {"image": batch["tgt"][:4], "depth": pred[:4].cpu()}
@@ -240,11 +145,11 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     if resume:
         ckpt = load_checkpoint(out / "last.pt", disp_net, pose_net, optimizer)
         if TrainConfig.from_dict(ckpt["config"]) != cfg:
-            raise ValueError(f"cannot --resume {out}: it was trained with a different configuration")
+            raise ConfigError(f"cannot --resume {out}: it was trained with a different configuration")
         start_epoch, best = ckpt["epoch"] + 1, ckpt["metrics"].get("best_val", math.inf)
         restart = int(ckpt["metrics"].get("restart", 0))
     elif (out / "last.pt").exists():
-        raise FileExistsError(f"{out} already holds a run; use --resume or another --out")
+        raise RunExistsError(f"{out} already holds a run; use --resume or another --out")
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(json.dumps(dict(cfg.to_dict(), resolved_size=list(size)), indent=2) + "\n")
     writer = SummaryWriter(str(out / "tensorboard"))

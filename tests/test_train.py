@@ -216,9 +216,9 @@ def test_disparity_spread_and_collapse_warning():
 def test_training_warns_when_the_depth_network_collapses(two_sequences, tmp_path, monkeypatch):
     """The validation spread is logged every epoch; below the threshold training warns (the
     threshold is raised here so that the small random network counts as collapsed)."""
-    import learn.config
+    import learn.health
 
-    monkeypatch.setattr(learn.config, "COLLAPSED_DISP_SPREAD", 10.0)
+    monkeypatch.setattr(learn.health, "COLLAPSED_DISP_SPREAD", 10.0)
     with pytest.warns(RuntimeWarning, match="constant depth"):
         train_mod.train(cfg(two_sequences, tmp_path / "run", epochs=1, collapse_restarts=0), progress=False)
     last = json.loads((tmp_path / "run" / "metrics.jsonl").read_text().splitlines()[-1])

@@ -3,7 +3,7 @@
 Pure numpy; evo is used only by the tests, as a reference implementation.
 """
 
-from learn.metrics.depth import depth_metrics, median_depth_prior, simcol_metrics
+from learn.metrics.depth import depth_metrics, median_depth_prior, median_scaled_errors, simcol_metrics
 from learn.metrics.trajectory import (
     align_trajectory,
     associate,
@@ -21,6 +21,7 @@ __all__ = [
     "constant_velocity_baseline",
     "depth_metrics",
     "median_depth_prior",
+    "median_scaled_errors",
     "rpe",
     "simcol_metrics",
     "umeyama_alignment",

@@ -175,3 +175,25 @@ def median_depth_prior(gt: np.ndarray, min_depth: float = 0.0) -> np.ndarray:
     prior = np.ones(gt.shape[1:])
     prior[has] = np.nanmedian(norm[:, has], axis=0)
     return prior
+
+
+def median_scaled_errors(pred, gt, min_pixels: int = 10) -> dict[str, float]:
+    """abs_rel and rmse (m) of per-image median-scaled predictions, as `depth_metrics(...,
+    scaling="median")` but on torch tensors in their own precision (float32 during
+    validation), without clipping, skipping images with fewer than `min_pixels` pixels of
+    ground truth (gt > 0); means over the remaining images (keys absent when none remain).
+
+    Args:
+        pred: (B, 1, H, W) or (B, H, W) torch tensor of predicted depth (any scale).
+        gt: same shape, metres (0 = no surface).
+    """
+    out: dict[str, list[float]] = {"abs_rel": [], "rmse": []}
+    for p, g in zip(pred, gt, strict=True):
+        valid = g > 0
+        if valid.sum() < min_pixels:
+            continue
+        p, g = p[valid], g[valid]
+        p = p * g.median() / p.median()
+        out["abs_rel"].append(((p - g).abs() / g).mean().item())
+        out["rmse"].append(((p - g) ** 2).mean().sqrt().item())
+    return {k: float(np.mean(v)) for k, v in out.items() if v}

@@ -1,0 +1,163 @@
+"""The training objective as a declarative list of weighted, named loss terms.
+
+A forward pass runs the networks on a batch of 3-frame snippets once and keeps what the terms
+need (`ViewSynthesis` for the self-supervised objective, `Supervision` for the supervised
+variant); each `LossTerm` turns that into a scalar; the total is the weighted sum of the terms
+in list order, and every term is logged under its name. Adding a loss is one entry in
+`objective_terms`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import torch
+
+from learn.config import TrainConfig
+from learn.losses.photometric import photo_geometric_loss
+from learn.losses.smoothness import edge_aware_smoothness
+from learn.losses.supervised import relative_pose_loss, scale_invariant_log_loss
+
+
+@dataclass(frozen=True)
+class ViewSynthesis:
+    """Network outputs of one self-supervised batch (B snippets, n_ref reference frames).
+
+    frames: 1 + n_ref images (B, 3, H, W) in [0, 1], target first; depths: their depths
+    (B, 1, H, W); pairs: per ordered pair tgt->ref_0, ref_0->tgt, tgt->ref_1, ... the
+    (photometric, geometry-consistency) scalars of `photo_geometric_loss`; smoothness: the
+    edge-aware smoothness scalar of each frame's depth, target first.
+    """
+
+    frames: list[torch.Tensor]
+    depths: tuple[torch.Tensor, ...]
+    pairs: list[tuple[torch.Tensor, torch.Tensor]]
+    smoothness: list[torch.Tensor]
+
+
+@dataclass(frozen=True)
+class Supervision:
+    """Scalars of one supervised batch: the target's scale-invariant log depth loss and the
+    relative-pose losses of tgt->ref_j and ref_j->tgt for each reference frame, in that order."""
+
+    depth: torch.Tensor
+    poses: list[torch.Tensor]
+
+
+Outputs = ViewSynthesis | Supervision
+
+
+@dataclass(frozen=True)
+class LossTerm:
+    """One term of the objective: logged as `name`, added to the total as weight * fn(outputs)."""
+
+    name: str
+    weight: float
+    fn: Callable[[Outputs], torch.Tensor]
+
+
+def _accumulate(values: Sequence[torch.Tensor], start: torch.Tensor) -> torch.Tensor:
+    """start + values[0] + values[1] + ..., summed left to right."""
+    total = start
+    for v in values:
+        total = total + v
+    return total
+
+
+def photometric_term(out: ViewSynthesis) -> torch.Tensor:
+    """Sum over both warp directions of every pair of the brightness-aware photometric loss."""
+    return _accumulate([p for p, _ in out.pairs], torch.zeros((), device=out.frames[0].device))
+
+
+def geometry_term(out: ViewSynthesis) -> torch.Tensor:
+    """Sum over both warp directions of every pair of the geometry-consistency loss."""
+    return _accumulate([g for _, g in out.pairs], torch.zeros((), device=out.frames[0].device))
+
+
+def smoothness_term(out: ViewSynthesis) -> torch.Tensor:
+    """Edge-aware smoothness of every frame's depth (target first), summed."""
+    return _accumulate(out.smoothness[1:], out.smoothness[0])
+
+
+def depth_term(out: Supervision) -> torch.Tensor:
+    """Scale-invariant log depth loss of the target."""
+    return out.depth
+
+
+def pose_term(out: Supervision) -> torch.Tensor:
+    """Relative-pose loss, summed over both directions of every pair."""
+    return _accumulate(out.poses, torch.zeros((), device=out.depth.device))
+
+
+def objective_terms(cfg: TrainConfig) -> list[LossTerm]:
+    """The variant's loss terms, weights from `cfg` (published: 1 / 0.1 / 0.5)."""
+    if cfg.supervised:
+        return [LossTerm("depth", 1.0, depth_term), LossTerm("pose", cfg.pose_weight, pose_term)]
+    return [LossTerm("photo", cfg.photo_weight, photometric_term),
+            LossTerm("smooth", cfg.smooth_weight, smoothness_term),
+            LossTerm("geometry", cfg.geometry_weight, geometry_term)]
+
+
+def weighted_total(terms: Sequence[LossTerm], values: dict[str, torch.Tensor]) -> torch.Tensor:
+    """sum_k weight_k * values[name_k], summed left to right in list order."""
+    total = terms[0].weight * values[terms[0].name]
+    for term in terms[1:]:
+        total = total + term.weight * values[term.name]
+    return total
+
+
+def view_synthesis(disp_net, pose_net, batch: dict, cfg: TrainConfig) -> ViewSynthesis:
+    """Run the networks on a batch of snippets and warp both ways at full resolution.
+
+    Each network runs once per batch: the depth network on the target and reference frames
+    stacked ((1 + n_ref) B images), the pose network on all 2 n_ref ordered pairs stacked in
+    the order tgt->ref_0, ref_0->tgt, tgt->ref_1, ... (larger convolutions: measured 1.7x
+    faster on a 2-core CPU than one call per frame or pair at 64x64, batch 4). Batch-norm
+    statistics are therefore taken over all frames of the batch.
+    """
+    dev = cfg.device
+    tgt, refs, K = batch["tgt"].to(dev), batch["refs"].to(dev), batch["K"].to(dev)
+    mask, ref_masks = batch["mask"].to(dev), batch["ref_masks"].to(dev)
+    n_ref, b = refs.shape[1], tgt.shape[0]
+    frames = [tgt] + [refs[:, j] for j in range(n_ref)]
+    depths = (1.0 / disp_net(torch.cat(frames))[0]).split(b)
+    firsts = torch.cat([x for j in range(n_ref) for x in (tgt, frames[1 + j])])
+    seconds = torch.cat([x for j in range(n_ref) for x in (frames[1 + j], tgt)])
+    poses = pose_net(firsts, seconds).split(b)
+    # The losses are computed in this order (target smoothness, then per reference frame both
+    # warps and its smoothness) so that autograd accumulates the gradients in the same order
+    # as the original inline loss: bit-identical training runs.
+    pairs, smoothness = [], [edge_aware_smoothness(depths[0], tgt)]
+    for j in range(n_ref):
+        ref, ref_depth, ref_mask = frames[1 + j], depths[1 + j], ref_masks[:, j]
+        pairs.append(photo_geometric_loss(tgt, ref, depths[0], ref_depth, poses[2 * j], K, cfg.brightness_mode,
+                                          tgt_mask=mask, ref_mask=ref_mask))
+        pairs.append(photo_geometric_loss(ref, tgt, ref_depth, depths[0], poses[2 * j + 1], K, cfg.brightness_mode,
+                                          tgt_mask=ref_mask, ref_mask=mask))
+        smoothness.append(edge_aware_smoothness(ref_depth, ref))
+    return ViewSynthesis(frames, depths, pairs, smoothness)
+
+
+def supervision(disp_net, pose_net, batch: dict, cfg: TrainConfig) -> Supervision:
+    """Depth and pose losses against the batch's ground truth (depth (B, 1, H, W) metres,
+    rel_poses (B, n_ref, 4, 4) target -> reference)."""
+    dev = cfg.device
+    tgt, refs, mask = batch["tgt"].to(dev), batch["refs"].to(dev), batch["mask"].to(dev)
+    depth = scale_invariant_log_loss(1.0 / disp_net(tgt)[0], batch["depth"].to(dev), mask)
+    rel = batch["rel_poses"].to(dev)
+    poses = []
+    for j in range(refs.shape[1]):
+        poses.append(relative_pose_loss(pose_net(tgt, refs[:, j]), rel[:, j]))
+        poses.append(relative_pose_loss(pose_net(refs[:, j], tgt), torch.linalg.inv(rel[:, j])))
+    return Supervision(depth, poses)
+
+
+def snippet_losses(disp_net, pose_net, batch: dict, cfg: TrainConfig,
+                   terms: Sequence[LossTerm] | None = None) -> dict[str, torch.Tensor]:
+    """{"total": weighted sum, <term name>: value, ...} of a batch (scalars); `terms`
+    defaults to `objective_terms(cfg)`."""
+    terms = objective_terms(cfg) if terms is None else terms
+    outputs = (supervision if cfg.supervised else view_synthesis)(disp_net, pose_net, batch, cfg)
+    values = {term.name: term.fn(outputs) for term in terms}
+    return {"total": weighted_total(terms, values), **values}
