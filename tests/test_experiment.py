@@ -122,7 +122,7 @@ def test_shipped_experiment_configs_are_valid(config):
 
 
 def test_report_warns_about_a_collapsed_depth_network():
-    from learn.experiment import _report
+    from learn.experiment import report_markdown
 
     base = {"constant_depth_rmse": 0.02, "constant_depth_abs_rel": 0.3, "zero_motion_ate": 0.1,
             "constant_velocity_ate": 0.03}
@@ -132,7 +132,7 @@ def test_report_warns_about_a_collapsed_depth_network():
                             "supervised": {"epochs": 2, "val_disp_spread": 0.3, "depth_collapsed": False},
                             "sc-sfmlearner": {"epochs": 2, "val_disp_spread": 0.3, "depth_collapsed": False,
                                               "restarts": 1, "seed": 1000003}}}
-    report = _report(results)
+    report = report_markdown(results)
     assert "endosfm's depth network collapsed" in report
     assert "supervised's depth network collapsed" not in report
     assert "sc-sfmlearner's depth network collapsed to a constant depth 1 time(s)" in report

@@ -10,16 +10,15 @@ from evo.core import sync as evo_sync
 from evo.tools import file_interface as evo_files
 from scipy.spatial.transform import Rotation
 
+from learn.baselines import constant_velocity_baseline, zero_motion_baseline
 from learn.metrics import (
     align_trajectory,
     associate,
     ate,
-    constant_velocity_baseline,
     depth_metrics,
     rpe,
     simcol_metrics,
     umeyama_alignment,
-    zero_motion_baseline,
 )
 from learn.metrics.cli import main as metrics_main
 from synth.geometry.transforms import invert_pose, make_pose
@@ -466,7 +465,7 @@ def test_cli_module_subprocess(tmp_path):
 
 
 def test_median_depth_prior_recovers_a_shared_shape_and_scores_it():
-    from learn.metrics import median_depth_prior
+    from learn.baselines import median_depth_prior
 
     rng = np.random.default_rng(4)
     yy, xx = np.mgrid[:16, :20]

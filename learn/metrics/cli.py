@@ -1,7 +1,8 @@
 """`learn metrics`: ATE and RPE of an estimated trajectory file against a ground-truth file.
 
 Both files may be TUM text or VR-Caps pose CSV (recognised by the CSV header on the first line);
-poses are matched by timestamp. Prints one JSON object on stdout; exit status 2 on bad input.
+poses are matched by timestamp. Prints one JSON object on stdout; exit status 2 on bad input
+(a synth.errors.UserError: ConfigError for a bad flag, DataError for a bad file).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from learn.metrics.trajectory import associate, ate, rpe
+from synth.errors import ConfigError, DataError, UserError
 from synth.io.poses import VRCAPS_HEADER, read_tum, read_vrcaps_csv
 
 PROG = "learn metrics"
@@ -34,15 +36,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
 def read_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """Read a TUM or VR-Caps CSV trajectory, chosen by content -> times (N,), poses (N, 4, 4).
 
-    Raises ValueError (message starting with the path) for unreadable or malformed files.
+    Raises DataError (a ValueError; message starting with the path) for unreadable or malformed files.
     """
     path = Path(path)
     try:
         text = path.read_text()
     except OSError as exc:
-        raise ValueError(f"{path}: cannot read ({exc.strerror or exc})") from exc
+        raise DataError(f"{path}: cannot read ({exc.strerror or exc})") from exc
     except UnicodeDecodeError as exc:
-        raise ValueError(f"{path}: not a text file") from exc
+        raise DataError(f"{path}: not a text file") from exc
     lines = text.splitlines()
     is_csv = bool(lines) and lines[0].strip() == VRCAPS_HEADER
     kind = "VR-Caps CSV" if is_csv else "TUM"
@@ -50,16 +52,16 @@ def read_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     for line in rows:
         fields = line.split(",") if is_csv else line.split()
         if line.strip() and len(fields) != 8:
-            raise ValueError(f"{path}: not a valid {kind} trajectory (a row has {len(fields)} values, expected 8)")
+            raise DataError(f"{path}: not a valid {kind} trajectory (a row has {len(fields)} values, expected 8)")
     try:
         times, poses = (read_vrcaps_csv if is_csv else read_tum)(path)
     except ValueError as exc:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise ValueError(f"{path}: not a valid {kind} trajectory ({reason})") from exc
+        raise DataError(f"{path}: not a valid {kind} trajectory ({reason})") from exc
     if len(times) == 0:
-        raise ValueError(f"{path}: no poses in {kind} trajectory")
+        raise DataError(f"{path}: no poses in {kind} trajectory")
     if not (np.all(np.isfinite(times)) and np.all(np.isfinite(poses))):
-        raise ValueError(f"{path}: non-finite values in {kind} trajectory")
+        raise DataError(f"{path}: non-finite values in {kind} trajectory")
     return times, poses
 
 
@@ -67,26 +69,26 @@ def run(args: argparse.Namespace) -> int:
     """Execute parsed `learn metrics` arguments; prints JSON or a one-line error. -> exit status."""
     try:
         if args.delta < 1:
-            raise ValueError(f"--delta must be >= 1, got {args.delta}")
+            raise ConfigError(f"--delta must be >= 1, got {args.delta}")
         if not args.max_dt >= 0.0:
-            raise ValueError(f"--max-dt must be >= 0, got {args.max_dt}")
+            raise ConfigError(f"--max-dt must be >= 0, got {args.max_dt}")
         gt_times, gt_poses = read_trajectory(args.gt)
         est_times, est_poses = read_trajectory(args.est)
         try:
             gt_idx, est_idx = associate(gt_times, est_times, args.max_dt)
-        except ValueError as exc:
-            raise ValueError(f"{args.gt} vs {args.est}: {exc}") from exc
+        except ValueError as exc:  # too few matching timestamps
+            raise DataError(f"{args.gt} vs {args.est}: {exc}") from exc
         gt, est = gt_poses[gt_idx], est_poses[est_idx]
         with_scale = not args.no_scale
         if args.delta >= len(gt):
-            raise ValueError(f"--delta {args.delta} needs more than {args.delta} matched poses, got {len(gt)}")
+            raise DataError(f"--delta {args.delta} needs more than {args.delta} matched poses, got {len(gt)}")
         result = {
             "ate": ate(gt, est, with_scale=with_scale),
             "rpe": rpe(gt, est, delta=args.delta, align_scale=with_scale),
             "frames": int(len(gt)),
             "aligned_with_scale": with_scale,
         }
-    except ValueError as exc:
+    except UserError as exc:
         message = " ".join(str(exc).split())
         print(f"{PROG}: error: {message}", file=sys.stderr)
         return 2

@@ -160,23 +160,6 @@ def simcol_metrics(pred: np.ndarray, gt: np.ndarray, clip: float = 0.2) -> dict[
     }
 
 
-def median_depth_prior(gt: np.ndarray, min_depth: float = 0.0) -> np.ndarray:
-    """Image-independent depth map of a set of ground-truth maps (N, H, W) -> (H, W): per pixel,
-    the median over images of depth / (that image's median depth), 1.0 where no image has a
-    surface. Scored with median scaling it is the 'fixed depth map' baseline: the shape a
-    network could learn without looking at the image (e.g. "the lumen centre is far")."""
-    gt = np.asarray(gt, dtype=float)
-    if gt.ndim != 3 or not len(gt):
-        raise ValueError(f"need (N, H, W) ground-truth depth maps, got shape {gt.shape}")
-    valid = gt > min_depth
-    medians = np.array([np.median(d[v]) if v.any() else np.nan for d, v in zip(gt, valid, strict=True)])
-    norm = np.where(valid, gt / medians[:, None, None], np.nan)
-    has = valid.any(axis=0)
-    prior = np.ones(gt.shape[1:])
-    prior[has] = np.nanmedian(norm[:, has], axis=0)
-    return prior
-
-
 def median_scaled_errors(pred, gt, min_pixels: int = 10) -> dict[str, float]:
     """abs_rel and rmse (m) of per-image median-scaled predictions, as `depth_metrics(...,
     scaling="median")` but on torch tensors in their own precision (float32 during

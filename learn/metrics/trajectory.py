@@ -1,4 +1,4 @@
-"""Trajectory error metrics: Umeyama alignment, ATE, RPE, timestamp association, trivial baselines.
+"""Trajectory error metrics: Umeyama alignment, ATE, RPE, timestamp association.
 
 Poses are camera-to-world (N, 4, 4) rigid transforms, lengths in metres. The definitions follow
 the EndoSLAM paper and evo (github.com/MichaelGrupp/evo): ATE is the translation error after a
@@ -28,7 +28,8 @@ def _check_points(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndar
     return src, dst
 
 
-def _check_poses(poses: np.ndarray, name: str) -> np.ndarray:
+def check_poses(poses: np.ndarray, name: str) -> np.ndarray:
+    """`poses` as a float (N, 4, 4) array; ValueError naming `name` when not that shape or not finite."""
     poses = np.asarray(poses, dtype=float)
     if poses.ndim != 3 or poses.shape[1:] != (4, 4):
         raise ValueError(f"{name} must have shape (N, 4, 4), got {poses.shape}")
@@ -38,8 +39,8 @@ def _check_poses(poses: np.ndarray, name: str) -> np.ndarray:
 
 
 def _check_pair(gt_poses: np.ndarray, est_poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    gt = _check_poses(gt_poses, "gt_poses")
-    est = _check_poses(est_poses, "est_poses")
+    gt = check_poses(gt_poses, "gt_poses")
+    est = check_poses(est_poses, "est_poses")
     if len(gt) != len(est):
         raise ValueError(f"gt_poses and est_poses differ in length ({len(gt)} vs {len(est)}); associate them first")
     if len(gt) == 0:
@@ -243,28 +244,3 @@ def associate(gt_times: np.ndarray, est_times: np.ndarray, max_dt: float = 1e-3)
     if len(gt_idx) < 3:
         raise ValueError(f"only {len(gt_idx)} timestamps matched within {max_dt} s (need at least 3)")
     return gt_idx.astype(int), est_idx.astype(int)
-
-
-def zero_motion_baseline(gt_poses: np.ndarray) -> np.ndarray:
-    """Trivial estimate that never moves: (N, 4, 4) copies of gt_poses[0]."""
-    gt = _check_poses(gt_poses, "gt_poses")
-    if len(gt) == 0:
-        raise ValueError("empty trajectory")
-    return np.repeat(gt[:1], len(gt), axis=0)
-
-
-def constant_velocity_baseline(gt_poses: np.ndarray) -> np.ndarray:
-    """Trivial estimate repeating the first motion: P_k = Q_0 (Q_0^-1 Q_1)^k, shape (N, 4, 4).
-
-    The first two poses equal the ground truth; the relative motion (in the camera frame) is
-    then applied at every step.
-    """
-    gt = _check_poses(gt_poses, "gt_poses")
-    if len(gt) < 2:
-        raise ValueError(f"constant velocity baseline needs at least 2 poses, got {len(gt)}")
-    step = invert_pose(gt[0]) @ gt[1]
-    out = np.empty_like(gt)
-    out[0] = gt[0]
-    for k in range(1, len(gt)):
-        out[k] = out[k - 1] @ step
-    return out

@@ -1,0 +1,109 @@
+"""Trivial baselines the experiment report scores next to the networks: zero-motion and
+constant-velocity trajectories, the best constant depth and a fixed depth map (the median
+depth prior of the training ground truth).
+
+Poses are camera-to-world (N, 4, 4), metres; depths z-depth (N, H, W) metres, 0 = no surface.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from learn.data.sequence import SequenceInfo, find_sequences
+from learn.data.snippets import Undistorter
+from learn.metrics import ate, depth_metrics
+from learn.metrics.trajectory import check_poses
+from synth.geometry.transforms import invert_pose
+from synth.io.images import read_depth_exr
+from synth.io.poses import read_vrcaps_csv
+
+
+def zero_motion_baseline(gt_poses: np.ndarray) -> np.ndarray:
+    """Trivial estimate that never moves: (N, 4, 4) copies of gt_poses[0]."""
+    gt = check_poses(gt_poses, "gt_poses")
+    if len(gt) == 0:
+        raise ValueError("empty trajectory")
+    return np.repeat(gt[:1], len(gt), axis=0)
+
+
+def constant_velocity_baseline(gt_poses: np.ndarray) -> np.ndarray:
+    """Trivial estimate repeating the first motion: P_k = Q_0 (Q_0^-1 Q_1)^k, shape (N, 4, 4).
+
+    The first two poses equal the ground truth; the relative motion (in the camera frame) is
+    then applied at every step.
+    """
+    gt = check_poses(gt_poses, "gt_poses")
+    if len(gt) < 2:
+        raise ValueError(f"constant velocity baseline needs at least 2 poses, got {len(gt)}")
+    step = invert_pose(gt[0]) @ gt[1]
+    out = np.empty_like(gt)
+    out[0] = gt[0]
+    for k in range(1, len(gt)):
+        out[k] = out[k - 1] @ step
+    return out
+
+
+def median_depth_prior(gt: np.ndarray, min_depth: float = 0.0) -> np.ndarray:
+    """Image-independent depth map of a set of ground-truth maps (N, H, W) -> (H, W): per pixel,
+    the median over images of depth / (that image's median depth), 1.0 where no image has a
+    surface. Scored with median scaling it is the 'fixed depth map' baseline: the shape a
+    network could learn without looking at the image (e.g. "the lumen centre is far")."""
+    gt = np.asarray(gt, dtype=float)
+    if gt.ndim != 3 or not len(gt):
+        raise ValueError(f"need (N, H, W) ground-truth depth maps, got shape {gt.shape}")
+    valid = gt > min_depth
+    medians = np.array([np.median(d[v]) if v.any() else np.nan for d, v in zip(gt, valid, strict=True)])
+    norm = np.where(valid, gt / medians[:, None, None], np.nan)
+    has = valid.any(axis=0)
+    prior = np.ones(gt.shape[1:])
+    prior[has] = np.nanmedian(norm[:, has], axis=0)
+    return prior
+
+
+def _gt_depths(seq: SequenceInfo, max_frames: int | None = None) -> np.ndarray:
+    """(N, H, W) ground-truth depth (m) of a sequence as the evaluation sees it (fisheye
+    frames resampled to the training pinhole); `max_frames` evenly spaced frames at most."""
+    und = Undistorter.needed_for(seq.camera)
+    paths = list(seq.depths)
+    if max_frames is not None and len(paths) > max_frames:
+        paths = [paths[i] for i in np.linspace(0, len(paths) - 1, max_frames).astype(int)]
+    return np.stack([und.depth(d) if und is not None else d for d in map(read_depth_exr, paths)])
+
+
+def training_depth_prior(train_roots: list[Path], max_frames_per_sequence: int = 200) -> np.ndarray | None:
+    """The fixed-depth-map baseline's map: `median_depth_prior` of the training sequences'
+    ground truth (sequences of another size are resized to the first one's); None when a
+    training sequence has no depth."""
+    seqs = find_sequences(train_roots)
+    if any(seq.depths is None for seq in seqs):
+        return None
+    stacks = [_gt_depths(seq, max_frames_per_sequence) for seq in seqs]
+    h, w = stacks[0].shape[1:]
+    stacks = [s if s.shape[1:] == (h, w) else np.stack([cv2.resize(d, (w, h), interpolation=cv2.INTER_NEAREST)
+                                                        for d in s]) for s in stacks]
+    return median_depth_prior(np.concatenate(stacks))
+
+
+def sequence_baselines(seq_root: Path, max_depth: float | None, prior: np.ndarray | None = None) -> dict[str, float]:
+    """Best constant depth (one value per image, i.e. the per-image median after median
+    scaling), the fixed depth map `prior` (resized to the frames; median scaling), and
+    zero-motion / constant-velocity trajectories."""
+    seq = find_sequences([seq_root])[0]
+    gts = _gt_depths(seq)
+    const = depth_metrics(np.ones_like(gts), gts, max_depth=max_depth, scaling="median")
+    _, gt_poses = read_vrcaps_csv(seq.poses_csv)
+    out = {
+        "constant_depth_rmse": const["rmse"], "constant_depth_abs_rel": const["abs_rel"],
+        "zero_motion_ate": ate(gt_poses, zero_motion_baseline(gt_poses))["rmse"],
+        "constant_velocity_ate": ate(gt_poses, constant_velocity_baseline(gt_poses))["rmse"],
+    }
+    if prior is not None:
+        h, w = gts.shape[1:]
+        fixed = prior if prior.shape == (h, w) else cv2.resize(prior.astype(np.float32), (w, h),
+                                                                interpolation=cv2.INTER_LINEAR)
+        m = depth_metrics(np.broadcast_to(fixed, gts.shape), gts, max_depth=max_depth, scaling="median")
+        out.update(prior_depth_rmse=m["rmse"], prior_depth_abs_rel=m["abs_rel"])
+    return out

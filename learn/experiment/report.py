@@ -1,0 +1,44 @@
+"""The experiment report (report.md): per test set a table of every variant next to the
+baselines, the relative depth gains, and notes on collapsed or restarted runs."""
+
+from __future__ import annotations
+
+from learn.health import COLLAPSED_DISP_SPREAD
+from learn.report import markdown_table
+
+
+def report_markdown(results: dict) -> str:
+    """report.md of an experiment's results (the content of results.json)."""
+    lines = [f"# Experiment: {results['name']}\n"]
+    cols = ["rmse", "abs_rel", "a1", "ate_rmse", "rpe_trans_mean", "rpe_rot_mean_deg"]
+    for test, base in results["baselines"].items():
+        rows = {v: r[test] for v, r in results["variants"].items()}
+        rows["baseline: best constant depth"] = {"rmse": base["constant_depth_rmse"],
+                                                 "abs_rel": base["constant_depth_abs_rel"]}
+        if "prior_depth_rmse" in base:
+            rows["baseline: fixed depth map (training median)"] = {"rmse": base["prior_depth_rmse"],
+                                                                   "abs_rel": base["prior_depth_abs_rel"]}
+        rows["baseline: zero motion"] = {"ate_rmse": base["zero_motion_ate"]}
+        rows["baseline: constant velocity"] = {"ate_rmse": base["constant_velocity_ate"]}
+        lines.append(f"## Test set `{test}`\n")
+        lines.append(markdown_table(rows, cols))
+        for v, r in results["variants"].items():
+            gain = 1 - r[test]["rmse"] / base["constant_depth_rmse"]
+            line = f"- {v}: depth RMSE {100 * gain:+.1f}% vs the constant baseline"
+            if "prior_depth_rmse" in base:
+                line += f", {100 * (1 - r[test]['rmse'] / base['prior_depth_rmse']):+.1f}% vs the fixed depth map"
+            lines.append(line + " (positive = better)")
+        lines.append("")
+    for v, health in results.get("training", {}).items():
+        if health.get("restarts"):
+            lines.append(f"Note: {v}'s depth network collapsed to a constant depth {health['restarts']} time(s) "
+                         f"early in training; the run started again each time, and its final attempt (seed "
+                         f"{health['seed']}) is the one reported.\n")
+        if not health.get("depth_collapsed"):
+            continue
+        spread = health["val_disp_spread"]
+        lines.append(f"**Warning: {v}'s depth network collapsed to a constant depth** (validation disparity "
+                     f"spread {spread:.2e} < {COLLAPSED_DISP_SPREAD:g} after its last epoch): its depth errors "
+                     "equal the constant baseline's by construction; retrain it with another seed.\n")
+    lines.append("Depth: per-image median scaling; trajectories: Sim(3) alignment. Figures under `eval/`.\n")
+    return "\n".join(lines)
