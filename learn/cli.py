@@ -1,40 +1,92 @@
-"""`learn` command line: a thin parser over learn.train and learn.infer."""
+"""`learn` command line: a thin parser over learn.train, learn.infer, learn.evaluate and
+learn.experiment. The `train` flags are generated from TrainConfig's fields (`TRAIN_FLAGS`),
+so every training default lives in TrainConfig only. User mistakes (synth.errors.UserError)
+print one line and exit 2; anything else is a bug and propagates."""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
+import types
+import typing
+from typing import Any
 
-from learn.config import LR_SCHEDULES, VARIANTS, TrainConfig
+from learn.config import ATTENTION_IMPLS, BRIGHTNESS_OVERRIDES, VARIANTS, TrainConfig
+from learn.schedule import LR_SCHEDULES
+from synth.errors import UserError
+
+# TrainConfig field -> (flag, extra argparse options); type, nargs and default come from the
+# field. Fields not listed here have no flag (the loss weights, val_fraction).
+TRAIN_FLAGS: dict[str, tuple[str, dict[str, Any]]] = {
+    "data": ("--data", dict(action="append", required=True, metavar="DIR",
+                            help="a sequence folder or a folder of sequences (repeatable)")),
+    "out": ("--out", dict(help="run folder (checkpoints, config.json, TensorBoard)")),
+    "variant": ("--variant", dict(choices=list(VARIANTS))),
+    "attention_impl": ("--attention", dict(choices=list(ATTENTION_IMPLS), help="ESAB form")),
+    "brightness": ("--brightness", dict(choices=list(BRIGHTNESS_OVERRIDES), help="override the brightness mode")),
+    "epochs": ("--epochs", {}),
+    "batch_size": ("--batch-size", {}),
+    "lr": ("--lr", dict(help="peak learning rate (Adam)")),
+    "lr_schedule": ("--lr-schedule", dict(choices=list(LR_SCHEDULES),
+                                          help="after the warm-up: constant, or cosine decay to 0 at the last step")),
+    "warmup_steps": ("--warmup-steps", dict(help="linear learning-rate warm-up steps")),
+    "size": ("--size", dict(metavar=("H", "W"), help="training size (multiples of 32)")),
+    "skip": ("--skip", dict(help="frame step inside a snippet")),
+    "seed": ("--seed", {}),
+    "device": ("--device", {}),
+    "max_steps_per_epoch": ("--steps-per-epoch", dict(help="cap on batches per epoch (short runs)")),
+    "collapse_restarts": ("--collapse-restarts", dict(
+        metavar="N", help="start again with a new initialisation when the depth network collapses, at most N times")),
+    "num_workers": ("--workers", dict(help="data-loader processes")),
+    "pretrained": ("--pretrained", dict(metavar="PATH", help="torchvision ResNet-18 ImageNet state dict file")),
+}
+
+
+def _field_options(f: dataclasses.Field, hint: Any) -> dict[str, Any]:
+    """argparse type / nargs / default of a TrainConfig field (Optional unwrapped)."""
+    args = typing.get_args(hint)
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        hint = next(a for a in args if a is not type(None))
+        args = typing.get_args(hint)
+    origin = typing.get_origin(hint)
+    if origin is list:  # appended values; no default list for argparse to append to
+        return {"type": args[0]}
+    options: dict[str, Any] = {"default": f.default}
+    if origin is tuple:
+        options.update(type=args[0], nargs=len(args))
+    else:
+        options["type"] = hint
+    return options
+
+
+def add_train_arguments(parser: argparse.ArgumentParser) -> None:
+    """The `train` flags of the TrainConfig fields in TRAIN_FLAGS, in that order."""
+    hints = typing.get_type_hints(TrainConfig)
+    fields = {f.name: f for f in dataclasses.fields(TrainConfig)}
+    for name, (flag, extra) in TRAIN_FLAGS.items():
+        if "choices" not in extra:  # the flag's own name, not the field's, in --help
+            extra = {"metavar": flag.lstrip("-").replace("-", "_").upper(), **extra}
+        parser.add_argument(flag, dest=name, **_field_options(fields[name], hints[name]), **extra)
+
+
+def train_config(args: argparse.Namespace) -> TrainConfig:
+    """The TrainConfig of parsed `train` arguments (--no-attention turns endosfm into no-attention)."""
+    kw = {name: getattr(args, name) for name in TRAIN_FLAGS}
+    if args.no_attention and kw["variant"] == "endosfm":
+        kw["variant"] = "no-attention"
+    if kw["size"] is not None:
+        kw["size"] = tuple(kw["size"])
+    return TrainConfig(**kw)
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="learn", description="Self-supervised depth and pose learning.")
     sub = parser.add_subparsers(dest="command", required=True)
     t = sub.add_parser("train", help="train Endo-SfMLearner or an ablation on synth sequences")
-    t.add_argument("--data", action="append", required=True, metavar="DIR",
-                   help="a sequence folder or a folder of sequences (repeatable)")
-    t.add_argument("--out", default="runs/endosfm", help="run folder (checkpoints, config.json, TensorBoard)")
-    t.add_argument("--variant", default="endosfm", choices=list(VARIANTS))
+    add_train_arguments(t)
     t.add_argument("--no-attention", action="store_true", help="PoseNet without ESAB (same as --variant no-attention)")
-    t.add_argument("--attention", default="paper", choices=["paper", "reference"], help="ESAB form")
-    t.add_argument("--brightness", choices=["affine", "reference", "none"], help="override the brightness mode")
-    t.add_argument("--epochs", type=int, default=200)
-    t.add_argument("--batch-size", type=int, default=4)
-    t.add_argument("--lr", type=float, default=1e-4, help="peak learning rate (Adam)")
-    t.add_argument("--lr-schedule", default="constant", choices=list(LR_SCHEDULES),
-                   help="after the warm-up: constant, or cosine decay to 0 at the last step")
-    t.add_argument("--warmup-steps", type=int, default=0, help="linear learning-rate warm-up steps")
-    t.add_argument("--size", type=int, nargs=2, metavar=("H", "W"), help="training size (multiples of 32)")
-    t.add_argument("--skip", type=int, default=1, help="frame step inside a snippet")
-    t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--device", default="cpu")
-    t.add_argument("--steps-per-epoch", type=int, help="cap on batches per epoch (short runs)")
-    t.add_argument("--collapse-restarts", type=int, default=2, metavar="N",
-                   help="start again with a new initialisation when the depth network collapses, at most N times")
-    t.add_argument("--workers", type=int, default=0, help="data-loader processes")
-    t.add_argument("--pretrained", metavar="PATH", help="torchvision ResNet-18 ImageNet state dict file")
     t.add_argument("--resume", action="store_true", help="continue the run in --out from last.pt")
     t.add_argument("--no-progress", action="store_true")
     i = sub.add_parser("infer", help="depth maps and trajectory of a sequence")
@@ -64,51 +116,47 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    from learn.data.sequence import DataError
+def _run(args: argparse.Namespace) -> int:
+    if args.command == "train":
+        from learn.train import NonFiniteLossError, train
 
+        cfg = train_config(args)
+        try:
+            train(cfg, resume=args.resume, progress=not args.no_progress)
+        except NonFiniteLossError as exc:
+            print(f"learn: error: {exc}; the last good checkpoint is {args.out}/last.pt", file=sys.stderr)
+            return 1
+    elif args.command == "experiment":
+        from learn.experiment import run_experiment
+
+        run_experiment(args.config, args.out, progress=not args.no_progress)
+        print(f"{args.out}/report.md")
+    elif args.command == "eval":
+        from learn.evaluate import evaluate
+
+        result = evaluate(args.checkpoint, args.data, args.out, args.device, args.max_depth,
+                          not args.no_progress, args.layout, args.depth_scale)
+        print(json.dumps(result["mean"]))
+    else:
+        from learn.infer import infer_sequence
+
+        print(infer_sequence(args.checkpoint, args.data, args.out, args.device, not args.no_progress))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of `learn`; returns the exit status (2: a user error, printed as one line)."""
+    args = _parser().parse_args(argv)
     if args.command == "metrics":
         from learn.metrics.cli import run
 
         return run(args)
-
     try:
-        if args.command == "train":
-            from learn.train import NonFiniteLossError, train
-
-            variant = "no-attention" if args.no_attention and args.variant == "endosfm" else args.variant
-            cfg = TrainConfig(
-                data=args.data, out=args.out, variant=variant, attention_impl=args.attention,
-                brightness=args.brightness, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
-                lr_schedule=args.lr_schedule, warmup_steps=args.warmup_steps, collapse_restarts=args.collapse_restarts,
-                size=tuple(args.size) if args.size else None, skip=args.skip, seed=args.seed, device=args.device,
-                max_steps_per_epoch=args.steps_per_epoch, num_workers=args.workers, pretrained=args.pretrained,
-            )
-            try:
-                train(cfg, resume=args.resume, progress=not args.no_progress)
-            except NonFiniteLossError as exc:
-                print(f"learn: error: {exc}; the last good checkpoint is {args.out}/last.pt", file=sys.stderr)
-                return 1
-        elif args.command == "experiment":
-            from learn.experiment import run_experiment
-
-            run_experiment(args.config, args.out, progress=not args.no_progress)
-            print(f"{args.out}/report.md")
-        elif args.command == "eval":
-            from learn.evaluate import evaluate
-
-            result = evaluate(args.checkpoint, args.data, args.out, args.device, args.max_depth,
-                              not args.no_progress, args.layout, args.depth_scale)
-            print(json.dumps(result["mean"]))
-        else:
-            from learn.infer import infer_sequence
-
-            print(infer_sequence(args.checkpoint, args.data, args.out, args.device, not args.no_progress))
-    except (DataError, ValueError, FileExistsError, FileNotFoundError) as exc:  # incl. ExperimentError
-        print(f"learn: error: {exc}", file=sys.stderr)
+        return _run(args)
+    except UserError as exc:
+        message = " ".join(str(exc).split())
+        print(f"learn: error: {message}", file=sys.stderr)
         return 2
-    return 0
 
 
 if __name__ == "__main__":

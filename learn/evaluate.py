@@ -4,6 +4,8 @@ with a trajectory plot, depth/error panels and a Markdown table."""
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import cv2
@@ -15,6 +17,7 @@ from learn.data.snippets import Undistorter
 from learn.infer import load_models, model_size, predict_sequence
 from learn.metrics import align_trajectory, ate, depth_metrics, rpe
 from learn.report import depth_panels, markdown_table, plot_trajectory
+from synth.errors import ConfigError
 from synth.io.images import read_depth_exr
 from synth.io.poses import read_vrcaps_csv
 
@@ -64,6 +67,15 @@ def _gt_depth(seq: EvalSequence, i: int, size: tuple[int, int], und: Undistorter
     return cv2.resize(d, (size[1], size[0]), interpolation=cv2.INTER_NEAREST)
 
 
+@contextmanager
+def _ground_truth_errors(name: str) -> Iterator[None]:
+    """Turn a metric's ValueError about the ground truth of sequence `name` into a DataError."""
+    try:
+        yield
+    except ValueError as exc:
+        raise DataError(f"{name}: {' '.join(str(exc).split())}") from exc
+
+
 def evaluate_sequence(disp_net, pose_net, seq: EvalSequence, size, device: str, max_depth: float | None,
                       figures: Path | None, progress: bool) -> dict[str, float]:
     """Metrics for one sequence; writes its figures under `figures` when given."""
@@ -78,7 +90,8 @@ def evaluate_sequence(disp_net, pose_net, seq: EvalSequence, size, device: str, 
     metrics: dict[str, float] = {"frames": len(seq)}
     if seq.depths is not None:
         gts = [_gt_depth(seq, i, size, und) for i in range(len(seq))]
-        metrics.update(depth_metrics(np.stack(preds), np.stack(gts), max_depth=max_depth, scaling="median"))
+        with _ground_truth_errors(seq.name):  # e.g. no ground-truth pixel below --max-depth
+            metrics.update(depth_metrics(np.stack(preds), np.stack(gts), max_depth=max_depth, scaling="median"))
         if figures is not None:
             pick = np.linspace(0, len(seq) - 1, min(4, len(seq))).round().astype(int)
             depth_panels([images[k] for k in pick], [gts[k] for k in pick], [preds[k] for k in pick],
@@ -86,8 +99,9 @@ def evaluate_sequence(disp_net, pose_net, seq: EvalSequence, size, device: str, 
     if seq.poses is not None:
         gt_poses = seq.poses
         est = np.stack(poses)
-        a = ate(gt_poses, est, with_scale=True)
-        r = rpe(gt_poses, est, delta=1, align_scale=True)
+        with _ground_truth_errors(seq.name):  # e.g. a one-frame or mismatched trajectory
+            a = ate(gt_poses, est, with_scale=True)
+            r = rpe(gt_poses, est, delta=1, align_scale=True)
         metrics.update({"ate_rmse": a["rmse"], "ate_scale": a["scale"]})
         metrics.update({f"rpe_{k}": v for k, v in r.items()})
         if figures is not None:
@@ -100,6 +114,8 @@ def evaluate(checkpoint: str, data: list[str], out: str, device: str = "cpu", ma
              progress: bool = True, layout: str = "synth", depth_scale_m: float | None = None) -> dict:
     """Evaluate `checkpoint` on every sequence under `data` (in `layout`); writes metrics.json,
     report.md and figures/ under `out`. Returns the metrics dict."""
+    if max_depth is not None and not max_depth > 0:
+        raise ConfigError(f"max depth must be > 0 m, got {max_depth}")
     disp_net, pose_net, cfg = load_models(checkpoint, device)
     sequences = load_eval_sequences(data, layout, depth_scale_m)
     out_dir = Path(out)

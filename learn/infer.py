@@ -9,7 +9,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from learn.checkpoint import load_checkpoint
+from learn.checkpoint import read_checkpoint, restore
 from learn.config import TrainConfig
 from learn.data.sequence import load_sequence
 from learn.data.snippets import Undistorter, read_image, scale_intrinsics
@@ -22,10 +22,11 @@ from synth.io.poses import write_tum
 
 
 def load_models(checkpoint: str | Path, device: str = "cpu") -> tuple[DispNet, PoseNet, TrainConfig]:
-    ckpt = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    """The networks of a checkpoint (eval mode, on `device`) and the run's TrainConfig."""
+    ckpt = read_checkpoint(checkpoint)
     cfg = TrainConfig.from_dict(ckpt["config"])
     disp_net, pose_net = DispNet(), PoseNet(attention=cfg.attention)
-    load_checkpoint(checkpoint, disp_net, pose_net)
+    restore(ckpt, disp_net, pose_net, path=checkpoint)
     return disp_net.to(device).eval(), pose_net.to(device).eval(), cfg
 
 

@@ -6,11 +6,14 @@ key for key, without depending on torchvision.
 
 from __future__ import annotations
 
+import pickle
 from collections.abc import Mapping
 from pathlib import Path
 
 import torch
 from torch import Tensor, nn
+
+from synth.errors import DataError
 
 __all__ = ["BasicBlock", "ResNet18Encoder", "load_imagenet_weights"]
 
@@ -119,7 +122,7 @@ def _unwrap_state_dict(obj: object) -> Mapping[str, Tensor]:
             if isinstance(inner, Mapping):
                 return inner
         return obj
-    raise ValueError(f"checkpoint does not hold a state dict (got {type(obj).__name__})")
+    raise DataError(f"checkpoint does not hold a state dict (got {type(obj).__name__})")
 
 
 def load_imagenet_weights(encoder: ResNet18Encoder, path: str | Path) -> None:
@@ -133,9 +136,16 @@ def load_imagenet_weights(encoder: ResNet18Encoder, path: str | Path) -> None:
     ``"state_dict"`` or ``"model"`` is accepted.
 
     Raises:
-        ValueError: on missing, unexpected or wrongly shaped keys, or an input channel count that is not 3 * k.
+        DataError (a ValueError): on a missing or unreadable file, missing, unexpected or wrongly shaped keys, or
+            an input channel count that is not 3 * k.
     """
-    raw = torch.load(path, map_location="cpu", weights_only=True)
+    if not Path(path).is_file():
+        raise DataError(f"pretrained weights not found: {path}")
+    try:
+        raw = torch.load(path, map_location="cpu", weights_only=True)
+    except (pickle.UnpicklingError, EOFError, RuntimeError) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise DataError(f"{path}: not a readable state dict file ({reason})") from exc
     state = {k: v for k, v in _unwrap_state_dict(raw).items() if not k.startswith("fc.")}
 
     in_ch = encoder.conv1.in_channels
@@ -143,7 +153,7 @@ def load_imagenet_weights(encoder: ResNet18Encoder, path: str | Path) -> None:
         src = state["conv1.weight"]
         src_ch = src.shape[1]
         if src_ch != 3 or in_ch % 3 != 0:
-            raise ValueError(f"cannot adapt conv1 from {src_ch} to {in_ch} input channels (need 3 -> 3 * k)")
+            raise DataError(f"cannot adapt conv1 from {src_ch} to {in_ch} input channels (need 3 -> 3 * k)")
         k = in_ch // 3
         state["conv1.weight"] = src.repeat(1, k, 1, 1) / k
 
@@ -155,12 +165,12 @@ def load_imagenet_weights(encoder: ResNet18Encoder, path: str | Path) -> None:
     missing = sorted(set(expected) - set(state) - allowed_missing)
     unexpected = sorted(set(state) - set(expected))
     if missing or unexpected:
-        raise ValueError(f"state dict mismatch in {path}: missing keys {missing}, unexpected keys {unexpected}")
+        raise DataError(f"state dict mismatch in {path}: missing keys {missing}, unexpected keys {unexpected}")
     mismatched = [
         f"{k}: {tuple(v.shape)} vs {tuple(expected[k].shape)}" for k, v in state.items() if v.shape != expected[k].shape
     ]
     if mismatched:
-        raise ValueError(f"shape mismatch in {path}: {mismatched}")
+        raise DataError(f"shape mismatch in {path}: {mismatched}")
 
     result = encoder.load_state_dict(state, strict=False)
     leftover = [k for k in result.missing_keys if not k.startswith(STEM_ATTENTION_PREFIX)]
