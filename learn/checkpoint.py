@@ -35,16 +35,22 @@ def save_checkpoint(path: str | Path, disp_net: nn.Module, pose_net: nn.Module, 
     os.replace(tmp, path)
 
 
-def read_checkpoint(path: str | Path) -> dict:
-    """The checkpoint dict of `path` (on the CPU), checked to hold REQUIRED_KEYS."""
+def read_torch_file(path: str | Path, what: str, error: type[DataError] = DataError) -> object:
+    """torch.load(path) on the CPU with weights_only=True; a missing or unreadable file
+    raises `error` ("<what> not found: path", "path: not a readable <what> (reason)")."""
     path = Path(path)
     if not path.is_file():
-        raise CheckpointError(f"checkpoint not found: {path}")
+        raise error(f"{what} not found: {path}")
     try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+        return torch.load(path, map_location="cpu", weights_only=True)
     except (pickle.UnpicklingError, EOFError, RuntimeError) as exc:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise CheckpointError(f"{path}: not a readable checkpoint ({reason})") from exc
+        raise error(f"{path}: not a readable {what} ({reason})") from exc
+
+
+def read_checkpoint(path: str | Path) -> dict:
+    """The checkpoint dict of `path` (on the CPU), checked to hold REQUIRED_KEYS."""
+    ckpt = read_torch_file(path, "checkpoint", CheckpointError)
     for key in REQUIRED_KEYS:
         if not isinstance(ckpt, dict) or key not in ckpt:
             raise CheckpointError(f"{path}: not a learn checkpoint (no {key!r})")

@@ -18,6 +18,7 @@ from learn.config import TrainConfig
 from learn.losses.photometric import photo_geometric_loss
 from learn.losses.smoothness import edge_aware_smoothness
 from learn.losses.supervised import relative_pose_loss, scale_invariant_log_loss
+from learn.models import DispNet, PoseNet
 
 
 @dataclass(frozen=True)
@@ -107,7 +108,7 @@ def weighted_total(terms: Sequence[LossTerm], values: dict[str, torch.Tensor]) -
     return total
 
 
-def view_synthesis(disp_net, pose_net, batch: dict, cfg: TrainConfig) -> ViewSynthesis:
+def view_synthesis(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: TrainConfig) -> ViewSynthesis:
     """Run the networks on a batch of snippets and warp both ways at full resolution.
 
     Each network runs once per batch: the depth network on the target and reference frames
@@ -139,7 +140,7 @@ def view_synthesis(disp_net, pose_net, batch: dict, cfg: TrainConfig) -> ViewSyn
     return ViewSynthesis(frames, depths, pairs, smoothness)
 
 
-def supervision(disp_net, pose_net, batch: dict, cfg: TrainConfig) -> Supervision:
+def supervision(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: TrainConfig) -> Supervision:
     """Depth and pose losses against the batch's ground truth (depth (B, 1, H, W) metres,
     rel_poses (B, n_ref, 4, 4) target -> reference)."""
     dev = cfg.device
@@ -153,7 +154,7 @@ def supervision(disp_net, pose_net, batch: dict, cfg: TrainConfig) -> Supervisio
     return Supervision(depth, poses)
 
 
-def snippet_losses(disp_net, pose_net, batch: dict, cfg: TrainConfig,
+def snippet_losses(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: TrainConfig,
                    terms: Sequence[LossTerm] | None = None) -> dict[str, torch.Tensor]:
     """{"total": weighted sum, <term name>: value, ...} of a batch (scalars); `terms`
     defaults to `objective_terms(cfg)`."""

@@ -50,13 +50,14 @@ def build_models(cfg: TrainConfig, seed: int | None = None) -> tuple[DispNet, Po
     return disp_net.to(cfg.device), pose_net.to(cfg.device)
 
 
-def build_optimizer(disp_net, pose_net, cfg: TrainConfig) -> torch.optim.Adam:
+def build_optimizer(disp_net: DispNet, pose_net: PoseNet, cfg: TrainConfig) -> torch.optim.Adam:
     """Adam over both networks; the fused implementation (one kernel over all parameters:
     measured 67 -> 21 ms per step on a 2-core CPU for the two ResNet-18 networks)."""
     return torch.optim.Adam(list(disp_net.parameters()) + list(pose_net.parameters()), lr=cfg.lr, fused=True)
 
 
-def train_epoch(disp_net, pose_net, loader, optimizer, cfg: TrainConfig, epoch: int, progress: bool = True):
+def train_epoch(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader, optimizer: torch.optim.Optimizer,
+                cfg: TrainConfig, epoch: int, progress: bool = True) -> dict[str, float]:
     """One epoch; the learning rate of each step follows `learning_rate` over all cfg.epochs."""
     disp_net.train()
     pose_net.train()
@@ -87,7 +88,8 @@ def train_epoch(disp_net, pose_net, loader, optimizer, cfg: TrainConfig, epoch: 
 
 
 @torch.no_grad()
-def validate(disp_net, pose_net, loader, cfg: TrainConfig) -> tuple[dict[str, float], dict]:
+def validate(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader,
+             cfg: TrainConfig) -> tuple[dict[str, float], dict]:
     """Validation losses (no augmentation) and, where ground truth exists, depth errors.
     Also returns a few (image, predicted depth) pairs for logging."""
     disp_net.eval()
@@ -115,7 +117,8 @@ def validate(disp_net, pose_net, loader, cfg: TrainConfig) -> tuple[dict[str, fl
     return metrics, sample
 
 
-def _loaders(cfg: TrainConfig):
+def _loaders(cfg: TrainConfig) -> tuple[SnippetDataset, SnippetDataset, tuple[int, int]]:
+    """Training (augmented) and validation snippet datasets of cfg.data and the network input size (H, W)."""
     sequences = find_sequences(cfg.data)
     size = cfg.size or tuple(32 * (v // 32) for v in (sequences[0].camera.height, sequences[0].camera.width))
     train_seqs, train_ranges, val_seqs, val_ranges = split_train_val(sequences, cfg.val_fraction, 2 * cfg.skip + 1)
@@ -194,7 +197,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     return metrics
 
 
-def _train_and_validate(disp_net, pose_net, optimizer, train_set, val_loader, cfg: TrainConfig, epoch: int, seed: int,
+def _train_and_validate(disp_net: DispNet, pose_net: PoseNet, optimizer: torch.optim.Optimizer,
+                        train_set: SnippetDataset, val_loader: DataLoader, cfg: TrainConfig, epoch: int, seed: int,
                         writer, log_step: int, progress: bool) -> dict:
     """One training epoch (batch order and augmentation noise from `seed` and the epoch) and
     validation; logs the scalars and a few depth maps to TensorBoard at `log_step` (attempts

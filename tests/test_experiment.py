@@ -137,3 +137,36 @@ def test_report_warns_about_a_collapsed_depth_network():
     assert "supervised's depth network collapsed" not in report
     assert "sc-sfmlearner's depth network collapsed to a constant depth 1 time(s)" in report
     assert "seed 1000003" in report and "endosfm's depth network collapsed to a constant depth 1" not in report
+
+
+def test_the_spec_is_typed(tmp_path):
+    from learn.experiment import ExperimentSpec, SequenceSpec, load_spec
+
+    cfg = {"render": {"train": {"a": [{"organ": "stomach", "frames": 3, "set": {"texture.height_px": 256}}]},
+                      "test": {"t": [{"seed": 4}]}},
+           "variants": ["endosfm", "supervised"], "train": {"epochs": 3, "size": [64, 64]},
+           "variant_train": {"supervised": {"epochs": 1}}, "max_depth_m": 0.2}
+    spec = load_spec(write(tmp_path, cfg))
+    assert isinstance(spec, ExperimentSpec) and spec.name == "exp" and spec.max_depth_m == 0.2
+    assert spec.train_sets == {"a": [SequenceSpec(organ="stomach", frames=3, overrides={"texture.height_px": 256})]}
+    assert spec.test_sets["t"][0].settings() == {"seed": 4}
+    assert spec.train_settings("endosfm") == {"epochs": 3, "size": (64, 64)}
+    assert spec.train_settings("supervised") == {"epochs": 1, "size": (64, 64)}
+    assert spec.raw == cfg and load_experiment(write(tmp_path, cfg)) == cfg
+
+
+@pytest.mark.parametrize("bad, needle", [
+    ({"train": {"epochs": 0}}, "train settings of endosfm: epochs must be >= 1"),
+    ({"train": {"lr_schedule": "step"}}, "unknown lr_schedule"),
+    ({"max_depth_m": -1}, "max_depth_m must be a positive number"),
+    ({"render": {"train": [3], "test": {"t": [{"frames": 3}]}}}, "a sequence must be a mapping"),
+    ({"render": {"train": [{"frames": 3, "set": [1]}], "test": {"t": [{"frames": 3}]}}}, "`set` must map"),
+    ({"render": {"train": "x", "test": {"t": [{"frames": 3}]}}}, "render.train must be a list"),
+    ({"variants": "endosfm"}, "variants must be a list"),
+])
+def test_more_config_errors_are_one_line(tmp_path, bad, needle):
+    cfg = {"render": {"train": [{"frames": 3}], "test": {"t": [{"frames": 3}]}}, "variants": ["endosfm"], **bad}
+    path = write(tmp_path, cfg)
+    with pytest.raises(ExperimentError, match=needle) as info:
+        load_experiment(path)
+    assert str(path) in str(info.value) and len(str(info.value).splitlines()) == 1

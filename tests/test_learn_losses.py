@@ -143,3 +143,56 @@ def test_matrix_to_pose_vec_inverts_pose_vec_to_matrix():
     torch.testing.assert_close(matrix_to_pose_vec(pose_vec_to_matrix(vec)), vec)
     with pytest.raises(ValueError, match="4, 4"):
         matrix_to_pose_vec(torch.eye(3)[None])
+
+
+# --- the objective: a list of weighted, named terms ------------------------------------------
+
+
+def _snippet_batch(b: int = 2, n_ref: int = 2, size: int = 64) -> dict:
+    g = torch.Generator().manual_seed(5)
+    K = torch.tensor([[32.0, 0, 31.5], [0, 32.0, 31.5], [0, 0, 1]]).repeat(b, 1, 1)
+    return {"tgt": torch.rand(b, 3, size, size, generator=g), "refs": torch.rand(b, n_ref, 3, size, size, generator=g),
+            "mask": torch.ones(b, 1, size, size), "ref_masks": torch.ones(b, n_ref, 1, size, size), "K": K}
+
+
+@torch.no_grad()
+def test_objective_total_is_the_weighted_sum_of_its_named_terms():
+    from learn.config import TrainConfig
+    from learn.objective import LossTerm, objective_terms, snippet_losses
+    from learn.train import build_models
+
+    cfg = TrainConfig(size=(64, 64), smooth_weight=0.3)
+    disp_net, pose_net = build_models(cfg)
+    disp_net.eval()
+    pose_net.eval()
+    terms = objective_terms(cfg)
+    assert [(t.name, t.weight) for t in terms] == [("photo", 1.0), ("smooth", 0.3), ("geometry", 0.5)]
+    batch = _snippet_batch()
+    losses = snippet_losses(disp_net, pose_net, batch, cfg)
+    assert list(losses) == ["total", "photo", "smooth", "geometry"]  # each term logged by name
+    assert losses["total"] == 1.0 * losses["photo"] + 0.3 * losses["smooth"] + 0.5 * losses["geometry"]
+    # One more entry: the total grows by weight * value and the new term is logged.
+    extra = LossTerm("mean_depth", 0.25, lambda out: out.depths[0].mean())
+    more = snippet_losses(disp_net, pose_net, batch, cfg, terms=[*terms, extra])
+    assert set(more) == {"total", "photo", "smooth", "geometry", "mean_depth"}
+    torch.testing.assert_close(more["total"], losses["total"] + 0.25 * more["mean_depth"])
+    assert more["mean_depth"] > 0
+
+
+@torch.no_grad()
+def test_supervised_objective_terms():
+    from learn.config import TrainConfig
+    from learn.objective import objective_terms, snippet_losses
+    from learn.train import build_models
+
+    cfg = TrainConfig(size=(64, 64), variant="supervised", pose_weight=2.0)
+    assert [(t.name, t.weight) for t in objective_terms(cfg)] == [("depth", 1.0), ("pose", 2.0)]
+    disp_net, pose_net = build_models(cfg)
+    disp_net.eval()
+    pose_net.eval()
+    batch = _snippet_batch()
+    batch["depth"] = torch.rand(2, 1, 64, 64, generator=torch.Generator().manual_seed(1)) + 0.01
+    batch["rel_poses"] = torch.eye(4).repeat(2, 2, 1, 1)
+    losses = snippet_losses(disp_net, pose_net, batch, cfg)
+    assert list(losses) == ["total", "depth", "pose"]
+    assert losses["total"] == losses["depth"] + 2.0 * losses["pose"]

@@ -332,3 +332,55 @@ def test_a_collapsed_run_starts_again_with_a_new_seed_and_resumes_in_that_attemp
         torch.testing.assert_close(a["disp_net"][key], c["disp_net"][key], atol=1e-6, rtol=1e-5)
     with pytest.raises(ValueError, match="collapse_restarts"):
         TrainConfig(collapse_restarts=-1)
+
+
+def test_cli_train_flags_come_from_train_config():
+    """Each train flag's default is the TrainConfig field's; no flag repeats a default."""
+    import dataclasses
+
+    from learn.cli import TRAIN_FLAGS, _parser, train_config
+
+    fields = {f.name: f for f in dataclasses.fields(TrainConfig)}
+    assert set(TRAIN_FLAGS) <= set(fields)
+    args = _parser().parse_args(["train", "--data", "d"])
+    assert train_config(args) == TrainConfig(data=["d"])
+    for name in TRAIN_FLAGS:
+        if name != "data":
+            assert getattr(args, name) == fields[name].default, name
+    args = _parser().parse_args(["train", "--data", "d", "--data", "e", "--no-attention", "--size", "64", "96",
+                                 "--steps-per-epoch", "3", "--workers", "2", "--attention", "reference"])
+    assert train_config(args) == TrainConfig(data=["d", "e"], variant="no-attention", size=(64, 96),
+                                             max_steps_per_epoch=3, num_workers=2, attention_impl="reference")
+    args = _parser().parse_args(["train", "--data", "d", "--no-attention", "--variant", "supervised"])
+    assert train_config(args).variant == "supervised"  # --no-attention only turns endosfm into no-attention
+
+
+def test_cli_prints_user_errors_and_lets_bugs_through(tmp_path, monkeypatch, capsys):
+    from synth.errors import DataError
+
+    def fails_with(exc):
+        def fake_train(*args, **kwargs):
+            raise exc
+        return fake_train
+
+    argv = ["train", "--data", str(tmp_path), "--out", str(tmp_path / "o")]
+    monkeypatch.setattr(train_mod, "train", fails_with(DataError("bad\nsequence folder")))
+    assert learn_main(argv) == 2
+    assert capsys.readouterr().err == "learn: error: bad sequence folder\n"
+    monkeypatch.setattr(train_mod, "train", fails_with(train_mod.RunExistsError("o already holds a run")))
+    assert learn_main(argv) == 2 and "already holds a run" in capsys.readouterr().err
+    monkeypatch.setattr(train_mod, "train", fails_with(ValueError("an internal bug")))
+    with pytest.raises(ValueError, match="an internal bug"):
+        learn_main(argv)
+
+
+def test_cli_bad_checkpoint_is_a_one_line_error(small_sequence, tmp_path, capsys):
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not a checkpoint")
+    torch.save({"epoch": 0}, tmp_path / "foreign.pt")
+    for ckpt, words in ((tmp_path / "none.pt", "checkpoint not found"), (junk, "not a readable checkpoint"),
+                        (tmp_path / "foreign.pt", "not a learn checkpoint")):
+        code = learn_main(["infer", "--checkpoint", str(ckpt), "--data", str(small_sequence), "--out",
+                           str(tmp_path / "inf"), "--no-progress"])
+        err = capsys.readouterr().err.strip()
+        assert code == 2 and len(err.splitlines()) == 1 and words in err, err

@@ -6,13 +6,12 @@ key for key, without depending on torchvision.
 
 from __future__ import annotations
 
-import pickle
 from collections.abc import Mapping
 from pathlib import Path
 
-import torch
 from torch import Tensor, nn
 
+from learn.checkpoint import read_torch_file
 from synth.errors import DataError
 
 __all__ = ["BasicBlock", "ResNet18Encoder", "load_imagenet_weights"]
@@ -139,13 +138,7 @@ def load_imagenet_weights(encoder: ResNet18Encoder, path: str | Path) -> None:
         DataError (a ValueError): on a missing or unreadable file, missing, unexpected or wrongly shaped keys, or
             an input channel count that is not 3 * k.
     """
-    if not Path(path).is_file():
-        raise DataError(f"pretrained weights not found: {path}")
-    try:
-        raw = torch.load(path, map_location="cpu", weights_only=True)
-    except (pickle.UnpicklingError, EOFError, RuntimeError) as exc:
-        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise DataError(f"{path}: not a readable state dict file ({reason})") from exc
+    raw = read_torch_file(path, "pretrained weights file")
     state = {k: v for k, v in _unwrap_state_dict(raw).items() if not k.startswith("fc.")}
 
     in_ch = encoder.conv1.in_channels
