@@ -18,6 +18,7 @@ def write(tmp_path, cfg):
     return path
 
 
+@pytest.mark.gl
 def test_tiny_experiment_writes_one_report(tmp_path, monkeypatch):
     cfg = {
         "name": "tiny",
@@ -81,6 +82,7 @@ def test_shipped_configs_validate():
         load_experiment(path)
 
 
+@pytest.mark.gl
 def test_named_training_sets_train_each_variant_on_each(tmp_path):
     """render.train as a mapping (e.g. domain randomization off / on): one run per set."""
     randomized = {**SMALL, "randomize.enabled": True, "effects.noise.enabled": True}

@@ -116,6 +116,7 @@ def test_learn_metrics_subcommand(small_sequence, capsys):
     assert result["ate"]["rmse"] < 1e-9 and result["frames"] == 4
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("which", ["small_fisheye_sequence", "small_stomach_sequence"])
 def test_train_and_eval_on_fisheye_and_other_organs(which, request, tmp_path):
     """Fisheye frames are resampled to the pinhole with the camera's K (image circle masked);
