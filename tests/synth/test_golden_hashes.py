@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
+from tests.paths import REPO
+
 pytestmark = [pytest.mark.gl, pytest.mark.slow]
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO
 spec = importlib.util.spec_from_file_location("golden_hashes", ROOT / "scripts" / "golden_hashes.py")
 golden = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(golden)

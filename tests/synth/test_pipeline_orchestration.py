@@ -14,8 +14,7 @@ from synth.pipeline import render_sequence
 from synth.sequence import open_sequence
 from synth.sequence.meta import stream_options
 from synth.sequence.streams import frame_streams
-
-from .fakes import fake_renderer
+from tests.fakes import fake_renderer
 
 SMALL = {"texture": {"height_px": 64, "width_px": 128, "texel_size_m": 0.00256},
          "effects": {"noise": {"enabled": False}}, "output": {"write_normals": True, "write_flow": True}}

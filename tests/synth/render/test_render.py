@@ -17,8 +17,8 @@ from synth.io.camera_files import camera_from_meta, read_cam_txt, read_meta_json
 from synth.io.images import read_depth_exr, read_depth_png16, read_rgb_png
 from synth.io.poses import read_tum, read_vrcaps_csv
 from synth.scene import build_scene
-
-from .conftest import render_small
+from tests.conftest import render_small
+from tests.paths import REPO
 
 
 def load(seq: Path, i: int):
@@ -227,7 +227,7 @@ def _subprocess_render(tmp_path, gl, env=None):
         f"sys.exit(render_small(Path({str(tmp_path)!r}), frames=1, extra=['--gl', {gl!r}]))"
     )
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          cwd=Path(__file__).parents[1], env={**os.environ, **(env or {})})
+                          cwd=REPO, env={**os.environ, **(env or {})})
 
 
 @pytest.mark.gl

@@ -1,13 +1,13 @@
 """`learn experiment` end to end on a tiny config, and its config validation."""
 
 import json
-from pathlib import Path
 
 import pytest
 import yaml
 
 from learn.cli import main as learn_main
 from learn.experiment import ExperimentError, load_experiment, run_experiment
+from tests.paths import REPO
 
 SMALL = {"texture.height_px": 256, "texture.width_px": 512, "texture.texel_size_m": 0.00064}
 
@@ -76,9 +76,8 @@ def test_variant_train_overrides_the_shared_train_block():
 
 
 def test_shipped_configs_validate():
-    from pathlib import Path
 
-    for path in sorted((Path(__file__).parents[1] / "experiments").glob("*.yaml")):
+    for path in sorted((REPO / "experiments").glob("*.yaml")):
         load_experiment(path)
 
 
@@ -103,7 +102,7 @@ def test_named_training_sets_train_each_variant_on_each(tmp_path):
     assert meta["randomization"] and meta["config"]["effects"]["noise"]["enabled"] is True
 
 
-@pytest.mark.parametrize("config", sorted((Path(__file__).parents[1] / "experiments").glob("*.yaml")),
+@pytest.mark.parametrize("config", sorted((REPO / "experiments").glob("*.yaml")),
                          ids=lambda p: p.stem)
 def test_shipped_experiment_configs_are_valid(config):
     """Every shipped config loads, each variant's train settings build a TrainConfig, and each sequence

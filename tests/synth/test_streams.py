@@ -12,9 +12,8 @@ from synth.io.images import read_depth_exr, read_mask_png
 from synth.io.poses import read_vrcaps_csv
 from synth.resources import load_rig
 from synth.scene import build_scene
-
-from .conftest import render_small
-from .test_render import _ray_triangle_depth
+from tests.conftest import render_small
+from tests.synth.render.test_render import _ray_triangle_depth
 
 pytestmark = pytest.mark.gl
 

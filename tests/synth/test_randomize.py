@@ -9,8 +9,7 @@ from synth.io.camera_files import camera_from_meta, read_meta_json
 from synth.randomize import RandomizeParams, randomize_camera, randomize_lighting, sample_randomization
 from synth.render.renderer import LightingParams
 from synth.resources import load_camera
-
-from .conftest import render_small
+from tests.conftest import render_small
 
 
 def test_disabled_randomization_changes_nothing():

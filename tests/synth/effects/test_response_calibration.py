@@ -8,7 +8,6 @@ import io
 import json
 import sys
 from contextlib import redirect_stdout
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -23,8 +22,9 @@ from synth.effects.color_response import apply_color_response
 from synth.effects.compression import jpeg_roundtrip
 from synth.effects.params import realistic_params
 from synth.resources import camera_dir, load_camera
+from tests.paths import REPO
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO
 _spec = importlib.util.spec_from_file_location("calibrate_response", ROOT / "scripts" / "calibrate_response.py")
 cal = importlib.util.module_from_spec(_spec)
 sys.modules["calibrate_response"] = cal

@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 from synth import realism
+from tests.paths import REPO
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = REPO
 REFERENCE_DIR = REPO.parent / "shared" / "reference_frames"
 HAVE_REFERENCE = all((REFERENCE_DIR / f).is_file() for fs in realism.TISSUE_REFERENCE_SETS.values() for f in fs)
 
