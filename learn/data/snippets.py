@@ -33,7 +33,7 @@ class Undistorter:
         """The undistorter of `camera`, or None for an undistorted pinhole without an image
         circle (frames are used as they are). Fisheye models always need one: they are
         resampled to the pinhole with the camera's K."""
-        if camera.model == "opencv" and camera.distortion.is_zero and camera.image_circle is None:
+        if camera.is_plain_pinhole:
             return None
         return cls.for_camera(camera)
 

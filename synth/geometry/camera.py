@@ -133,6 +133,10 @@ class CameraModel(CameraDevice):
     render_plan: ClassVar[str] = "pinhole"
 
     @property
+    def is_plain_pinhole(self) -> bool:
+        return self.distortion.is_zero and self.image_circle is None
+
+    @property
     def K(self) -> np.ndarray:  # noqa: N802 - the standard name of the intrinsic matrix
         """(3, 3) intrinsic matrix."""
         return np.array([[self.fx, self.skew, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])

@@ -106,6 +106,12 @@ class CameraDevice:
         """(3, 3) intrinsic matrix (px)."""
         raise NotImplementedError
 
+    @property
+    def is_plain_pinhole(self) -> bool:
+        """True when the frames are already an undistorted pinhole image (K alone describes
+        them, no image circle): learn uses them without resampling."""
+        return False
+
     def pixel_grid(self) -> np.ndarray:
         """(H, W, 2) pixel-centre coordinates (u, v)."""
         return pixel_grid(self.width, self.height)
