@@ -17,7 +17,7 @@ from synth.augment import (
     resize_intrinsics,
     run_augment,
 )
-from synth.config import ConfigError
+from synth.errors import ConfigError, UserError
 from synth.io.camera_files import camera_from_meta, read_cam_txt, read_meta_json
 from synth.io.images import read_depth_exr, read_depth_png16, read_rgb_png
 from synth.io.poses import read_tum, read_vrcaps_csv
@@ -179,8 +179,8 @@ def test_invalid_input_writes_nothing(small_sequence, tmp_path):
         (tmp_path / "missing", AugmentOps(resize=(100, None))),
         (small_sequence, AugmentOps(blur=BlurOp(5), fisheye=1.0, fps=5.0)),
     ]
-    for src, ops in cases:
-        with pytest.raises(ConfigError) as err:
+    for src, ops in cases:  # a bad op: ConfigError; a missing source: DataError
+        with pytest.raises(UserError) as err:
             augment_sequence(src, out, ops, progress=False)
         assert "\n" not in str(err.value)
         assert not out.exists()
