@@ -3,7 +3,8 @@
 Written with OpenCV's VideoWriter and the MPEG-4 Part 2 codec ('mp4v'), which the
 opencv-python-headless wheels ship through their bundled FFmpeg, so no extra dependency is
 needed. The file is written under a temporary name in the target folder and renamed when
-complete (readers never see a partial video).
+complete (readers never see a partial video). The sequence is read with
+`synth.sequence.open_sequence`; the colours are the preview's (`synth.preview.colour`).
 """
 
 from __future__ import annotations
@@ -15,31 +16,33 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from synth.config import ConfigError
+from synth.errors import ConfigError
 from synth.io.atomic import atomic_write
-from synth.preview import BACKGROUND, FONT, SequenceFiles, colorize_depth, depth_range, open_sequence, pick_frames
+from synth.preview.colour import BACKGROUND, TEXT, colorize_depth, depth_range
+from synth.preview.sheet import pick_frames, text
+from synth.sequence import Sequence, open_sequence
 
 FOURCC = "mp4v"
 DEPTH_RANGE_SAMPLES = 16  # frames read to fix the shared depth colour scale
 
 
-def video_frame(files: SequenceFiles, index: int, near: float, far: float) -> np.ndarray:
+def video_frame(seq: Sequence, index: int, near: float, far: float) -> np.ndarray:
     """(H, 2W + gap, 3) uint8 RGB: frame `index` and its depth (log turbo scale near..far metres),
     with the frame number, time and depth scale written in a strip below."""
-    rgb = files.rgb(index)
+    rgb = seq.rgb(index)
     h, w = rgb.shape[:2]
-    depth = files.depth(index)
+    depth = seq.depth(index)
     depth_rgb = colorize_depth(depth, near, far) if depth is not None and depth.shape == (h, w) else np.zeros_like(rgb)
     gap, strip = 4, 22
     out = np.full((h + strip, 2 * w + gap, 3), BACKGROUND, np.uint8)
     out[:h, :w] = rgb
     out[:h, w + gap:] = depth_rgb
     label = f"frame {index}"
-    if files.times is not None and index < len(files.times):
-        label += f"  t = {files.times[index]:.2f} s"
-    cv2.putText(out, label, (4, h + 16), FONT, 0.45, (30, 30, 30), 1, cv2.LINE_AA)
+    if seq.times is not None and index < len(seq.times):
+        label += f"  t = {seq.times[index]:.2f} s"
+    text(out, label, (4, h + 16), 0.45, TEXT)
     scale = f"depth {near * 1000:.0f}-{far * 1000:.0f} mm (log)"
-    cv2.putText(out, scale, (w + gap + 4, h + 16), FONT, 0.45, (30, 30, 30), 1, cv2.LINE_AA)
+    text(out, scale, (w + gap + 4, h + 16), 0.45, TEXT)
     # Even sizes: many MPEG-4 decoders and players require them.
     return np.pad(out, ((0, out.shape[0] % 2), (0, out.shape[1] % 2), (0, 0)), constant_values=BACKGROUND[0])
 
@@ -51,20 +54,21 @@ def write_video(seq_dir: str | Path, out_mp4: str | Path | None = None, fps: flo
     out_mp4: default <seq_dir>/preview.mp4. fps: frames per second of the video (default: the
     camera's frame rate from meta.json). The depth colour scale (1st-99th percentile of
     depth over up to 16 frames spread over the sequence) is shared by all frames. Raises
-    ConfigError for bad input, OSError if the video cannot be encoded.
+    DataError for a folder that is not a sequence, ConfigError for bad arguments, OSError if
+    the video cannot be encoded.
     """
-    files = open_sequence(seq_dir)
-    out = Path(out_mp4) if out_mp4 is not None else files.root / "preview.mp4"
+    seq = open_sequence(seq_dir)
+    out = Path(out_mp4) if out_mp4 is not None else seq.root / "preview.mp4"
     if out.suffix.lower() != ".mp4":
         raise ConfigError(f"video output must end in .mp4, got {str(out)!r}")
     if not out.parent.is_dir():
         raise ConfigError(f"output folder {str(out.parent)!r} does not exist")
-    fps = files.fps if fps is None else float(fps)
+    fps = seq.fps if fps is None else float(fps)
     if not (np.isfinite(fps) and fps > 0):
         raise ConfigError(f"--fps must be a positive number, got {fps}")
-    samples = [files.depth(i) for i in pick_frames(files.indices, DEPTH_RANGE_SAMPLES)]
+    samples = [seq.depth(i) for i in pick_frames(seq.indices, DEPTH_RANGE_SAMPLES)]
     near, far = depth_range([d for d in samples if d is not None])
-    first = video_frame(files, files.indices[0], near, far)
+    first = video_frame(seq, seq.indices[0], near, far)
     size = (first.shape[1], first.shape[0])
 
     def encode(tmp: Path) -> None:
@@ -72,9 +76,9 @@ def write_video(seq_dir: str | Path, out_mp4: str | Path | None = None, fps: flo
         if not writer.isOpened():
             raise OSError(f"OpenCV cannot open an {FOURCC!r} video writer for {tmp.name}")
         try:
-            for k, i in enumerate(tqdm(files.indices, unit="frame", desc=out.name, disable=not progress,
+            for k, i in enumerate(tqdm(seq.indices, unit="frame", desc=out.name, disable=not progress,
                                        dynamic_ncols=True)):
-                frame = first if k == 0 else video_frame(files, i, near, far)
+                frame = first if k == 0 else video_frame(seq, i, near, far)
                 if (frame.shape[1], frame.shape[0]) != size:
                     raise ConfigError(f"frame {i} has size {frame.shape[1]}x{frame.shape[0]}, expected {size}")
                 writer.write(np.ascontiguousarray(frame[..., ::-1]))
@@ -96,5 +100,5 @@ def add_video_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run_video(args: argparse.Namespace) -> Path:
-    """Run `synth video` from parsed arguments; returns the MP4 path. Raises ConfigError."""
+    """Run `synth video` from parsed arguments; returns the MP4 path. Raises ConfigError / DataError."""
     return write_video(args.seq, args.out, fps=args.fps, progress=not args.no_progress)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from synth.config import ConfigError
+from synth.errors import ConfigError, DataError
 from synth.io.poses import read_tum
 from synth.preview import add_preview_arguments, colorize_depth, preview_sequence, run_preview
 from synth.video import add_video_arguments, run_video, write_video
@@ -69,13 +69,13 @@ def test_preview_with_masks_and_given_mesh(small_sequence, tmp_path):
 def test_preview_cli_and_errors(small_sequence, tmp_path, capsys):
     parser = argparse.ArgumentParser()
     add_preview_arguments(parser)
-    with pytest.raises(ConfigError, match="not a folder"):
+    with pytest.raises(DataError, match="not a folder"):
         run_preview(parser.parse_args([str(tmp_path / "missing")]))
     (tmp_path / "empty").mkdir()
-    with pytest.raises(ConfigError, match="no meta.json"):
+    with pytest.raises(DataError, match="no meta.json"):
         preview_sequence(tmp_path / "empty")
     (tmp_path / "empty" / "meta.json").write_text(json.dumps({"format": "something else"}))
-    with pytest.raises(ConfigError, match="is not the meta.json"):
+    with pytest.raises(DataError, match="is not the meta.json"):
         preview_sequence(tmp_path / "empty")
     with pytest.raises(ConfigError, match=r"\.png"):
         preview_sequence(small_sequence, tmp_path / "p.jpg")
