@@ -19,6 +19,7 @@ from tqdm import tqdm
 from synth.errors import ConfigError
 from synth.io.atomic import atomic_write
 from synth.preview.colour import BACKGROUND, TEXT, colorize_depth, depth_range
+from synth.preview.run import output_path
 from synth.preview.sheet import pick_frames, text
 from synth.sequence import Sequence, open_sequence
 
@@ -58,11 +59,7 @@ def write_video(seq_dir: str | Path, out_mp4: str | Path | None = None, fps: flo
     the video cannot be encoded.
     """
     seq = open_sequence(seq_dir)
-    out = Path(out_mp4) if out_mp4 is not None else seq.root / "preview.mp4"
-    if out.suffix.lower() != ".mp4":
-        raise ConfigError(f"video output must end in .mp4, got {str(out)!r}")
-    if not out.parent.is_dir():
-        raise ConfigError(f"output folder {str(out.parent)!r} does not exist")
+    out = output_path(seq, out_mp4, "preview.mp4", "video")
     fps = seq.fps if fps is None else float(fps)
     if not (np.isfinite(fps) and fps > 0):
         raise ConfigError(f"--fps must be a positive number, got {fps}")

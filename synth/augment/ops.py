@@ -93,20 +93,22 @@ def parse_blur(text: str) -> BlurOp:
     return BlurOp(int(k), float(sigma), int(repeat))
 
 
+def _unit_fraction(flag: str, text: str, usage: str, name: str) -> float:
+    """One number in (0, 1]; `usage` and `name` word the error messages."""
+    v = _numbers(flag, text, 1, 1, f"{usage} in (0, 1]")[0]
+    if not 0.0 < v <= 1.0:
+        raise ConfigError(f"{flag} {name} must be in (0, 1], got {text!r}")
+    return v
+
+
 def parse_fisheye(text: str) -> float:
     """Fisheye strength in (0, 1]."""
-    s = _numbers("--fisheye", text, 1, 1, "a strength in (0, 1]")[0]
-    if not 0.0 < s <= 1.0:
-        raise ConfigError(f"--fisheye strength must be in (0, 1], got {text!r}")
-    return s
+    return _unit_fraction("--fisheye", text, "a strength", "strength")
 
 
 def parse_vignette(text: str) -> float:
     """Vignetting corner brightness factor in (0, 1]."""
-    f = _numbers("--vignette", text, 1, 1, "a corner brightness factor in (0, 1]")[0]
-    if not 0.0 < f <= 1.0:
-        raise ConfigError(f"--vignette corner factor must be in (0, 1], got {text!r}")
-    return f
+    return _unit_fraction("--vignette", text, "a corner brightness factor", "corner factor")
 
 
 def parse_dof(text: str) -> DofOp:

@@ -129,7 +129,7 @@ def resize_remap(width: int, height: int, new_w: int, new_h: int) -> Remap:
     return Remap(new_w, new_h, None, None, index_y, index_x, np.ones((new_h, new_w), bool))
 
 
-def resize_intrinsics(K: np.ndarray, sx: float, sy: float) -> np.ndarray:  # noqa: N803
+def resize_intrinsics(K: np.ndarray, sx: float, sy: float) -> np.ndarray:
     """K (3, 3) of an image resized by (sx, sy) (pixel centres at integers): fx sx, skew sx,
     fy sy, cx' = (cx + 0.5) sx - 0.5, cy' = (cy + 0.5) sy - 0.5.
 

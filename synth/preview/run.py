@@ -18,7 +18,19 @@ from synth.io.images import encode_rgb_png
 from synth.preview.colour import BACKGROUND
 from synth.preview.sheet import contact_sheet, pick_frames, text, title
 from synth.preview.view3d import organ_mesh, render_3d
-from synth.sequence import open_sequence
+from synth.sequence import Sequence, open_sequence
+
+
+def output_path(seq: Sequence, out: str | Path | None, default_name: str, kind: str) -> Path:
+    """The file a tool writes for `seq`: `out` (default <sequence folder>/`default_name`),
+    checked to have default_name's suffix and an existing folder. Raises ConfigError."""
+    path = Path(out) if out is not None else seq.root / default_name
+    suffix = Path(default_name).suffix
+    if path.suffix.lower() != suffix:
+        raise ConfigError(f"{kind} output must end in {suffix}, got {str(path)!r}")
+    if not path.parent.is_dir():
+        raise ConfigError(f"output folder {str(path.parent)!r} does not exist")
+    return path
 
 
 def preview_sequence(
@@ -39,11 +51,7 @@ def preview_sequence(
     bad arguments.
     """
     seq = open_sequence(seq_dir)
-    out = Path(out_png) if out_png is not None else seq.root / "preview.png"
-    if out.suffix.lower() != ".png":
-        raise ConfigError(f"preview output must end in .png, got {str(out)!r}")
-    if not out.parent.is_dir():
-        raise ConfigError(f"output folder {str(out.parent)!r} does not exist")
+    out = output_path(seq, out_png, "preview.png", "preview")
     chosen = pick_frames(seq.indices, frames)
     if mesh is None:
         mesh = organ_mesh(seq.meta)
@@ -76,4 +84,4 @@ def run_preview(args: argparse.Namespace) -> Path:
     return preview_sequence(args.seq, args.out, frames=args.frames, tile=args.tile)
 
 
-__all__ = ["add_preview_arguments", "preview_sequence", "run_preview"]
+__all__ = ["add_preview_arguments", "output_path", "preview_sequence", "run_preview"]
