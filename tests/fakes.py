@@ -34,7 +34,8 @@ class FakeRenderer:
         value = np.clip(0.3 * light_gain * (0.5 + 0.5 * np.sin(6.0 * cols + 4.0 * rows + shift)), 0.0, 1.0)
         rgb = np.round(255.0 * np.stack([value, 0.7 * value, 0.6 * value], axis=-1)).astype(np.uint8)
         self.frames += not probe
-        return {"rgb": rgb, "depth": depth, "labels": np.zeros((height, width), np.uint8)}
+        labels = (np.sin(9.0 * cols - 5.0 * rows + shift) > 0.7).astype(np.uint8)  # a few "polyp" bands
+        return {"rgb": rgb, "depth": depth, "labels": labels}
 
     def gl_info(self) -> dict[str, str]:
         return {"renderer": "fake (tests/fakes.py)", "version": "0"}

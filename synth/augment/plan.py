@@ -17,6 +17,7 @@ from synth.augment.ops import APPLY_ORDER, AugmentOps, BlurOp
 from synth.effects import DefocusParams, EffectsParams, VignettingParams
 from synth.errors import ConfigError
 from synth.geometry.camera import CameraModel, max_monotonic_radius, undistort
+from synth.geometry.transforms import scale_intrinsics
 
 FISHEYE_MARGIN = 1.05  # the strongest fisheye stays one-to-one out to 1.05x the corner ray ...
 FISHEYE_MIN_SLOPE = 0.05  # ... with a radial slope d(r_d)/dr of at least 5 % of the centre's
@@ -129,16 +130,8 @@ def resize_remap(width: int, height: int, new_w: int, new_h: int) -> Remap:
     return Remap(new_w, new_h, None, None, index_y, index_x, np.ones((new_h, new_w), bool))
 
 
-def resize_intrinsics(K: np.ndarray, sx: float, sy: float) -> np.ndarray:
-    """K (3, 3) of an image resized by (sx, sy) (pixel centres at integers): fx sx, skew sx,
-    fy sy, cx' = (cx + 0.5) sx - 0.5, cy' = (cy + 0.5) sy - 0.5.
-
-    The same arithmetic as learn's scale_intrinsics; to become the camera classes' `scaled()`."""
-    K = np.asarray(K, dtype=float)
-    out = K.copy()
-    out[0, 0], out[0, 1], out[0, 2] = K[0, 0] * sx, K[0, 1] * sx, (K[0, 2] + 0.5) * sx - 0.5
-    out[1, 1], out[1, 2] = K[1, 1] * sy, (K[1, 2] + 0.5) * sy - 0.5
-    return out
+# K of a resized image: the one function (synth.geometry.transforms.scale_intrinsics)
+resize_intrinsics = scale_intrinsics
 
 
 def _plan_fisheye(camera: Any, cam_meta: dict, strength: float, ops_meta: list[dict]) -> Remap:

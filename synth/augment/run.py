@@ -23,15 +23,12 @@ from synth.errors import DataError
 from synth.io.atomic import atomic_write_bytes, atomic_write_text
 from synth.io.camera_files import camera_from_meta, write_cam_txt, write_meta_json
 from synth.io.poses import read_tum, read_vrcaps_csv
-from synth.sequence import STREAMS, Sequence, SequenceLayout, Stream, StreamOptions, open_sequence
+from synth.sequence import STREAMS, Sequence, SequenceLayout, Stream, open_sequence
 from synth.sequence.dirs import clear_temp_files, prepare_derived_dir, start_dir
 
 # The per-sequence files of meta.json's "files" an augmented sequence has (rewritten for it);
 # the others (frames.csv, the light control table of the source's frames) are dropped.
 SEQUENCE_FILES = ("poses_csv", "tum", "cam")
-ALWAYS_WRITTEN = StreamOptions(write_exr=False, write_normals=False, write_flow=False, polyps=False)
-
-
 @dataclass(frozen=True)
 class Source:
     """A complete source sequence: `streams` are those it has, in reading order; `carried`
@@ -49,14 +46,6 @@ class Source:
         return int(self.seq.meta["frames"])
 
 
-def _has_stream(seq: Sequence, s: Stream) -> bool:
-    """Whether the sequence has stream `s`: its meta.json encoding block is set (depth EXR,
-    normals, flow), it is always written (RGB, 16-bit depth), or frame 0 has it (masks)."""
-    if s.meta_key:
-        return bool(seq.meta.get(s.meta_key))
-    return s.enabled(ALWAYS_WRITTEN) or seq.has(s.name)
-
-
 def open_source(path: str | Path) -> Source:
     """Open and check a complete source sequence: every file of each carried stream and the
     pose files present, one pose row per frame. Raises DataError (one line)."""
@@ -70,7 +59,7 @@ def open_source(path: str | Path) -> Source:
         raise DataError(f"{str(root / 'meta.json')!r} lacks or has a bad frames/depth_png entry ({exc})") from None
     if not unit > 0:
         raise DataError(f"{str(root / 'meta.json')!r}: depth_png.unit_m must be positive, got {unit}")
-    src = Source(seq, tuple(s for s in STREAMS if _has_stream(seq, s)))
+    src = Source(seq, tuple(s for s in STREAMS if seq.written(s.name)))
     lay = seq.layout
     missing = [seq.path(s.name, i) for i in range(frames) for s in src.carried]
     missing = [p for p in missing + [lay.poses_csv, lay.tum, lay.cam_txt] if not p.is_file()]

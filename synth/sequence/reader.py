@@ -22,7 +22,7 @@ from synth.io.frame_table import read_frame_table
 from synth.io.poses import read_tum, read_vrcaps_csv
 from synth.sequence.layout import CAM_TXT, FRAMES_CSV, POSES_DIR, TUM_FILE, SequenceLayout, poses_csv_name
 from synth.sequence.meta import read_meta
-from synth.sequence.streams import STREAM_NAMES, stream
+from synth.sequence.streams import STREAM_NAMES, StreamOptions, stream
 
 FRAME_RE = re.compile(r"^image_(\d+)\.png$")
 
@@ -80,6 +80,14 @@ class Sequence:
     def has(self, name: str) -> bool:
         """Whether the stream `name` has a file for the first frame."""
         return bool(self.indices) and self.path(name, self.indices[0]).is_file()
+
+    def written(self, name: str) -> bool:
+        """Whether the render wrote stream `name`: meta.json documents its encoding (depth EXR,
+        normals, flow), it is always written (RGB, 16-bit depth), or frame 0 has it (masks)."""
+        s = stream(name)
+        if s.meta_key:
+            return bool((self.meta or {}).get(s.meta_key))
+        return s.enabled(StreamOptions(write_exr=False)) or self.has(name)
 
     @property
     def streams(self) -> tuple[str, ...]:

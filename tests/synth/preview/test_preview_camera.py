@@ -20,8 +20,7 @@ from synth.preview import colorize_normals, preview_sequence
 from synth.preview.sheet import fit
 from synth.resources import load_camera
 from synth.sequence import open_sequence
-
-from .conftest import render_small
+from tests.conftest import render_small
 
 pytest.importorskip("pyvista")
 
@@ -76,6 +75,7 @@ def test_preview_of_a_resized_augmented_sequence(small_sequence, tmp_path, camer
     assert normals_tile.std() > 10 and np.array_equal(normals_tile, expected)
 
 
+@pytest.mark.gl
 def test_preview_of_a_randomized_camera_uses_the_stored_intrinsics(tmp_path, cameras_used):
     assert render_small(tmp_path, frames=2, extra=["--set", "randomize.enabled=true", "--workers", "1"]) == 0
     seq = next(p for p in tmp_path.iterdir() if p.is_dir())

@@ -11,20 +11,23 @@ import pytest
 
 from synth.augment import augment_sequence, parse_ops
 from synth.augment.plan import fisheye_camera, fisheye_remap
+from synth.config import load_config
 from synth.errors import DataError
 from synth.io.camera_files import camera_from_meta, read_meta_json
+from synth.pipeline import render_sequence
 from synth.sequence import STREAMS, open_sequence
-
-from .conftest import render_small
+from tests.fakes import fake_renderer
 
 
 @pytest.fixture(scope="module")
 def gt_sequence(tmp_path_factory) -> Path:
     """4 frames with every optional stream: EXR depth, normals, flow, polyp masks."""
     out = tmp_path_factory.mktemp("render_gt")
-    assert render_small(out, extra=["--set", "output.write_normals=true", "--set", "output.write_flow=true",
-                                    "--set", "polyps.count=2", "--workers", "1"]) == 0
-    seq = out / "colon_mirocam_seed0003"
+    cfg = load_config(None, [{"texture": {"height_px": 64, "width_px": 128, "texel_size_m": 0.00256},
+                              "output": {"write_normals": True, "write_flow": True}, "polyps": {"count": 2},
+                              "frames": 4, "seed": 3, "out": str(out)}])
+    # the stand-in renderer (no GL): augment's stream handling needs files, not real pixels
+    seq = render_sequence(cfg, progress=False, workers=1, renderer_factory=fake_renderer)
     assert set(open_sequence(seq).streams) == {s.name for s in STREAMS}
     return seq
 
