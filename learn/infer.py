@@ -7,7 +7,6 @@ from pathlib import Path
 import cv2
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from learn.checkpoint import read_checkpoint, restore
 from learn.config import TrainConfig
@@ -19,6 +18,7 @@ from synth.io.atomic import atomic_write_bytes
 from synth.io.camera_files import write_cam_txt
 from synth.io.images import encode_depth_exr, encode_rgb_png
 from synth.io.poses import write_tum
+from synth.progress import progress_bar
 
 
 def load_models(checkpoint: str | Path, device: str = "cpu") -> tuple[DispNet, PoseNet, TrainConfig]:
@@ -50,7 +50,7 @@ def predict_sequence(disp_net, pose_net, seq, size: tuple[int, int], device: str
     und = Undistorter.needed_for(cam)
     pose = np.eye(4)
     prev = None
-    for i in tqdm(range(len(seq)), desc=f"predict {seq.name}", unit="frame", disable=not progress):
+    for i in progress_bar(range(len(seq)), desc=f"predict {seq.name}", unit="frame", enabled=progress):
         img = read_image(seq.frames[i])
         img = und.image(img) if und is not None else img
         img = np.ascontiguousarray(cv2.resize(img, (size[1], size[0]), interpolation=cv2.INTER_AREA))

@@ -29,6 +29,7 @@ from learn.models import DispNet, PoseNet, load_imagenet_weights
 from learn.objective import snippet_losses
 from learn.schedule import learning_rate, set_learning_rate, steps_per_epoch
 from synth.errors import ConfigError
+from synth.progress import progress_bar
 
 __all__ = [
     "NonFiniteLossError", "RunExistsError", "build_models", "build_optimizer", "collapse_warning", "disparity_spread",
@@ -65,8 +66,7 @@ def train_epoch(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader, optimi
     n_batches, n_images, start = 0, 0, time.perf_counter()
     total_steps = steps_per_epoch(len(loader), cfg)
     first_step, run_steps = epoch * total_steps, cfg.epochs * total_steps
-    bar = tqdm(loader, total=total_steps, desc=f"epoch {epoch}", unit="batch", disable=not progress,
-               dynamic_ncols=True, leave=False)
+    bar = progress_bar(loader, total=total_steps, desc=f"epoch {epoch}", unit="batch", enabled=progress, leave=False)
     for step, batch in enumerate(bar):
         if step >= total_steps:
             break

@@ -10,14 +10,13 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from tqdm import tqdm
-
 from synth.config import ConfigError, RenderConfig
 from synth.io.camera_files import write_cam_txt, write_meta_json
 from synth.io.frame_table import write_frame_table
 from synth.io.poses import write_tum, write_vrcaps_csv
 from synth.light_pass import probe_plan, stored_light_control, with_light_control
 from synth.profiling import StageTimer
+from synth.progress import progress_bar
 from synth.render.frames import RendererFactory, expected_files, make_renderer, render_frames
 from synth.render.interface import Renderer
 from synth.render.parallel import llvmpipe_threads, render_parallel
@@ -122,8 +121,7 @@ def _write_stream(scene: Scene, layout: SequenceLayout, gl: dict, workers: int, 
     if scene.light_gains is not None:
         on_gains(scene)
     desc = cfg.sequence_name + ("/" + BACK_STREAM_DIR if scene.back is None and scene.rig else "")
-    bar = tqdm(total=cfg.frames, initial=cfg.frames - len(todo), unit="frame",
-               desc=desc, disable=not progress, dynamic_ncols=True)
+    bar = progress_bar(total=cfg.frames, initial=cfg.frames - len(todo), unit="frame", desc=desc, enabled=progress)
     with bar:
         if not parallel:
             render_frames(scene, layout, todo, timer, lambda i: bar.update(1), renderer)

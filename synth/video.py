@@ -14,13 +14,13 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from tqdm import tqdm
 
 from synth.errors import ConfigError
 from synth.io.atomic import atomic_write
 from synth.preview.colour import BACKGROUND, TEXT, colorize_depth, depth_range
 from synth.preview.run import output_path
 from synth.preview.sheet import pick_frames, text
+from synth.progress import progress_bar
 from synth.sequence import Sequence, open_sequence
 
 FOURCC = "mp4v"
@@ -73,8 +73,7 @@ def write_video(seq_dir: str | Path, out_mp4: str | Path | None = None, fps: flo
         if not writer.isOpened():
             raise OSError(f"OpenCV cannot open an {FOURCC!r} video writer for {tmp.name}")
         try:
-            for k, i in enumerate(tqdm(seq.indices, unit="frame", desc=out.name, disable=not progress,
-                                       dynamic_ncols=True)):
+            for k, i in enumerate(progress_bar(seq.indices, unit="frame", desc=out.name, enabled=progress)):
                 frame = first if k == 0 else video_frame(seq, i, near, far)
                 if (frame.shape[1], frame.shape[0]) != size:
                     raise ConfigError(f"frame {i} has size {frame.shape[1]}x{frame.shape[0]}, expected {size}")

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from synth import __version__
 from synth.augment.frames import out_path, process_frame, write_frame
@@ -23,6 +22,7 @@ from synth.errors import DataError
 from synth.io.atomic import atomic_write_bytes, atomic_write_text
 from synth.io.camera_files import camera_from_meta, write_cam_txt, write_meta_json
 from synth.io.poses import read_tum, read_vrcaps_csv
+from synth.progress import progress_bar
 from synth.sequence import STREAMS, Sequence, SequenceLayout, Stream, open_sequence
 from synth.sequence.dirs import clear_temp_files, prepare_derived_dir, start_dir
 
@@ -163,7 +163,7 @@ def augment_sequence(src_dir: str | Path, out_dir: str | Path, ops: AugmentOps, 
     write_cam_txt(layout.cam_txt, np.array(plan.camera_meta["K"], dtype=float))
     write_meta_json(layout.meta, meta)
     copy_only = not plan.changes_rgb  # every file copied verbatim: no frame needs decoding
-    with tqdm(total=len(plan.indices), unit="frame", desc=out.name, disable=not progress, dynamic_ncols=True) as bar:
+    with progress_bar(total=len(plan.indices), unit="frame", desc=out.name, enabled=progress) as bar:
         for i, j in enumerate(plan.indices):
             f = None if copy_only else first if i == 0 else process_frame(seq, streams, plan, camera, i, j)
             write_frame(seq, streams, plan, out, i, j, f)

@@ -54,7 +54,7 @@ def test_markdown_table_and_plots(tmp_path):
 
 @pytest.mark.parametrize("layout", ["unitycam", "simcol"])
 def test_eval_on_public_layouts(trained, tmp_path, layout):
-    from tests.test_loaders import _simcol, _unity_folder
+    from tests.learn.data.test_loaders import _simcol, _unity_folder
 
     _, ckpt = trained
     data = _unity_folder(tmp_path) if layout == "unitycam" else _simcol(tmp_path, size=64)
