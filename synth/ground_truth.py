@@ -1,6 +1,6 @@
 """Ground-truth extras derived from depth and poses: surface normals and optical flow.
 
-Conventions (DESIGN.md): metres; OpenCV camera frame (x right, y down, z forward); poses are
+Conventions (docs/reference.md): metres; OpenCV camera frame (x right, y down, z forward); poses are
 (4, 4) camera-to-world transforms; depth is z-depth per pixel of the written (distorted) image,
 0 = no surface; pixels are 0-based with pixel centres at integer coordinates.
 

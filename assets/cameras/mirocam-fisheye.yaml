@@ -1,5 +1,5 @@
 # MiroCam MC1000-W as a true fisheye: OpenCV Kannala-Brandt (cv2.fisheye) fit with k1, k2 to
-# the dataset's own chessboard images (DESIGN.md, calibration cross-check; RMS 0.70 px for the
+# the dataset's own chessboard images (docs/reference.md, Cameras; RMS 0.70 px for the
 # k1-only fit). Covers the whole frame (about 111-127 degrees across), unlike the pinhole fits.
 name: mirocam-fisheye
 description: MiroCam MC1000-W capsule, fisheye (Kannala-Brandt k1,k2 fit to the dataset calibration images)
@@ -19,7 +19,7 @@ leds: 6
 fov_deg_spec: 170.0
 depth_of_field_m: [0.007, 0.020]
 image_circle: [159.6, 159.1, 178.0]
-source: OpenCV fisheye re-fit of the EndoSLAM MiroCam calibration images (DESIGN.md)
+source: OpenCV fisheye re-fit of the EndoSLAM MiroCam calibration images (docs/reference.md)
 
 # Calibrated MiroCam MC1000-W response (scripts/calibrate_response.py on the 10 MiroCam
 # checkerboard frames; method, spreads and assumptions in docs/calibration.md). Merged over

@@ -1,4 +1,4 @@
-# MiroCam MC1000-W with the dataset's MATLAB fisheye (Scaramuzza) calibration (DESIGN.md).
+# MiroCam MC1000-W with the dataset's MATLAB fisheye (Scaramuzza) calibration (docs/reference.md).
 name: mirocam-omni
 description: MiroCam MC1000-W capsule, Scaramuzza omnidirectional model (dataset MATLAB calibration)
 model: scaramuzza
@@ -15,7 +15,7 @@ leds: 6
 fov_deg_spec: 170.0
 depth_of_field_m: [0.007, 0.020]
 image_circle: [159.6, 159.1, 178.0]
-source: EndoSLAM dataset calibration folder, MATLAB fisheyeIntrinsics (DESIGN.md)
+source: EndoSLAM dataset calibration folder, MATLAB fisheyeIntrinsics (docs/reference.md)
 
 # Calibrated MiroCam MC1000-W response (scripts/calibrate_response.py on the 10 MiroCam
 # checkerboard frames; method, spreads and assumptions in docs/calibration.md). Merged over

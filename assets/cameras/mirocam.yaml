@@ -19,7 +19,7 @@ leds: 6
 fov_deg_spec: 170.0
 depth_of_field_m: [0.007, 0.020]
 source: EndoSLAM paper, appendix intrinsics table (pinhole assumption)
-image_circle: [159.6, 159.1, 178.0]  # real MiroCam frames: black outside this circle (DESIGN.md)
+image_circle: [159.6, 159.1, 178.0]  # real MiroCam frames: black outside this circle (docs/reference.md)
 
 # Calibrated MiroCam MC1000-W response (scripts/calibrate_response.py on the 10 MiroCam
 # checkerboard frames; method, spreads and assumptions in docs/calibration.md). Merged over

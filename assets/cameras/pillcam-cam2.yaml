@@ -17,7 +17,7 @@ leds: 4
 fov_deg_spec: 172.0
 depth_of_field_m: null  # not given in the paper
 source: EndoSLAM paper, appendix intrinsics table (pinhole assumption)
-image_circle: [129.6582, 127.2425, 151.0]  # real PillCam frames: mask radius ~151 px (DESIGN.md), centred on the fisheye centre
+image_circle: [129.6582, 127.2425, 151.0]  # real PillCam frames: mask radius ~151 px (docs/reference.md), centred on the fisheye centre
 
 # Calibrated PillCam COLON2 response (scripts/calibrate_response.py on the camera-1 checkerboard
 # frame; camera 2 has no calibration frame and shares these values). Method, assumptions and

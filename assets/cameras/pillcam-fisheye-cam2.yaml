@@ -1,4 +1,4 @@
-# PillCam COLON2 camera 2 (back) with the dataset's Scaramuzza fisheye calibration (DESIGN.md).
+# PillCam COLON2 camera 2 (back) with the dataset's Scaramuzza fisheye calibration (docs/reference.md).
 name: pillcam-fisheye-cam2
 description: PillCam COLON2 camera 2 (back), Scaramuzza fisheye (dataset MATLAB calibration)
 model: scaramuzza
@@ -15,7 +15,7 @@ leds: 4
 fov_deg_spec: 172.0
 depth_of_field_m: null
 image_circle: [129.6582, 127.2425, 151.0]
-source: EndoSLAM dataset calibration folder, MATLAB fisheyeIntrinsics, Cam2 (DESIGN.md)
+source: EndoSLAM dataset calibration folder, MATLAB fisheyeIntrinsics, Cam2 (docs/reference.md)
 
 # Calibrated PillCam COLON2 response (scripts/calibrate_response.py on the camera-1 checkerboard
 # frame; camera 2 has no calibration frame and shares these values). Method, assumptions and

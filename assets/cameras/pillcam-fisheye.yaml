@@ -1,4 +1,4 @@
-# PillCam COLON2 camera 1 (front) with the dataset's Scaramuzza fisheye calibration (DESIGN.md).
+# PillCam COLON2 camera 1 (front) with the dataset's Scaramuzza fisheye calibration (docs/reference.md).
 # The pinhole fit folds back at ~94 px radius; this model describes the whole image circle.
 name: pillcam-fisheye
 description: PillCam COLON2 camera 1 (front), Scaramuzza fisheye (dataset MATLAB calibration)
@@ -16,7 +16,7 @@ leds: 4
 fov_deg_spec: 172.0
 depth_of_field_m: null
 image_circle: [129.4839, 128.7731, 151.0]
-source: EndoSLAM dataset calibration folder, MATLAB fisheyeIntrinsics, Cam1 (DESIGN.md)
+source: EndoSLAM dataset calibration folder, MATLAB fisheyeIntrinsics, Cam1 (docs/reference.md)
 # PillCam COLON2 carries a second camera looking backward: written as a synchronized second
 # stream in <sequence>/BackCamera/. Baseline: the lenses sit at the two domes of the 31.5 mm
 # capsule; 26 mm between the lens centres is an estimate (not a calibrated value).

@@ -1,6 +1,6 @@
 """Rigid transforms and quaternions.
 
-Conventions (see DESIGN.md): 4x4 homogeneous matrices, poses are camera-to-world,
+Conventions (see docs/reference.md): 4x4 homogeneous matrices, poses are camera-to-world,
 quaternions are (x, y, z, w) with unit norm and w >= 0, lengths in metres.
 """
 

@@ -85,7 +85,7 @@ def test_skew_enters_projection():
 def test_pillcam_pinhole_model_folds_back():
     cam = load_camera("pillcam")
     r_fold = max_monotonic_radius(cam.distortion)
-    # DESIGN.md: the PillCam pinhole fit folds back at about 94 px radius.
+    # docs/reference.md: the PillCam pinhole fit folds back at about 94 px radius.
     r_d = r_fold * (1 + cam.distortion.k1 * r_fold**2 + cam.distortion.k2 * r_fold**4)
     assert 85 < r_d * cam.fx < 100
     _, maps = plan_pinhole_render(cam)

@@ -70,7 +70,7 @@ def test_fisheye_presets_cover_the_wide_field():
         rays, _ = cam.pixel_rays()
         theta = np.degrees(np.arccos(rays[..., 2][cam.valid_pixels()]))
         fov[name] = 2 * theta.max()
-    assert 120 < fov["mirocam-fisheye"] < 180  # DESIGN.md: about 111-127 across, more on the circle
+    assert 120 < fov["mirocam-fisheye"] < 180  # docs/reference.md: about 111-127 across, more on the circle
     assert 150 < fov["pillcam-fisheye"] <= 180  # PillCam: the image circle reaches ~90 degrees
     assert isinstance(load_camera("pillcam-fisheye"), ScaramuzzaCamera)
 
