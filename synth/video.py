@@ -1,9 +1,11 @@
 """MP4 of a rendered sequence: each RGB frame beside its colour-mapped z-depth.
 
-Written with OpenCV's VideoWriter and the MPEG-4 Part 2 codec ('mp4v'), which the
-opencv-python-headless wheels ship through their bundled FFmpeg, so no extra dependency is
-needed. The file is written under a temporary name in the target folder and renamed when
-complete (readers never see a partial video). The sequence is read with
+Encoded as H.264 (libx264, yuv420p, CRF 18, `+faststart`) through PyAV when it is installed
+(the `viz` extra), which browsers and every player decode; without PyAV, OpenCV's VideoWriter
+with MPEG-4 Part 2 ('mp4v', shipped in the opencv-python-headless wheels), which desktop players
+decode but browsers do not (`--codec` chooses; the default `auto` takes H.264 when it can).
+The file is written under a temporary name in the target folder and renamed when complete
+(readers never see a partial video). The sequence is read with
 `synth.sequence.open_sequence`; the colours are the preview's (`synth.preview.colour`).
 """
 
@@ -24,7 +26,68 @@ from synth.progress import progress_bar
 from synth.sequence import Sequence, open_sequence
 
 FOURCC = "mp4v"
+CODECS = ("auto", "h264", "mp4v")
+H264_CRF = "18"  # visually lossless for these frames
 DEPTH_RANGE_SAMPLES = 16  # frames read to fix the shared depth colour scale
+
+
+def _pyav():
+    try:
+        import av
+    except ImportError:
+        return None
+    return av
+
+
+def resolve_codec(codec: str) -> str:
+    """'h264' or 'mp4v' for the requested `codec` (one of CODECS). Raises ConfigError."""
+    if codec not in CODECS:
+        raise ConfigError(f"--codec must be one of {', '.join(CODECS)}, got {codec!r}")
+    if codec == "auto":
+        return "h264" if _pyav() is not None else "mp4v"
+    if codec == "h264" and _pyav() is None:
+        raise ConfigError("--codec h264 needs PyAV: pip install 'endosynth[viz]' (or use --codec mp4v)")
+    return codec
+
+
+class _OpenCVWriter:
+    def __init__(self, path: Path, fps: float, size: tuple[int, int]) -> None:
+        self.path = path
+        self.writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*FOURCC), fps, size)
+        if not self.writer.isOpened():
+            raise OSError(f"OpenCV cannot open an {FOURCC!r} video writer for {path.name}")
+
+    def write(self, rgb: np.ndarray) -> None:
+        self.writer.write(np.ascontiguousarray(rgb[..., ::-1]))
+
+    def close(self) -> None:
+        self.writer.release()
+
+
+class _H264Writer:
+    def __init__(self, path: Path, fps: float, size: tuple[int, int]) -> None:
+        from fractions import Fraction
+
+        av = _pyav()
+        self.container = av.open(str(path), mode="w", format="mp4", options={"movflags": "+faststart"})
+        rate = Fraction(fps).limit_denominator(1001)
+        self.stream = self.container.add_stream("libx264", rate=rate)
+        self.stream.width, self.stream.height = size
+        self.stream.pix_fmt = "yuv420p"
+        self.stream.options = {"crf": H264_CRF, "preset": "medium"}
+        self.av = av
+
+    def write(self, rgb: np.ndarray) -> None:
+        frame = self.av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb), format="rgb24")
+        for packet in self.stream.encode(frame):
+            self.container.mux(packet)
+
+    def close(self) -> None:
+        try:
+            for packet in self.stream.encode():
+                self.container.mux(packet)
+        finally:
+            self.container.close()
 
 
 def video_frame(seq: Sequence, index: int, near: float, far: float) -> np.ndarray:
@@ -49,15 +112,17 @@ def video_frame(seq: Sequence, index: int, near: float, far: float) -> np.ndarra
 
 
 def write_video(seq_dir: str | Path, out_mp4: str | Path | None = None, fps: float | None = None,
-                progress: bool = True) -> Path:
+                progress: bool = True, codec: str = "auto") -> Path:
     """Write an MP4 of every frame of the sequence in `seq_dir` beside its depth; returns its path.
 
     out_mp4: default <seq_dir>/preview.mp4. fps: frames per second of the video (default: the
-    camera's frame rate from meta.json). The depth colour scale (1st-99th percentile of
-    depth over up to 16 frames spread over the sequence) is shared by all frames. Raises
+    camera's frame rate from meta.json). codec: one of CODECS (see the module doc). The depth
+    colour scale (1st-99th percentile of depth over up to 16 frames spread over the sequence)
+    is shared by all frames. Raises
     DataError for a folder that is not a sequence, ConfigError for bad arguments, OSError if
     the video cannot be encoded.
     """
+    codec = resolve_codec(codec)
     seq = open_sequence(seq_dir)
     out = output_path(seq, out_mp4, "preview.mp4", "video")
     fps = seq.fps if fps is None else float(fps)
@@ -69,32 +134,33 @@ def write_video(seq_dir: str | Path, out_mp4: str | Path | None = None, fps: flo
     size = (first.shape[1], first.shape[0])
 
     def encode(tmp: Path) -> None:
-        writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*FOURCC), fps, size)
-        if not writer.isOpened():
-            raise OSError(f"OpenCV cannot open an {FOURCC!r} video writer for {tmp.name}")
+        writer = (_H264Writer if codec == "h264" else _OpenCVWriter)(tmp, fps, size)
         try:
             for k, i in enumerate(progress_bar(seq.indices, unit="frame", desc=out.name, enabled=progress)):
                 frame = first if k == 0 else video_frame(seq, i, near, far)
                 if (frame.shape[1], frame.shape[0]) != size:
                     raise ConfigError(f"frame {i} has size {frame.shape[1]}x{frame.shape[0]}, expected {size}")
-                writer.write(np.ascontiguousarray(frame[..., ::-1]))
+                writer.write(frame)
         finally:
-            writer.release()
+            writer.close()
         if tmp.stat().st_size == 0:
-            raise OSError(f"OpenCV wrote an empty video for {out}")
+            raise OSError(f"the {codec} encoder wrote an empty video for {out}")
 
     atomic_write(out, encode)
     return out
 
 
 def add_video_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of `synth video SEQ [--out MP4] [--fps N] [--no-progress]`."""
+    """Arguments of `synth video SEQ [--out MP4] [--fps N] [--codec C] [--no-progress]`."""
     parser.add_argument("seq", metavar="SEQ", help="sequence folder written by synth render")
     parser.add_argument("--out", metavar="MP4", help="output MP4 (default SEQ/preview.mp4)")
     parser.add_argument("--fps", type=float, help="video frame rate (default: the camera's fps)")
+    parser.add_argument("--codec", default="auto", choices=CODECS,
+                        help="h264 (PyAV, plays in browsers), mp4v (OpenCV) or auto: h264 when PyAV is installed "
+                             "(default: %(default)s)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
 def run_video(args: argparse.Namespace) -> Path:
     """Run `synth video` from parsed arguments; returns the MP4 path. Raises ConfigError / DataError."""
-    return write_video(args.seq, args.out, fps=args.fps, progress=not args.no_progress)
+    return write_video(args.seq, args.out, fps=args.fps, progress=not args.no_progress, codec=args.codec)

@@ -109,6 +109,29 @@ def test_video_round_trip(small_sequence, tmp_path, capsys):
         write_video(small_sequence, out, fps=0)
 
 
+@pytest.mark.parametrize("codec", ["h264", "mp4v"])
+def test_video_codecs(small_sequence, tmp_path, codec):
+    """H.264 through PyAV (browsers play it), MPEG-4 Part 2 through OpenCV; both decode."""
+    if codec == "h264":
+        av = pytest.importorskip("av")
+    out = write_video(small_sequence, tmp_path / f"{codec}.mp4", progress=False, codec=codec)
+    cap = cv2.VideoCapture(str(out))
+    fourcc = int(cap.get(cv2.CAP_PROP_FOURCC)).to_bytes(4, "little").decode(errors="replace")
+    count = 0
+    while cap.read()[0]:
+        count += 1
+    cap.release()
+    assert count == 4
+    if codec == "h264":
+        with av.open(str(out)) as container:
+            stream = container.streams.video[0]
+            assert stream.codec_context.name == "h264" and stream.codec_context.pix_fmt == "yuv420p"
+    else:
+        assert fourcc in ("mp4v", "FMP4")  # FFmpeg reports MPEG-4 Part 2 as FMP4
+    with pytest.raises(ConfigError, match="--codec must be one of auto, h264, mp4v"):
+        write_video(small_sequence, tmp_path / "x.mp4", codec="vp9")
+
+
 def test_colorize_depth_marks_missing_black():
     depth = np.array([[0.0, 0.01], [0.05, 0.2]], np.float32)
     rgb = colorize_depth(depth, 0.01, 0.2)
