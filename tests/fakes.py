@@ -48,3 +48,34 @@ def fake_renderer(scene, timer=None, probe: bool = False) -> FakeRenderer:
     """The factory `synth.pipeline.render_sequence(..., renderer_factory=fake_renderer)` takes."""
     coarse = probe_plan(scene) if probe else None
     return FakeRenderer(scene.plan.views, coarse.views if coarse else ())
+
+
+class DyingRenderer(FakeRenderer):
+    """The stand-in renderer whose process dies (os._exit, as a killed worker would) after
+    `DYING_AFTER_FRAMES` frames, once: the first time, it leaves a marker file in the folder named
+    by the environment variable SYNTH_TEST_DIE_MARKER_DIR; with the marker there it lives."""
+
+    def __init__(self, views, probe_views, marker) -> None:
+        super().__init__(views, probe_views)
+        self.marker = marker
+
+    def render(self, pose_c2w, light_gain=1.0, probe=False):
+        import os
+
+        out = super().render(pose_c2w, light_gain, probe)
+        if not probe and self.frames > DYING_AFTER_FRAMES and not self.marker.exists():
+            self.marker.write_text(str(os.getpid()))
+            os._exit(17)
+        return out
+
+
+DYING_AFTER_FRAMES = 3
+
+
+def dying_fake_renderer(scene, timer=None, probe: bool = False) -> DyingRenderer:
+    import os
+    from pathlib import Path
+
+    coarse = probe_plan(scene) if probe else None
+    marker = Path(os.environ["SYNTH_TEST_DIE_MARKER_DIR"]) / f"died-{scene.config.sequence_name}"
+    return DyingRenderer(scene.plan.views, coarse.views if coarse else (), marker)
