@@ -1,13 +1,18 @@
 """Checkpoints: weights, optimizer, epoch, config; written atomically, loaded with
 weights_only=True and strict keys (a missing or unexpected key is an error).
 
-A missing, unreadable or foreign checkpoint is a user error (CheckpointError, a DataError).
+A missing, unreadable or foreign checkpoint is a user error (CheckpointError, a DataError) with
+a one-line message: "<path>: not a checkpoint of this project (...)" for a file torch cannot read
+(text, truncated, another program's file) and "<path>: refused unsafe content (...)" for a pickle
+that holds anything but tensors and plain containers (weights_only refuses it: nothing of it runs).
 """
 
 from __future__ import annotations
 
 import os
 import pickle
+import re
+import warnings
 from pathlib import Path
 
 import torch
@@ -16,6 +21,7 @@ from torch import nn
 from synth.errors import DataError
 
 REQUIRED_KEYS = ("disp_net", "pose_net", "epoch", "config")
+NOT_OURS = "not a checkpoint of this project"
 
 
 class CheckpointError(DataError, RuntimeError):
@@ -35,26 +41,60 @@ def save_checkpoint(path: str | Path, disp_net: nn.Module, pose_net: nn.Module, 
     os.replace(tmp, path)
 
 
-def read_torch_file(path: str | Path, what: str, error: type[DataError] = DataError) -> object:
-    """torch.load(path) on the CPU with weights_only=True; a missing or unreadable file
-    raises `error` ("<what> not found: path", "path: not a readable <what> (reason)")."""
+def _first_line(exc: BaseException, limit: int = 160) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def read_torch_file(path: str | Path, what: str, error: type[DataError] = DataError,
+                    foreign: str | None = None) -> object:
+    """torch.load(path) on the CPU with weights_only=True. A missing file raises `error`
+    ("<what> not found: path"); a pickle with anything but tensors and plain containers
+    "path: refused unsafe content (...)"; any other unreadable file "path: <foreign> (...)",
+    foreign defaulting to "not a readable <what>"."""
     path = Path(path)
     if not path.is_file():
         raise error(f"{what} not found: {path}")
+    foreign = foreign or f"not a readable {what}"
     try:
-        return torch.load(path, map_location="cpu", weights_only=True)
-    except (pickle.UnpicklingError, EOFError, RuntimeError) as exc:
-        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise error(f"{path}: not a readable {what} ({reason})") from exc
+        with warnings.catch_warnings():  # e.g. "Detected pickle protocol 4": a second stderr line
+            warnings.simplefilter("ignore")
+            return torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as exc:
+        # The weights-only unpickler names the global a pickle asks for (code it would run).
+        if found := re.search(r"GLOBAL (\S+)", str(exc)):
+            raise error(f"{path}: refused unsafe content (it asks for the Python object {found.group(1)[:80]}; "
+                        "torch.load(weights_only=True) ran nothing)") from exc
+        raise error(f"{path}: {foreign} (torch's safe loader cannot read it)") from exc
+    except Exception as exc:  # torch.load raises KeyError, RuntimeError, EOFError, ... for foreign bytes
+        if isinstance(exc, EOFError):
+            reason = "empty or cut short"
+        elif "zip archive" in str(exc):
+            reason = "a damaged or truncated zip archive"
+        else:
+            reason = f"torch cannot read it: {type(exc).__name__} {_first_line(exc, 60)}"
+        raise error(f"{path}: {foreign} ({reason})") from exc
 
 
 def read_checkpoint(path: str | Path) -> dict:
     """The checkpoint dict of `path` (on the CPU), checked to hold REQUIRED_KEYS."""
-    ckpt = read_torch_file(path, "checkpoint", CheckpointError)
+    ckpt = read_torch_file(path, "checkpoint", CheckpointError, foreign=NOT_OURS)
     for key in REQUIRED_KEYS:
         if not isinstance(ckpt, dict) or key not in ckpt:
-            raise CheckpointError(f"{path}: not a learn checkpoint (no {key!r})")
+            raise CheckpointError(f"{path}: {NOT_OURS} (no {key!r})")
+    if not isinstance(ckpt["config"], dict) or not isinstance(ckpt["epoch"], int):
+        raise CheckpointError(f"{path}: {NOT_OURS} (malformed 'config' or 'epoch')")
     return ckpt
+
+
+def checkpoint_config(ckpt: dict, path: str | Path):
+    """The TrainConfig stored in a checkpoint dict (a CheckpointError when it is not one)."""
+    from learn.config import TrainConfig
+
+    try:
+        return TrainConfig.from_dict(ckpt["config"])
+    except (TypeError, ValueError) as exc:
+        raise CheckpointError(f"{path}: {NOT_OURS} (its training settings: {_first_line(exc)})") from exc
 
 
 def restore(ckpt: dict, disp_net: nn.Module, pose_net: nn.Module, optimizer=None, path: str | Path = "") -> None:
@@ -62,8 +102,8 @@ def restore(ckpt: dict, disp_net: nn.Module, pose_net: nn.Module, optimizer=None
     try:
         disp_net.load_state_dict(ckpt["disp_net"], strict=True)
         pose_net.load_state_dict(ckpt["pose_net"], strict=True)
-    except RuntimeError as exc:
-        raise CheckpointError(f"{path}: the weights do not fit the networks: {exc}") from exc
+    except (RuntimeError, TypeError, AttributeError, KeyError) as exc:
+        raise CheckpointError(f"{path}: the weights do not fit the networks: {_first_line(exc, 300)}") from exc
     if optimizer is not None and ckpt.get("optimizer"):
         optimizer.load_state_dict(ckpt["optimizer"])
 

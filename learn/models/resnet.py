@@ -114,14 +114,22 @@ class ResNet18Encoder(nn.Module):
         return [f0, f1, f2, f3, f4]
 
 
-def _unwrap_state_dict(obj: object) -> Mapping[str, Tensor]:
+def _unwrap_state_dict(obj: object, path: str | Path) -> Mapping[str, Tensor]:
     if isinstance(obj, Mapping):
         for wrapper in ("state_dict", "model"):
             inner = obj.get(wrapper)
             if isinstance(inner, Mapping):
-                return inner
-        return obj
-    raise DataError(f"checkpoint does not hold a state dict (got {type(obj).__name__})")
+                obj = inner
+                break
+        if all(isinstance(k, str) and isinstance(v, Tensor) for k, v in obj.items()):
+            return obj
+    raise DataError(f"{path}: not a pretrained weights file (a torchvision ResNet-18 state dict maps names to tensors)")
+
+
+def _few(keys: list[str], n: int = 4) -> str:
+    """At most n keys of a list, and how many more (keeps a message one short line)."""
+    shown = ", ".join(keys[:n])
+    return f"{shown}, ... ({len(keys)} in all)" if len(keys) > n else shown or "none"
 
 
 def load_imagenet_weights(encoder: ResNet18Encoder, path: str | Path) -> None:
@@ -138,8 +146,9 @@ def load_imagenet_weights(encoder: ResNet18Encoder, path: str | Path) -> None:
         DataError (a ValueError): on a missing or unreadable file, missing, unexpected or wrongly shaped keys, or
             an input channel count that is not 3 * k.
     """
-    raw = read_torch_file(path, "pretrained weights file")
-    state = {k: v for k, v in _unwrap_state_dict(raw).items() if not k.startswith("fc.")}
+    raw = read_torch_file(path, "pretrained weights file",
+                          foreign="not a pretrained weights file (torchvision ResNet-18 state dict)")
+    state = {k: v for k, v in _unwrap_state_dict(raw, path).items() if not k.startswith("fc.")}
 
     in_ch = encoder.conv1.in_channels
     if "conv1.weight" in state and in_ch != state["conv1.weight"].shape[1]:
@@ -158,12 +167,13 @@ def load_imagenet_weights(encoder: ResNet18Encoder, path: str | Path) -> None:
     missing = sorted(set(expected) - set(state) - allowed_missing)
     unexpected = sorted(set(state) - set(expected))
     if missing or unexpected:
-        raise DataError(f"state dict mismatch in {path}: missing keys {missing}, unexpected keys {unexpected}")
+        raise DataError(f"{path}: not a pretrained weights file (torchvision ResNet-18): missing keys {_few(missing)}; "
+                        f"unexpected keys {_few(unexpected)}")
     mismatched = [
         f"{k}: {tuple(v.shape)} vs {tuple(expected[k].shape)}" for k, v in state.items() if v.shape != expected[k].shape
     ]
     if mismatched:
-        raise DataError(f"shape mismatch in {path}: {mismatched}")
+        raise DataError(f"{path}: shape mismatch with ResNet-18: {_few(mismatched, 2)}")
 
     result = encoder.load_state_dict(state, strict=False)
     leftover = [k for k in result.missing_keys if not k.startswith(STEM_ATTENTION_PREFIX)]

@@ -379,8 +379,8 @@ def test_cli_bad_checkpoint_is_a_one_line_error(small_sequence, tmp_path, capsys
     junk = tmp_path / "junk.pt"
     junk.write_bytes(b"not a checkpoint")
     torch.save({"epoch": 0}, tmp_path / "foreign.pt")
-    for ckpt, words in ((tmp_path / "none.pt", "checkpoint not found"), (junk, "not a readable checkpoint"),
-                        (tmp_path / "foreign.pt", "not a learn checkpoint")):
+    for ckpt, words in ((tmp_path / "none.pt", "checkpoint not found"), (junk, "not a checkpoint of this project"),
+                        (tmp_path / "foreign.pt", "not a checkpoint of this project")):
         code = learn_main(["infer", "--checkpoint", str(ckpt), "--data", str(small_sequence), "--out",
                            str(tmp_path / "inf"), "--no-progress"])
         err = capsys.readouterr().err.strip()
