@@ -3,12 +3,16 @@
 Folders are opened with `synth.sequence.open_sequence` (the camera stored in meta.json; a
 VR-Caps-style folder without meta.json gets a pinhole camera from cam.txt) and checked for what
 training needs: at least 3 frames numbered 0..N-1 without gaps, one frame size matching the
-camera, cam.txt agreeing with meta.json, one pose row per frame. Problems raise DataError
-naming the file.
+camera, every PNG complete (its chunks walk to IEND and pass their CRC: a truncated frame is found
+before anything is written, not 50 s into training), cam.txt agreeing with meta.json, one pose
+row per frame with finite numbers and increasing timestamps. Problems raise DataError naming
+the file.
 """
 
 from __future__ import annotations
 
+import struct
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,11 +20,12 @@ import numpy as np
 
 from synth.errors import DataError
 from synth.geometry.camera import CameraModel
+from synth.io.poses import read_vrcaps_csv
 from synth.sequence.layout import POSES_DIR
 from synth.sequence.reader import Sequence, open_sequence, png_size, read_intrinsics
 from synth.sequence.streams import stream
 
-__all__ = ["DataError", "SequenceInfo", "find_sequences", "load_sequence", "png_size"]
+__all__ = ["DataError", "SequenceInfo", "check_png", "find_sequences", "load_sequence", "png_size"]
 MIN_FRAMES = 3
 
 
@@ -40,6 +45,29 @@ class SequenceInfo:
         return len(self.frames)
 
 
+def check_png(path: Path) -> None:
+    """Raise DataError unless `path` is a complete PNG: every chunk whole and passing its CRC,
+    ending with IEND (cheap: no decoding; catches truncated and corrupted files)."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise DataError(f"{path}: cannot read ({exc.strerror})") from None
+    if data[:8] != b"\x89PNG\r\n\x1a\n":
+        raise DataError(f"{path}: not a PNG file")
+    pos = 8
+    while pos + 12 <= len(data):
+        length, kind = struct.unpack(">I4s", data[pos:pos + 8])
+        end = pos + 12 + length
+        if end > len(data):
+            break
+        if zlib.crc32(data[pos + 4:end - 4]) != struct.unpack(">I", data[end - 4:end])[0]:
+            raise DataError(f"{path}: damaged PNG (chunk {kind.decode('latin-1')!r} at byte {pos} fails its CRC)")
+        if kind == b"IEND":
+            return
+        pos = end
+    raise DataError(f"{path}: truncated PNG ({len(data)} bytes, ends before its IEND chunk)")
+
+
 def _check_frames(seq: Sequence) -> list[Path]:
     frames_dir = seq.root / stream("rgb").folder
     if len(seq.indices) < MIN_FRAMES:
@@ -52,6 +80,7 @@ def _check_frames(seq: Sequence) -> list[Path]:
     for p in frames:
         if png_size(p) != size:
             raise DataError(f"{p}: size {png_size(p)} differs from the camera's {size}")
+        check_png(p)
     return frames
 
 
@@ -75,9 +104,9 @@ def load_sequence(root: str | Path) -> SequenceInfo:
     poses = sorted((root / POSES_DIR).glob("*_position_rotation.csv")) if (root / POSES_DIR).is_dir() else []
     poses_csv = poses[0] if poses else None
     if poses_csv is not None:
-        rows = sum(1 for line in poses_csv.read_text().splitlines()[1:] if line.strip())
-        if rows != len(frames):
-            raise DataError(f"{poses_csv}: {rows} pose rows for {len(frames)} frames")
+        times, _ = read_vrcaps_csv(poses_csv)  # DataError naming the row of a bad cell
+        if len(times) != len(frames):
+            raise DataError(f"{poses_csv}: {len(times)} pose rows for {len(frames)} frames")
     return SequenceInfo(root, frames, seq.camera, depths, poses_csv)
 
 
