@@ -16,6 +16,7 @@ from learn.data.sequence import DataError, SequenceInfo, find_sequences
 from learn.data.snippets import Undistorter
 from learn.infer import load_models, model_size, predict_sequence
 from learn.metrics import align_trajectory, ate, depth_metrics, rpe
+from learn.outdir import staged_output
 from learn.report import depth_panels, markdown_table, plot_trajectory
 from synth.errors import ConfigError
 from synth.io.images import read_depth_exr
@@ -54,11 +55,35 @@ def load_eval_sequences(paths: list[str], layout: str = "synth", depth_scale_m: 
 
             out.append(load_simcol(path))
         else:
-            from learn.data.endoslam import load_endoslam
-
-            traj, organ, cam = path.name, path.parent.name, path.parent.parent.name
-            out.append(load_endoslam(path.parents[2], cam, organ, traj))
+            out.extend(_endoslam_sequences(path))
+    names = [s.name for s in out]
+    if len(set(names)) < len(names):
+        dup = next(n for n in names if names.count(n) > 1)
+        raise DataError(f"sequence {dup!r} is given more than once in --data")
     return out
+
+
+def _endoslam_sequences(path: Path) -> list[EvalSequence]:
+    """A trajectory folder <root>/Cameras/<camera>/<organ>/<trajectory> (with Frames/), or a folder
+    holding trajectories (the dataset root, its Cameras/ or a camera / organ folder under it)."""
+    from learn.data.endoslam import ENDOSLAM_CAMERAS, list_endoslam, load_endoslam
+
+    expected = "<root>/Cameras/<camera>/<organ>/<trajectory>/Frames"
+    if not path.is_dir():
+        raise DataError(f"{path}: not a folder")
+    path = path.resolve()
+    if (path / "Frames").is_dir():
+        if len(path.parents) < 3 or path.parents[1].name not in ENDOSLAM_CAMERAS:
+            raise DataError(f"{path}: not an EndoSLAM trajectory folder ({expected}, camera one of "
+                            f"{', '.join(ENDOSLAM_CAMERAS)})")
+        return [load_endoslam(path.parents[2], path.parents[1].name, path.parent.name, path.name)]
+    for root, keep in ((path, lambda c, o: True), (path.parent, lambda c, o: c == path.name),
+                       (path.parent.parent, lambda c, o: c == path.parent.name and o == path.name)):
+        found = [t for t in list_endoslam(root) if keep(*t[:2])] if root.is_dir() else []
+        if found:
+            return [load_endoslam(root, *t) for t in found]
+    raise DataError(f"{path}: holds no EndoSLAM trajectory (expected {expected}, camera one of "
+                    f"{', '.join(ENDOSLAM_CAMERAS)})")
 
 
 def _gt_depth(seq: EvalSequence, i: int, size: tuple[int, int], und: Undistorter | None) -> np.ndarray:
@@ -118,7 +143,16 @@ def evaluate(checkpoint: str, data: list[str], out: str, device: str = "cpu", ma
         raise ConfigError(f"max depth must be > 0 m, got {max_depth}")
     disp_net, pose_net, cfg = load_models(checkpoint, device)
     sequences = load_eval_sequences(data, layout, depth_scale_m)
-    out_dir = Path(out)
+    for seq in sequences:
+        if seq.depths is None and seq.poses is None:
+            raise DataError(f"{seq.name}: no ground truth (no depth maps and no poses)")
+    with staged_output(out) as out_dir:
+        return _evaluate_into(out_dir, checkpoint, disp_net, pose_net, cfg, sequences, device, max_depth, progress,
+                              layout)
+
+
+def _evaluate_into(out_dir: Path, checkpoint, disp_net, pose_net, cfg, sequences, device, max_depth, progress,
+                   layout) -> dict:
     figures = out_dir / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     per_seq = {}

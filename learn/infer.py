@@ -14,10 +14,11 @@ from learn.data.sequence import load_sequence
 from learn.data.snippets import Undistorter, read_image, scale_intrinsics
 from learn.geometry import pose_vec_to_matrix
 from learn.models import DispNet, PoseNet
+from learn.outdir import staged_output
 from synth.io.atomic import atomic_write_bytes
 from synth.io.camera_files import write_cam_txt
 from synth.io.images import encode_depth_exr, encode_rgb_png
-from synth.io.poses import write_tum
+from synth.io.poses import read_vrcaps_csv, write_tum
 from synth.progress import progress_bar
 
 
@@ -67,21 +68,25 @@ def predict_sequence(disp_net, pose_net, seq, size: tuple[int, int], device: str
 def infer_sequence(checkpoint: str, data: str, out: str, device: str = "cpu", progress: bool = True) -> Path:
     """Write depth/depth_NNNNNN.exr (network depth, metres up to an unknown scale),
     depth/depth_NNNNNN.png (colour), trajectory_tum.txt (poses chained from consecutive
-    frames) and cam.txt (K of the network input) under `out`."""
+    frames, the sequence's timestamps, '# sequence: <name>') and cam.txt (K of the network
+    input) under `out`; the files appear only when all of them were written."""
     disp_net, pose_net, cfg = load_models(checkpoint, device)
     seq = load_sequence(data)
     cam = seq.camera
     size = model_size(cfg, cam)
-    out_dir = Path(out)
-    (out_dir / "depth").mkdir(parents=True, exist_ok=True)
-    poses = []
-    for i, _, depth, pose in predict_sequence(disp_net, pose_net, seq, size, device, progress):
-        stem = f"depth_{i:06d}"
-        atomic_write_bytes(out_dir / "depth" / f"{stem}.exr", encode_depth_exr(depth))
-        atomic_write_bytes(out_dir / "depth" / f"{stem}.png", encode_rgb_png(colorize_depth(depth)))
-        poses.append(pose)
-    times = np.arange(len(seq)) / float(cam.fps or 1.0)
-    write_tum(out_dir / "trajectory_tum.txt", times, np.stack(poses))
-    K = scale_intrinsics(cam.K, size[1] / cam.width, size[0] / cam.height)
-    write_cam_txt(out_dir / "cam.txt", K)
-    return out_dir
+    # The sequence's own timestamps where it has them, so `learn metrics` matches row for row.
+    times = read_vrcaps_csv(seq.poses_csv)[0] if seq.poses_csv is not None else None
+    if times is None:
+        times = np.arange(len(seq)) / float(cam.fps or 1.0)
+    with staged_output(out) as stage:
+        (stage / "depth").mkdir()
+        poses = []
+        for i, _, depth, pose in predict_sequence(disp_net, pose_net, seq, size, device, progress):
+            stem = f"depth_{i:06d}"
+            atomic_write_bytes(stage / "depth" / f"{stem}.exr", encode_depth_exr(depth))
+            atomic_write_bytes(stage / "depth" / f"{stem}.png", encode_rgb_png(colorize_depth(depth)))
+            poses.append(pose)
+        write_tum(stage / "trajectory_tum.txt", times, np.stack(poses), sequence=seq.name)
+        K = scale_intrinsics(cam.K, size[1] / cam.width, size[0] / cam.height)
+        write_cam_txt(stage / "cam.txt", K)
+    return Path(out)
