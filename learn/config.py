@@ -72,9 +72,13 @@ class TrainConfig:
                                      ("lr_schedule", self.lr_schedule, LR_SCHEDULES)):
             if value not in allowed:
                 raise ConfigError(f"unknown {name} {value!r}; allowed: {', '.join(a for a in allowed if a)}")
-        if self.lr <= 0:
-            raise ConfigError(f"lr must be > 0, got {self.lr}")
-        for name in ("collapse_restarts", "warmup_steps"):
+        if not 0 < self.lr < float("inf"):
+            raise ConfigError(f"lr must be a finite number > 0, got {self.lr}")
+        if not 0 < self.val_fraction < 1:
+            raise ConfigError(f"val_fraction must be in (0, 1), got {self.val_fraction}")
+        if self.max_steps_per_epoch is not None and self.max_steps_per_epoch < 1:
+            raise ConfigError(f"steps per epoch must be >= 1, got {self.max_steps_per_epoch}")
+        for name in ("collapse_restarts", "warmup_steps", "num_workers"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
         for name in ("epochs", "batch_size", "skip"):

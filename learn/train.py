@@ -19,7 +19,7 @@ import torch
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
-from learn.checkpoint import load_checkpoint, save_checkpoint
+from learn.checkpoint import checkpoint_config, load_checkpoint, save_checkpoint
 from learn.config import TrainConfig
 from learn.data.sequence import find_sequences
 from learn.data.snippets import SnippetDataset, split_train_val
@@ -131,6 +131,37 @@ def _loaders(cfg: TrainConfig) -> tuple[SnippetDataset, SnippetDataset, tuple[in
     return train_set, val_set, size
 
 
+def _short(value: object, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def check_resumable(stored: TrainConfig, cfg: TrainConfig, epochs_done: int, out: Path) -> None:
+    """ConfigError naming every setting of `cfg` that differs from the run's `stored` one.
+
+    The run folder may differ (a run can be moved) and the data folders may be spelled differently
+    (compared as resolved paths).
+    `epochs` may differ when the learning rate does not depend on it (--lr-schedule constant):
+    a finished run continues for more epochs exactly as if it had been started with them."""
+    a, b = stored.to_dict(), cfg.to_dict()
+    a["out"] = b["out"]
+    a["data"], b["data"] = [str(Path(p).resolve()) for p in a["data"]], [str(Path(p).resolve()) for p in b["data"]]
+    differing = [k for k in b if a.get(k) != b[k]]
+    if differing == ["epochs"] and cfg.lr_schedule == "constant":
+        if cfg.epochs < epochs_done:
+            raise ConfigError(f"cannot --resume {out} with --epochs {cfg.epochs}: it has already trained "
+                              f"{epochs_done} epochs")
+        return
+    if differing:
+        changes = ", ".join(f"{k} {_short(getattr(stored, k))} -> {_short(getattr(cfg, k))}" for k in differing)
+        why = ""
+        if "epochs" in differing and cfg.lr_schedule != "constant":
+            why = (f" (the {cfg.lr_schedule} learning-rate schedule spans all epochs, so more epochs make another "
+                   "run; only --lr-schedule constant continues for more epochs)")
+        raise ConfigError(f"cannot --resume {out}: it was trained with other settings: {changes}{why}; "
+                          "pass the run's settings (its config.json) or use another --out")
+
+
 def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
     """Train per `cfg`; checkpoints `last.pt` every epoch (and `best.pt` by validation loss)
     in cfg.out, with config.json and TensorBoard scalars. Returns the last epoch's metrics.
@@ -146,14 +177,20 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     optimizer = build_optimizer(disp_net, pose_net, cfg)
     start_epoch, best, restart = 0, math.inf, 0
     if resume:
+        if not (out / "last.pt").exists():
+            raise ConfigError(f"cannot --resume {out}: no last.pt in it (train without --resume to start a run)")
         ckpt = load_checkpoint(out / "last.pt", disp_net, pose_net, optimizer)
-        if TrainConfig.from_dict(ckpt["config"]) != cfg:
-            raise ConfigError(f"cannot --resume {out}: it was trained with a different configuration")
+        check_resumable(checkpoint_config(ckpt, out / "last.pt"), cfg, ckpt["epoch"] + 1, out)
         start_epoch, best = ckpt["epoch"] + 1, ckpt["metrics"].get("best_val", math.inf)
         restart = int(ckpt["metrics"].get("restart", 0))
     elif (out / "last.pt").exists():
         raise RunExistsError(f"{out} already holds a run; use --resume or another --out")
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out}: exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
     (out / "config.json").write_text(json.dumps(dict(cfg.to_dict(), resolved_size=list(size)), indent=2) + "\n")
     writer = SummaryWriter(str(out / "tensorboard"))
     val_loader = DataLoader(val_set, batch_size=cfg.batch_size, shuffle=False, num_workers=cfg.num_workers)
