@@ -1,21 +1,101 @@
 """`learn` command line: a thin parser over learn.train, learn.infer, learn.evaluate and
 learn.experiment. The `train` flags are generated from TrainConfig's fields (`TRAIN_FLAGS`),
 so every training default lives in TrainConfig only. User mistakes (synth.errors.UserError)
-print one line and exit 2; anything else is a bug and propagates."""
+print one line and exit 2; anything else is a bug and propagates.
+
+Exit status (also in `learn --help`): 0 done; 1 training stopped on a NaN or infinite loss;
+2 a user error (one line on stderr, nothing written to --out); 130 interrupted (Ctrl-C);
+141 stdout closed early (`| head`: the output ends quietly).
+
+`train`, `infer`, `eval` and `experiment` need PyTorch (the `learn` extra); without it they
+say so in one line. `metrics` is numpy only. Torch's CPU thread count is set deliberately
+(--threads, default `default_threads()`: the cores not already busy), because torch's default
+of one thread per core runs ~8x slower on a loaded machine (0.34 vs 2.68 images/s measured on
+a busy 2-core CPU).
+"""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
+import os
 import sys
 import types
 import typing
+from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
+from learn import __version__
 from learn.config import ATTENTION_IMPLS, BRIGHTNESS_OVERRIDES, VARIANTS, TrainConfig
 from learn.schedule import LR_SCHEDULES
-from synth.errors import UserError
+from synth.errors import ConfigError, UserError
+
+EXIT_CODES = """exit status:
+  0    done
+  1    training stopped: the loss became NaN or infinite (the message names the last good checkpoint, if any)
+  2    a user error: bad option, data, configuration or checkpoint, an existing run without --resume,
+       PyTorch not installed (one line on stderr, nothing written to --out)
+  130  interrupted (Ctrl-C); `learn train --resume` continues from the last finished epoch
+  141  stdout closed by its reader (e.g. `| head`): ends quietly"""
+INSTALL_HINT = "pip install 'endosynth[learn]'"
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Every option's default in --help ("(default: X)"), except for flags, options without a
+    default and help texts that already say it; the epilog keeps its line breaks."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if ("%(default)" in text or "default" in text.lower() or default is None or default is False
+                or default is argparse.SUPPRESS
+                or action.option_strings == [] or isinstance(action, argparse._VersionAction)):
+            return text
+        shown = " ".join(map(str, default)) if isinstance(default, (tuple, list)) else "%(default)s"
+        return f"{text} (default: {shown})" if text else f"(default: {shown})"
+
+
+def default_threads() -> int:
+    """Torch CPU threads when --threads is not given: OMP_NUM_THREADS when set, else the usable
+    CPUs minus the 1-minute load average (rounded), at least 1."""
+    env = os.environ.get("OMP_NUM_THREADS", "").strip()
+    if env.isdigit() and int(env) > 0:
+        return int(env)
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        cpus = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):
+        load = 0.0
+    return max(1, min(cpus, cpus - int(round(load))))
+
+
+def _threads(value: str) -> int:
+    try:
+        n = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {value!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {n}")
+    return n
+
+
+@contextlib.contextmanager
+def quiet_broken_pipe() -> Iterator[None]:
+    """End quietly when stdout's reader has gone (`learn metrics ... | head`): no BrokenPipeError
+    traceback, neither now nor at interpreter exit (stdout is pointed at /dev/null)."""
+    try:
+        yield
+        sys.stdout.flush()
+    except BrokenPipeError:
+        with contextlib.suppress(OSError, ValueError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        raise SystemExit(141) from None  # 128 + SIGPIPE, as a shell reports a killed writer
 
 # TrainConfig field -> (flag, extra argparse options); type, nargs and default come from the
 # field. Fields not listed here have no flag (the loss weights, val_fraction).
@@ -23,24 +103,29 @@ TRAIN_FLAGS: dict[str, tuple[str, dict[str, Any]]] = {
     "data": ("--data", dict(action="append", required=True, metavar="DIR",
                             help="a sequence folder or a folder of sequences (repeatable)")),
     "out": ("--out", dict(help="run folder (checkpoints, config.json, TensorBoard)")),
-    "variant": ("--variant", dict(choices=list(VARIANTS))),
+    "variant": ("--variant", dict(choices=list(VARIANTS), help="model and loss: endosfm (the paper), an ablation, "
+                                  "or supervised (trained on the ground truth)")),
     "attention_impl": ("--attention", dict(choices=list(ATTENTION_IMPLS), help="ESAB form")),
-    "brightness": ("--brightness", dict(choices=list(BRIGHTNESS_OVERRIDES), help="override the brightness mode")),
-    "epochs": ("--epochs", {}),
-    "batch_size": ("--batch-size", {}),
+    "brightness": ("--brightness", dict(choices=list(BRIGHTNESS_OVERRIDES), help="override the brightness mode "
+                                                                                "(default: the variant's)")),
+    "epochs": ("--epochs", dict(help="training epochs (with --resume and --lr-schedule constant: may be raised to "
+                                     "continue a finished run)")),
+    "batch_size": ("--batch-size", dict(help="snippets per optimiser step")),
     "lr": ("--lr", dict(help="peak learning rate (Adam)")),
     "lr_schedule": ("--lr-schedule", dict(choices=list(LR_SCHEDULES),
                                           help="after the warm-up: constant, or cosine decay to 0 at the last step")),
     "warmup_steps": ("--warmup-steps", dict(help="linear learning-rate warm-up steps")),
-    "size": ("--size", dict(metavar=("H", "W"), help="training size (multiples of 32)")),
+    "size": ("--size", dict(metavar=("H", "W"), help="training size, multiples of 32 "
+                                            "(default: the frames' size rounded down to multiples of 32)")),
     "skip": ("--skip", dict(help="frame step inside a snippet")),
-    "seed": ("--seed", {}),
-    "device": ("--device", {}),
-    "max_steps_per_epoch": ("--steps-per-epoch", dict(help="cap on batches per epoch (short runs)")),
+    "seed": ("--seed", dict(help="seed of the initialisation, batch order and augmentation (runs repeat exactly)")),
+    "device": ("--device", dict(help="torch device: cpu, cuda, cuda:1, mps")),
+    "max_steps_per_epoch": ("--steps-per-epoch", dict(help="cap on batches per epoch, for short runs (default: all)")),
     "collapse_restarts": ("--collapse-restarts", dict(
         metavar="N", help="start again with a new initialisation when the depth network collapses, at most N times")),
-    "num_workers": ("--workers", dict(help="data-loader processes")),
-    "pretrained": ("--pretrained", dict(metavar="PATH", help="torchvision ResNet-18 ImageNet state dict file")),
+    "num_workers": ("--workers", dict(help="data-loader processes (0: load in the training process)")),
+    "pretrained": ("--pretrained", dict(metavar="PATH", help="torchvision ResNet-18 ImageNet state dict file for both "
+                                                                 "encoders (default: random initialisation)")),
 }
 
 
@@ -81,42 +166,107 @@ def train_config(args: argparse.Namespace) -> TrainConfig:
     return TrainConfig(**kw)
 
 
+def _add_common(p: argparse.ArgumentParser) -> None:
+    """--threads and --no-progress, shared by train, infer, eval and experiment."""
+    p.add_argument("--threads", type=_threads, metavar="N",
+                   help="torch CPU threads (default: OMP_NUM_THREADS when set, else the CPUs not busy: "
+                        "CPU count minus the 1-minute load average, at least 1; "
+                        "torch's own default, one per core, is several times slower on a loaded machine)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def _subparser(sub, name: str, help: str) -> argparse.ArgumentParser:
+    return sub.add_parser(name, help=help, description=help[:1].upper() + help[1:] + ".",
+                          formatter_class=HelpFormatter, epilog=EXIT_CODES)
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="learn", description="Self-supervised depth and pose learning.")
-    sub = parser.add_subparsers(dest="command", required=True)
-    t = sub.add_parser("train", help="train Endo-SfMLearner or an ablation on synth sequences")
+    parser = argparse.ArgumentParser(prog="learn", description="Self-supervised depth and pose learning.",
+                                     formatter_class=HelpFormatter, epilog=EXIT_CODES)
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    t = _subparser(sub, "train", "train Endo-SfMLearner or an ablation on synth sequences")
     add_train_arguments(t)
     t.add_argument("--no-attention", action="store_true", help="PoseNet without ESAB (same as --variant no-attention)")
     t.add_argument("--resume", action="store_true", help="continue the run in --out from last.pt")
-    t.add_argument("--no-progress", action="store_true")
-    i = sub.add_parser("infer", help="depth maps and trajectory of a sequence")
-    i.add_argument("--checkpoint", required=True)
-    i.add_argument("--data", required=True, metavar="SEQ")
-    i.add_argument("--out", required=True)
-    i.add_argument("--device", default="cpu")
-    i.add_argument("--no-progress", action="store_true")
-    e = sub.add_parser("eval", help="depth and trajectory metrics on sequences with ground truth")
-    e.add_argument("--checkpoint", required=True)
-    e.add_argument("--data", action="append", required=True, metavar="SEQ")
-    e.add_argument("--out", required=True)
-    e.add_argument("--max-depth", type=float, help="depth cap in metres for the depth metrics")
+    _add_common(t)
+    i = _subparser(sub, "infer", "depth maps and trajectory of a sequence")
+    i.add_argument("--checkpoint", required=True, metavar="PT", help="a learn checkpoint (last.pt or best.pt of a run)")
+    i.add_argument("--data", required=True, metavar="SEQ", help="one sequence folder (written by synth render)")
+    i.add_argument("--out", required=True, metavar="DIR",
+                   help="output folder: depth/depth_NNNNNN.exr and .png, trajectory_tum.txt, cam.txt")
+    i.add_argument("--device", default="cpu", help="torch device: cpu, cuda, cuda:1, mps")
+    _add_common(i)
+    e = _subparser(sub, "eval", "depth and trajectory metrics on sequences with ground truth")
+    e.add_argument("--checkpoint", required=True, metavar="PT", help="a learn checkpoint (last.pt or best.pt of a run)")
+    e.add_argument("--data", action="append", required=True, metavar="SEQ",
+                   help="a sequence folder or a folder of sequences (repeatable)")
+    e.add_argument("--out", required=True, metavar="DIR", help="output folder: metrics.json, report.md, figures/")
+    e.add_argument("--max-depth", type=float, metavar="M",
+                   help="depth cap in metres for the depth metrics (default: no cap)")
     e.add_argument("--layout", default="synth", choices=["synth", "endoslam", "unitycam", "simcol"],
-                   help="dataset layout of --data (endoslam: .../Cameras/<cam>/<organ>/<trajectory>)")
+                   help="dataset layout of --data (endoslam: .../Cameras/<cam>/<organ>/<trajectory>, or a folder "
+                        "holding Cameras/)")
     e.add_argument("--depth-scale", type=float, metavar="M",
                    help="UnityCam: metres per unit of the 8-bit depth (VR-Caps depth has no known unit)")
-    e.add_argument("--device", default="cpu")
-    e.add_argument("--no-progress", action="store_true")
-    x = sub.add_parser("experiment", help="render, train and evaluate as an experiment YAML says; one report")
+    e.add_argument("--device", default="cpu", help="torch device: cpu, cuda, cuda:1, mps")
+    _add_common(e)
+    x = _subparser(sub, "experiment", "render, train and evaluate as an experiment YAML says; one report")
     x.add_argument("config", help="e.g. experiments/smoke.yaml")
-    x.add_argument("--out", required=True, help="report folder, e.g. reports/smoke")
-    x.add_argument("--no-progress", action="store_true")
+    x.add_argument("--out", required=True, metavar="DIR", help="report folder, e.g. reports/smoke")
+    _add_common(x)
     from learn.metrics.cli import add_arguments
 
-    add_arguments(sub.add_parser("metrics", help="ATE / RPE of a trajectory file against ground truth (JSON)"))
+    add_arguments(_subparser(sub, "metrics", "ATE / RPE of a trajectory file against ground truth (JSON)"))
     return parser
 
 
+def require_torch(command: str) -> None:
+    """ConfigError (one line, exit 2) when PyTorch or TensorBoard (the `learn` extra) is missing."""
+    needed = ["torch"] + (["tensorboard"] if command in ("train", "experiment") else [])
+    for name in needed:
+        try:
+            __import__(name)
+        except ImportError as exc:
+            raise ConfigError(f"learn {command} needs {'PyTorch' if name == 'torch' else 'TensorBoard'} "
+                              f"({exc.name or name} is not installed): {INSTALL_HINT}") from None
+
+
+def _set_threads(n: int | None) -> None:
+    import torch
+
+    torch.set_num_threads(n or default_threads())
+
+
+def check_device(device: str) -> None:
+    """ConfigError for a device torch does not know or this machine does not have."""
+    import torch
+
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, ValueError) as exc:
+        raise ConfigError(f"--device {device!r}: not a torch device (e.g. cpu, cuda, cuda:1, mps)") from exc
+    available = {"cpu": True, "cuda": torch.cuda.is_available(),
+                 "mps": getattr(torch.backends, "mps", None) is not None and torch.backends.mps.is_available()}
+    if not available.get(dev.type, True):
+        raise ConfigError(f"--device {device!r}: no {dev.type} device on this machine")
+    if dev.type == "cuda" and dev.index is not None and dev.index >= torch.cuda.device_count():
+        raise ConfigError(f"--device {device!r}: this machine has {torch.cuda.device_count()} CUDA device(s)")
+
+
+def _non_finite_message(exc: Exception, out: str) -> str:
+    last = Path(out) / "last.pt"
+    if last.is_file():
+        return f"{exc}; the last good checkpoint is {last} (continue with --resume, perhaps with a lower --lr)"
+    return (f"{exc}; no checkpoint was written (not even one epoch finished): retrain with a lower --lr, "
+            "--warmup-steps or another --seed")
+
+
 def _run(args: argparse.Namespace) -> int:
+    require_torch(args.command)
+    _set_threads(args.threads)
+    if getattr(args, "device", None) is not None:
+        check_device(args.device)
     if args.command == "train":
         from learn.train import NonFiniteLossError, train
 
@@ -124,7 +274,7 @@ def _run(args: argparse.Namespace) -> int:
         try:
             train(cfg, resume=args.resume, progress=not args.no_progress)
         except NonFiniteLossError as exc:
-            print(f"learn: error: {exc}; the last good checkpoint is {args.out}/last.pt", file=sys.stderr)
+            print(f"learn: error: {_non_finite_message(exc, args.out)}", file=sys.stderr)
             return 1
     elif args.command == "experiment":
         from learn.experiment import run_experiment
@@ -145,18 +295,23 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of `learn`; returns the exit status (2: a user error, printed as one line)."""
-    args = _parser().parse_args(argv)
-    if args.command == "metrics":
-        from learn.metrics.cli import run
+    """Entry point of `learn`; returns the exit status (EXIT_CODES; 2: a user error, printed as one line)."""
+    with quiet_broken_pipe():  # `learn --help | head` too
+        args = _parser().parse_args(argv)
+        if args.command == "metrics":
+            from learn.metrics.cli import run
 
-        return run(args)
-    try:
-        return _run(args)
-    except UserError as exc:
-        message = " ".join(str(exc).split())
-        print(f"learn: error: {message}", file=sys.stderr)
-        return 2
+            return run(args)
+        try:
+            return _run(args)
+        except UserError as exc:
+            message = " ".join(str(exc).split())
+            print(f"learn: error: {message}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            hint = "; `learn train --resume` continues from the last finished epoch" if args.command == "train" else ""
+            print(f"learn: interrupted{hint}", file=sys.stderr)
+            return 130
 
 
 if __name__ == "__main__":
