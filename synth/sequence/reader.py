@@ -139,6 +139,8 @@ def _poses(root: Path, meta: dict | None) -> tuple[np.ndarray | None, np.ndarray
         if path.is_file():
             try:
                 times, poses = reader(path)
+            except DataError:
+                raise  # names the file and row already
             except (OSError, ValueError) as exc:
                 raise DataError(f"cannot read the poses {str(path)!r}: {exc}") from None
             return times, poses, path
