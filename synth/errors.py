@@ -25,3 +25,27 @@ class GLPlatformError(UserError, RuntimeError):
 
 class ExperimentError(UserError, ValueError):
     """An experiment file is invalid or its results cannot be produced."""
+
+
+def short(value: object, limit: int = 80) -> str:
+    """repr(value) cut to at most `limit` characters, in bounded time and memory.
+
+    For the values quoted in error messages: a hostile config can hold a huge or deeply
+    shared structure (a YAML alias bomb expands to billions of items), whose full repr would
+    take minutes and gigabytes. Containers are shown a few items and levels deep ('...' for
+    the rest), long strings are cut."""
+    text = _REPR.repr(value)
+    return text if len(text) <= limit else text[: max(limit - 3, 0)] + "..."
+
+
+def _bounded_repr():
+    import reprlib
+
+    r = reprlib.Repr()
+    r.maxlevel = 3
+    r.maxtuple = r.maxlist = r.maxarray = r.maxdict = r.maxset = r.maxfrozenset = r.maxdeque = 4
+    r.maxstring = r.maxother = r.maxlong = 80
+    return r
+
+
+_REPR = _bounded_repr()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import typing
 from dataclasses import dataclass, field
 from typing import Any
@@ -18,6 +19,7 @@ from synth.effects.noise import NoiseParams
 from synth.effects.sensor_blur import SensorBlurParams
 from synth.effects.specular import SpecularParams
 from synth.effects.vignetting import VignettingParams
+from synth.errors import short
 
 
 @dataclass(frozen=True)
@@ -69,25 +71,34 @@ REALISTIC: dict[str, dict[str, Any]] = {
 }
 
 
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 def _value(key: str, value: Any, tp: Any) -> Any:
     if typing.get_origin(tp) is tuple and typing.get_args(tp)[-1] is Ellipsis:  # tuple[float, ...]
-        if isinstance(value, (list, tuple)) and all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-            return tuple(float(v) for v in value)
-        fail(f"{key!r} must be a list of numbers, got {value!r}")
+        if isinstance(value, (list, tuple)) and all(_number(v) for v in value):
+            return tuple(_finite(f"{key}[{i}]", v) for i, v in enumerate(value))
+        fail(f"{key!r} must be a list of numbers, got {short(value)}")
     if typing.get_origin(tp) is tuple:
         n = len(typing.get_args(tp))
-        if isinstance(value, (list, tuple)) and len(value) == n and all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-            return tuple(float(v) for v in value)
-        fail(f"{key!r} must be a list of {n} numbers, got {value!r}")
+        if isinstance(value, (list, tuple)) and len(value) == n and all(_number(v) for v in value):
+            return tuple(_finite(f"{key}[{i}]", v) for i, v in enumerate(value))
+        fail(f"{key!r} must be a list of {n} numbers, got {short(value)}")
     if tp is bool and isinstance(value, bool):
         return value
     if tp is int and isinstance(value, int) and not isinstance(value, bool):
         return value
-    if tp is float and isinstance(value, (int, float)) and not isinstance(value, bool):
-        return float(value)
-    fail(f"{key!r} must be {tp.__name__}, got {value!r}")
+    if tp is float and _number(value):
+        return _finite(key, value)
+    fail(f"{key!r} must be {tp.__name__}, got {short(value)}")
+
+
+def _finite(key: str, value: int | float) -> float:
+    """float(value); NaN and infinities are refused (no effect has a use for them)."""
+    if not math.isfinite(value):
+        fail(f"{key!r} must be a finite number, got {short(value)}")
+    return float(value)
 
 
 def effects_params_from_dict(data: dict[str, Any] | None) -> EffectsParams:
@@ -95,20 +106,20 @@ def effects_params_from_dict(data: dict[str, Any] | None) -> EffectsParams:
     out-of-range values raise synth.config.ConfigError). Missing keys keep their defaults."""
     data = data or {}
     if not isinstance(data, dict):
-        fail(f"'effects' must be a mapping, got {data!r}")
+        fail(f"'effects' must be a mapping, got {short(data)}")
     hints = typing.get_type_hints(EffectsParams)
     kwargs = {}
     for name, sub in data.items():
         if name not in hints:
-            fail(f"unknown key 'effects.{name}'; allowed: {', '.join(EFFECT_ORDER)}")
+            fail(f"unknown key {short('effects.' + str(name))}; allowed: {', '.join(EFFECT_ORDER)}")
         cls = hints[name]
         if not isinstance(sub, dict):
-            fail(f"'effects.{name}' must be a mapping, got {sub!r}")
+            fail(f"'effects.{name}' must be a mapping, got {short(sub)}")
         sub_hints = typing.get_type_hints(cls)
         values = {}
         for key, value in sub.items():
             if key not in sub_hints:
-                fail(f"unknown key 'effects.{name}.{key}'; allowed: {', '.join(sub_hints)}")
+                fail(f"unknown key {short(f'effects.{name}.{key}')}; allowed: {', '.join(sub_hints)}")
             values[key] = _value(f"effects.{name}.{key}", value, sub_hints[key])
         kwargs[name] = cls(**values)
     return EffectsParams(**kwargs)
