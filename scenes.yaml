@@ -1,16 +1,19 @@
 # synth render defaults. Every key is validated (unknown keys and wrong types are errors).
 # CLI flags override the top-level keys; `--set section.key=value` overrides any key.
 # Units: metres, seconds; keys ending in _deg are degrees, _mm / _mm_s millimetres.
+# Numbers must be finite (.nan and .inf are refused); 2e-5 and 1.0e-5 are both numbers.
+# A key given twice in one mapping is an error. Bounds that protect the machine (memory,
+# disk, render time) are stated beside their keys.
 # Sections: colon (organ shape), texture (procedural mucosa), lighting (capsule LEDs),
 # trajectory (capsule motion), render (pinhole render sizing), output (encodings).
 organ: colon
 domain: in-vivo  # in-vivo: the closed lumen; ex-vivo: the EndoSLAM bench (opened organ on a foam scaffold)
 camera: mirocam
-frames: 300
-seed: 0
+frames: 300  # 1..100000 (bounds the trajectory held in memory, and the disk use)
+seed: 0  # >= 0
 gl: egl
-out: synth/out
-name: null
+out: synth/out  # a folder (not empty: --out . for the current folder); sequences are written inside it
+name: null  # null: <organ>_<camera>_seed<NNNN>; else one folder name inside `out` (no '/', not '..')
 colon:
   length_m: 1.5
   diameter_m: [0.04, 0.06]
@@ -32,6 +35,8 @@ colon:
   segments_around: 96
   texture_tile_m: 0.32
 texture:
+  # 16..8192 px per side and at most 4096 x 4096 px in all (8x the default: ~2.5 GB of
+  # memory to generate, in each render process)
   height_px: 1024
   width_px: 2048
   base_color: [0.9, 0.5, 0.42]
@@ -82,14 +87,14 @@ trajectory:
   yaw_pitch_tau_s: 2.0
   roll_std_deg: 25.0
   roll_tau_s: 6.0
-  clearance_m: 0.004
+  clearance_m: 0.004  # >= 0 and small enough that the camera keeps half of it from the wall
   end_margin_m: 0.07
   turn_time_s: 4.0
-  sim_rate_hz: 60.0
+  sim_rate_hz: 60.0  # (0, 1000]
 render:
-  oversample: 1.0
-  density_quantile: 0.9
-  znear_m: 0.0005
+  oversample: 1.0  # 0.25..4 (render size relative to the camera's; 4 is 16x the pixels)
+  density_quantile: 0.9  # 0.01..1
+  znear_m: 0.0005  # 0 < znear_m < zfar_m
   zfar_m: 2.0
   # length of the organ pieces that are frustum- and occlusion-culled (no effect on the
   # output; fastest measured: colon 0.08, small intestine 0.04, see organ_defaults)

@@ -7,16 +7,16 @@ ConfigError with a one-line message naming the key and what is allowed.
 from __future__ import annotations
 
 import dataclasses
+import math
+import re
 import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from synth.effects.params import EffectsParams
-from synth.errors import ConfigError
+from synth.errors import ConfigError, short
 from synth.light_control import LightControlParams
 from synth.organs.colon import ColonParams
 from synth.organs.polyps import PolypParams
@@ -28,7 +28,7 @@ from synth.organs.stomach import StomachParams
 from synth.randomize import RandomizeParams, sample_domain
 from synth.render.gl_platform import PLATFORMS
 from synth.render.lighting import LightingParams
-from synth.resources import camera_names, camera_render_defaults, default_scenes_path
+from synth.resources import camera_names, camera_render_defaults, default_scenes_path, load_yaml, read_config_text
 from synth.texture.families import FAMILIES
 from synth.texture.mucosa import MucosaParams
 from synth.trajectory import TrajectoryParams
@@ -122,7 +122,20 @@ _POSITIVE = {
     "trajectory.speed_tau_s", "trajectory.jitter_tau_s", "trajectory.lateral_tau_s",
     "trajectory.yaw_pitch_tau_s", "trajectory.roll_tau_s", "lighting.exposure",
 }
-_MINIMUM = {"colon.segments_around": 8, "texture.height_px": 16, "texture.width_px": 16, "polyps.count": 0}
+_MINIMUM = {"colon.segments_around": 8, "texture.height_px": 16, "texture.width_px": 16, "polyps.count": 0,
+            "trajectory.clearance_m": 0}
+# Upper bounds that protect the machine (memory, disk, render time); documented in scenes.yaml.
+MAX_FRAMES = 100_000  # bounds the trajectory held in memory (simulated at sim_rate_hz) and the disk use
+MAX_TEXTURE_PX = 8192  # per side of the procedural mucosa texture (the GL texture size limit of many drivers)
+# and in all: 16.8 Mpx (8x the default 2048x1024) takes ~2.5 GB of memory to generate, per render process
+MAX_TEXTURE_PIXELS = 4096 * 4096
+_MAXIMUM = {"frames": MAX_FRAMES, "texture.height_px": MAX_TEXTURE_PX, "texture.width_px": MAX_TEXTURE_PX,
+            "trajectory.sim_rate_hz": 1000}
+# Closed ranges [lo, hi] by dotted key.
+_RANGE = {"render.oversample": (0.25, 4.0), "render.density_quantile": (0.01, 1.0)}
+# The sequence folder name is one path component under `out`: no separators, no control characters.
+_NAME_FORBIDDEN = re.compile(r"[/\\\x00-\x1f\x7f]")
+MAX_NAME_LENGTH = 200
 _CHOICES = {"organ": lambda: ORGANS, "domain": lambda: DOMAINS, "ex_vivo.shape": lambda: SCAFFOLD_SHAPES,
             "camera": camera_names, "gl": lambda: PLATFORMS,
             "texture_family": lambda: FAMILIES}
@@ -149,7 +162,7 @@ def _coerce(key: str, value: Any, tp: Any) -> Any:
                 return _coerce(key, value, arg)
             except ConfigError:
                 continue
-        raise ConfigError(f"{key!r} must be {_type_name(tp)}, got {value!r}")
+        raise ConfigError(f"{key!r} must be {_type_name(tp)}, got {short(value)}")
     if tp is type(None):
         if value is None:
             return None
@@ -161,6 +174,8 @@ def _coerce(key: str, value: Any, tp: Any) -> Any:
             return value
     elif tp is float:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
+            if not math.isfinite(value):
+                raise ConfigError(f"{key!r} must be a finite number, got {short(value)}")
             return float(value)
     elif tp is str:
         if isinstance(value, str):
@@ -171,12 +186,12 @@ def _coerce(key: str, value: Any, tp: Any) -> Any:
             return tuple(_coerce(f"{key}[{i}]", v, args[0]) for i, v in enumerate(value))
         if isinstance(value, (list, tuple)) and len(value) == len(args):
             return tuple(_coerce(f"{key}[{i}]", v, a) for i, (v, a) in enumerate(zip(value, args, strict=True)))
-    raise ConfigError(f"{key!r} must be {_type_name(tp)}, got {value!r}")
+    raise ConfigError(f"{key!r} must be {_type_name(tp)}, got {short(value)}")
 
 
 def _build(cls: type, data: Any, prefix: str) -> Any:
     if not isinstance(data, dict):
-        raise ConfigError(f"{prefix or 'config'!r} must be a mapping, got {data!r}")
+        raise ConfigError(f"{(prefix[:-1] or 'config')!r} must be a mapping, got {short(data)}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     kwargs = {}
@@ -184,25 +199,63 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
         dotted = f"{prefix}{key}"
         if key not in fields:
             raise ConfigError(
-                f"unknown key {dotted!r}; allowed: {', '.join(fields)}"
+                f"unknown key {short(dotted)}; allowed: {', '.join(fields)}"
             )
         tp = hints[key]
         if dataclasses.is_dataclass(tp):
             kwargs[key] = _build(tp, value, f"{dotted}.")
             continue
         coerced = _coerce(dotted, value, tp)
-        if dotted in _CHOICES and coerced is not None:
-            allowed = _CHOICES[dotted]()
-            if coerced not in allowed:
-                raise ConfigError(f"unknown {dotted} {coerced!r}; allowed: {', '.join(allowed)}")
-        if dotted in _POSITIVE and not coerced > 0:
-            raise ConfigError(f"{dotted!r} must be positive, got {coerced!r}")
-        if dotted in _MINIMUM and coerced < _MINIMUM[dotted]:
-            raise ConfigError(f"{dotted!r} must be at least {_MINIMUM[dotted]}, got {coerced!r}")
-        if dotted == "seed" and coerced < 0:
-            raise ConfigError(f"'seed' must be a non-negative integer, got {coerced!r}")
+        _check_value(dotted, coerced)
         kwargs[key] = coerced
-    return cls(**kwargs)
+    cfg = cls(**kwargs)
+    if cls is RenderQuality and not cfg.znear_m < cfg.zfar_m:
+        raise ConfigError(f"'{prefix}znear_m' must be smaller than '{prefix}zfar_m', got znear_m {cfg.znear_m!r} "
+                          f"and zfar_m {cfg.zfar_m!r}")
+    if cls is MucosaParams and cfg.width_px * cfg.height_px > MAX_TEXTURE_PIXELS:
+        raise ConfigError(f"'{prefix}width_px' x '{prefix}height_px' must be at most {MAX_TEXTURE_PIXELS} pixels "
+                          f"(e.g. 4096 x 4096 or 8192 x 2048: a bound that protects the machine, see scenes.yaml), "
+                          f"got {cfg.width_px} x {cfg.height_px}")
+    return cfg
+
+
+def _check_value(dotted: str, value: Any) -> None:
+    """The per-key checks of a coerced value: choices, sign, bounds, path safety."""
+    if dotted in _CHOICES and value is not None:
+        allowed = _CHOICES[dotted]()
+        if value not in allowed:
+            raise ConfigError(f"unknown {dotted} {short(value)}; allowed: {', '.join(allowed)}")
+    if dotted in _POSITIVE and not value > 0:
+        raise ConfigError(f"{dotted!r} must be positive, got {value!r}")
+    if dotted in _MINIMUM and value < _MINIMUM[dotted]:
+        raise ConfigError(f"{dotted!r} must be at least {_MINIMUM[dotted]}, got {value!r}")
+    if dotted in _MAXIMUM and value > _MAXIMUM[dotted]:
+        raise ConfigError(f"{dotted!r} must be at most {_MAXIMUM[dotted]} (a bound that protects the machine, "
+                          f"see scenes.yaml), got {value!r}")
+    if dotted in _RANGE and not _RANGE[dotted][0] <= value <= _RANGE[dotted][1]:
+        lo, hi = _RANGE[dotted]
+        raise ConfigError(f"{dotted!r} must be in [{lo:g}, {hi:g}], got {value!r}")
+    if dotted == "seed" and value < 0:
+        raise ConfigError(f"'seed' must be a non-negative integer, got {value!r}")
+    if dotted == "out":
+        _check_out(value)
+    if dotted == "name" and value:
+        _check_name(value)
+
+
+def _check_out(out: str) -> None:
+    if not out.strip():
+        raise ConfigError("'out' must be a folder path, got an empty string (use --out . for the current folder)")
+    if "\0" in out:
+        raise ConfigError(f"'out' must be a folder path without NUL characters, got {short(out)}")
+
+
+def _check_name(name: str) -> None:
+    """The sequence name is one folder inside `out`: no path separators, not '.' or '..'
+    ('' is the default name, as null)."""
+    if not name.strip() or name in (".", "..") or _NAME_FORBIDDEN.search(name) or len(name) > MAX_NAME_LENGTH:
+        raise ConfigError(f"'name' must be one folder name inside --out (no '/', '\\' or control characters, "
+                          f"not '.' or '..', at most {MAX_NAME_LENGTH} characters), got {short(name)}")
 
 
 def _merge(base: dict, override: dict) -> dict:
@@ -218,15 +271,15 @@ def _merge(base: dict, override: dict) -> dict:
 def parse_assignment(text: str) -> dict[str, Any]:
     """'a.b.c=value' -> {'a': {'b': {'c': value}}}, value parsed as YAML."""
     if "=" not in text:
-        raise ConfigError(f"--set expects KEY=VALUE (e.g. trajectory.clearance_m=0.005), got {text!r}")
+        raise ConfigError(f"--set expects KEY=VALUE (e.g. trajectory.clearance_m=0.005), got {short(text)}")
     key, raw = text.split("=", 1)
-    try:
-        value = yaml.safe_load(raw) if raw.strip() else ""
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"--set {key}: cannot parse value {raw!r}") from exc
+    parts = key.strip().split(".")
+    if not all(parts):
+        raise ConfigError(f"--set expects KEY=VALUE with KEY a dotted scenes.yaml key (e.g. "
+                          f"trajectory.clearance_m), got {short(key)}")
+    value = load_yaml(raw, f"--set {short(key, 60)}") if raw.strip() else ""
     out: dict[str, Any] = {}
     node = out
-    parts = key.strip().split(".")
     for part in parts[:-1]:
         node = node.setdefault(part, {})
     node[parts[-1]] = value
@@ -236,17 +289,12 @@ def parse_assignment(text: str) -> dict[str, Any]:
 def load_config(path: str | Path | None = None, overrides: list[dict] | None = None) -> RenderConfig:
     """Read scenes.yaml (or `path`), apply override dicts in order, validate."""
     path = Path(path) if path is not None else default_scenes_path()
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except FileNotFoundError as exc:
-        raise ConfigError(f"config file not found: {path}") from exc
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: invalid YAML ({str(exc).splitlines()[0]})") from exc
+    data = load_yaml(read_config_text(path), short(str(path), 200)) or {}
     overrides = list(overrides or [])
     cfg = _build(RenderConfig, resolve_organ_defaults(data, overrides), "")
     domains = cfg.randomize.domains if cfg.randomize.enabled else ()
     if bad := [d for d in domains if d not in DOMAINS]:
-        raise ConfigError(f"unknown randomize.domains {bad[0]!r}; allowed: {', '.join(DOMAINS)}")
+        raise ConfigError(f"unknown randomize.domains {short(bad[0])}; allowed: {', '.join(DOMAINS)}")
     if domains and (drawn := sample_domain(domains, cfg.seed)) != cfg.domain:
         # the drawn domain's defaults (domain_defaults) apply as if it had been chosen
         cfg = _build(RenderConfig, resolve_organ_defaults(data, [*overrides, {"domain": drawn}]), "")
@@ -259,7 +307,7 @@ def resolve_organ_defaults(data: dict, overrides: list[dict]) -> dict:
     `domain_defaults` block, the camera preset's `render_defaults` (its calibrated response
     and light control); then the overrides (CLI flags, --set) on top of everything."""
     if not isinstance(data, dict):
-        raise ConfigError(f"config must be a mapping, got {data!r}")
+        raise ConfigError(f"config must be a mapping, got {short(data)}")
     data = dict(data)
     organ_defaults = data.pop("organ_defaults", None) or {}
     if not isinstance(organ_defaults, dict) or set(organ_defaults) - set(ORGANS):
@@ -278,7 +326,7 @@ def resolve_organ_defaults(data: dict, overrides: list[dict]) -> dict:
                   camera_block):
         if block:
             if not isinstance(block, dict):
-                raise ConfigError(f"a defaults block must be a mapping of config sections, got {block!r}")
+                raise ConfigError(f"a defaults block must be a mapping of config sections, got {short(block)}")
             data = _merge(data, block)
     for override in overrides:
         data = _merge(data, override)
