@@ -171,6 +171,22 @@ def check_scene(scene: Scene) -> None:
         if s is not None and cfg.effects.defocus.enabled and s.camera.depth_of_field_m is None:
             raise ConfigError(f"effects.defocus needs the camera's depth of field; preset {s.camera.name!r} "
                               "has none (depth_of_field_m: null): disable effects.defocus")
+    check_clearance(scene)
+
+
+def check_clearance(scene: Scene) -> None:
+    """The wall-distance check of the render (the camera keeps at least half of
+    trajectory.clearance_m from every surface), made before anything is written: a clearance
+    larger than the organ's free radius leaves the camera on the centerline, too near the wall."""
+    clearance = scene.config.trajectory.clearance_m
+    for s in (scene, scene.back):
+        if s is None:
+            continue
+        wall = min_wall_distance_m(s)
+        if wall < 0.5 * clearance:
+            hint = np.floor(2e4 * wall) / 1e4  # a clearance under twice the distance passes this check
+            raise ConfigError(f"'trajectory.clearance_m' {clearance:g} m is larger than the organ allows: the camera "
+                              f"comes {wall:.4f} m from the wall, less than half of it; use a value below {hint:g}")
 
 
 def organ_trimesh(scene: Scene):
