@@ -1,47 +1,109 @@
-"""`synth` command line: a thin parser over synth.pipeline."""
+"""`synth` command line: a thin parser over synth.pipeline.
+
+Exit codes: 0 done, 2 a usage or configuration error (one line on stderr, nothing written),
+3 no usable OpenGL platform, 130 interrupted (Ctrl-C; rerun with --resume).
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import tempfile
+from pathlib import Path
 
+from synth import __version__
 from synth.config import DOMAINS, ORGANS, ConfigError, load_config, parse_assignment
-from synth.errors import GLPlatformError, UserError
+from synth.errors import GLPlatformError, UserError, short
 from synth.render.gl_platform import PLATFORMS
-from synth.resources import camera_names
+from synth.resources import camera_names, default_scenes_path, load_yaml, read_config_text
+
+MAX_WORKERS = 256
+MAX_SEQUENCES = 10_000
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line, like every other error of synth
+    (argparse prints the whole usage first), exit status 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"synth: error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """Shows each option's default after its help, unless the help already states it (an
+    option without a default, e.g. an augmentation, is 'none': not applied)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if ("default" in text or not action.option_strings or action.required or action.default is False
+                or action.default == [] or action.default is argparse.SUPPRESS):
+            return text
+        return f"{text} (default: none)" if action.default is None else f"{text} (default: %(default)s)"
+
+
+def _shipped_defaults() -> dict:
+    """The top-level keys of the shipped scenes.yaml, for the help texts ({} if unreadable)."""
+    try:
+        data = load_yaml(read_config_text(default_scenes_path()), "scenes.yaml")
+    except (UserError, OSError):
+        return {}
+    return data if isinstance(data, dict) else {}
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="synth", description="Synthetic capsule-endoscopy data.")
-    sub = parser.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("render", help="render a sequence (frames, depth, poses)",
+    shipped = _shipped_defaults()
+
+    def default(*keys: str) -> str:
+        """'default <value> from scenes.yaml' for the shipped scenes.yaml's value at `keys`."""
+        value = shipped
+        for key in keys:
+            value = value.get(key) if isinstance(value, dict) else None
+        if value is None or isinstance(value, dict):
+            return "default from scenes.yaml"
+        return f"default {value} from scenes.yaml".replace("%", "%%")  # argparse formats help texts with %
+
+    parser = OneLineParser(prog="synth", description="Synthetic capsule-endoscopy data.",
+                           epilog="Exit status: 0 done; 2 usage or configuration error (one line, nothing "
+                                  "written); 3 no usable OpenGL platform; 130 interrupted (rerun with --resume).",
+                           formatter_class=HelpFormatter)
+    parser.add_argument("--version", action="version", version=f"synth (endosynth) {__version__}",
+                        help="print the version and exit")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                                help="what to do (synth COMMAND --help for its options)")
+    r = sub.add_parser("render", help="render a sequence (frames, depth, poses)", formatter_class=HelpFormatter,
                        description="Render one sequence into OUT/<organ>_<camera>_seed<NNNN> "
-                                   "(<organ>-ex-vivo_... in the ex-vivo domain).")
-    r.add_argument("--config", help="scenes.yaml to read (default: the shipped scenes.yaml)")
-    r.add_argument("--organ", help=f"organ ({', '.join(ORGANS)})")
-    r.add_argument("--domain", help=f"scene domain ({', '.join(DOMAINS)}; default in-vivo): the closed lumen, or "
-                                    "the EndoSLAM bench's opened organ on a foam scaffold")
-    r.add_argument("--camera", help=f"camera preset ({', '.join(camera_names())})")
-    r.add_argument("--frames", type=int, help="number of frames")
-    r.add_argument("--seed", type=int, help="random seed (same seed: identical files)")
-    r.add_argument("--out", help="output folder holding sequence folders (default synth/out)")
-    r.add_argument("--name", help="sequence folder name (default <organ>_<camera>_seed<NNNN>)")
-    r.add_argument("--gl", help=f"OpenGL platform ({', '.join(PLATFORMS)})")
+                                   "(<organ>-ex-vivo_... in the ex-vivo domain). Defaults come from scenes.yaml "
+                                   "(--config), then the organ's, the domain's and the camera preset's defaults.")
+    r.add_argument("--config", metavar="YAML",
+                   help=f"scenes.yaml to read (default: the shipped {str(default_scenes_path()).replace('%', '%%')})")
+    r.add_argument("--organ", help=f"organ ({', '.join(ORGANS)}; {default('organ')})")
+    r.add_argument("--domain", help=f"scene domain ({', '.join(DOMAINS)}; {default('domain')}): the closed lumen, "
+                                    "or the EndoSLAM bench's opened organ on a foam scaffold")
+    r.add_argument("--camera", help=f"camera preset ({', '.join(camera_names())}; {default('camera')})")
+    r.add_argument("--frames", type=int, metavar="N", help=f"number of frames (1..100000; {default('frames')})")
+    r.add_argument("--seed", type=int, help=f"random seed, >= 0 (same seed: identical files; {default('seed')})")
+    r.add_argument("--out", metavar="DIR", help=f"output folder holding sequence folders ({default('out')})")
+    r.add_argument("--name", help="sequence folder name inside OUT (default <organ>_<camera>_seed<NNNN>)")
+    r.add_argument("--gl", help=f"OpenGL platform ({', '.join(PLATFORMS)}; {default('gl')})")
     mode = r.add_mutually_exclusive_group()
     mode.add_argument("--overwrite", action="store_true", help="replace an existing sequence")
     mode.add_argument("--resume", action="store_true", help="render only the missing frames")
-    r.add_argument("--export-mesh", metavar="PATH", help="also write the organ mesh (.ply or .obj)")
+    r.add_argument("--export-mesh", metavar="PATH", help="also write the organ mesh (.ply or .obj; default: none)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override any scenes.yaml key, e.g. --set trajectory.clearance_m=0.005")
-    r.add_argument("--workers", type=int, help="parallel render processes (default: one per CPU core)")
+                   help="override any scenes.yaml key, e.g. --set trajectory.clearance_m=0.005 (repeatable)")
+    r.add_argument("--workers", type=int, metavar="N",
+                   help=f"parallel render processes, 1..{MAX_WORKERS} (default: one per CPU core, "
+                        f"{os.cpu_count() or 1} here)")
     r.add_argument("--sequences", type=int, default=1, metavar="K",
                    help="render K sequences with seeds SEED..SEED+K-1 (with randomize.enabled: K different domains)")
     r.add_argument("--polyps", type=int, metavar="N",
-                   help="number of polyps (writes Masks/; same as --set polyps.count=N)")
+                   help=f"number of polyps (writes Masks/; same as --set polyps.count=N; {default('polyps', 'count')})")
     r.add_argument("--randomize", action="store_true",
                    help="domain randomization on (same as --set randomize.enabled=true)")
     r.add_argument("--effects", choices=EFFECT_PRESETS,
-                   help="lens and sensor effects preset (realistic: all on; none: all off)")
+                   help="lens and sensor effects preset (realistic: all on; none: all off; default: scenes.yaml's "
+                        "effects with the camera preset's calibrated response)")
     r.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     from synth.augment import add_augment_arguments
     from synth.preview import add_preview_arguments
@@ -49,10 +111,13 @@ def _parser() -> argparse.ArgumentParser:
 
     add_augment_arguments(sub.add_parser(
         "augment", help="new sequence from an existing one with the dataset's augmentations",
+        formatter_class=HelpFormatter,
         description="Apply EndoSLAM-style augmentations to sequence SEQ and write a new sequence "
                     "(intrinsics, poses and meta.json updated consistently)."))
-    add_preview_arguments(sub.add_parser("preview", help="PNG: organ mesh, trajectory, frustums and a contact sheet"))
-    add_video_arguments(sub.add_parser("video", help="MP4 of the frames beside their depth"))
+    add_preview_arguments(sub.add_parser("preview", help="PNG: organ mesh, trajectory, frustums and a contact sheet",
+                                         formatter_class=HelpFormatter))
+    add_video_arguments(sub.add_parser("video", help="MP4 of the frames beside their depth",
+                                       formatter_class=HelpFormatter))
     return parser
 
 
@@ -85,23 +150,46 @@ def _render(args: argparse.Namespace) -> list:
         overrides.append({"randomize": {"enabled": True}})
     if args.effects is not None:
         overrides.append({"effects": _effects_preset(args.effects)})
+    if args.workers is not None and not 1 <= args.workers <= MAX_WORKERS:
+        raise ConfigError(f"--workers must be an integer in 1..{MAX_WORKERS} (omit it for one per CPU core), "
+                          f"got {args.workers}")
+    if not 1 <= args.sequences <= MAX_SEQUENCES:
+        raise ConfigError(f"--sequences must be an integer in 1..{MAX_SEQUENCES}, got {args.sequences}")
+    if args.sequences > 1 and args.export_mesh:
+        raise ConfigError("--export-mesh writes one mesh; use it with --sequences 1")
     cfg = load_config(args.config, overrides)
     from synth.pipeline import prepare_render_dir, render_sequence
 
-    if args.sequences < 1:
-        raise ConfigError(f"--sequences must be a positive integer, got {args.sequences}")
-    if args.sequences > 1 and args.export_mesh:
-        raise ConfigError("--export-mesh writes one mesh; use it with --sequences 1")
     # each sequence's config is resolved with its own seed (a randomized domain is drawn from it)
     cfgs = [cfg] if args.sequences == 1 else [
         load_config(args.config, [*overrides, {"seed": cfg.seed + k, "name": f"{cfg.name}_{k:03d}" if cfg.name
                                                 else None}]) for k in range(args.sequences)]
     for c in cfgs:  # every target checked before anything is written
         prepare_render_dir(c, args.overwrite, args.resume)
+    probe_writable(Path(cfg.out), "output folder")
+    if args.export_mesh:
+        probe_writable(Path(args.export_mesh).parent, "--export-mesh folder")
     roots = [render_sequence(c, overwrite=args.overwrite, resume=args.resume,
                              export_mesh=args.export_mesh, progress=not args.no_progress,
                              workers=args.workers) for c in cfgs]
     return roots
+
+
+def probe_writable(folder: Path, what: str) -> None:
+    """ConfigError unless a folder can really be created where `folder` is (or is to be):
+    permissions alone do not tell (e.g. /proc accepts no new folders, even for root). Creates
+    and at once removes an empty folder in the nearest existing parent; leaves nothing."""
+    probe = folder
+    try:
+        while not probe.exists() and probe.parent != probe:
+            probe = probe.parent
+        if not probe.is_dir():
+            return  # synth.sequence.dirs.check_writable names the file that is in the way
+        os.rmdir(tempfile.mkdtemp(prefix=".synth-probe-", dir=probe))
+    except (OSError, ValueError) as exc:
+        reason = getattr(exc, "strerror", None) or str(exc)
+        raise ConfigError(f"{what} {short(str(folder), 200)} is not writable: cannot create a folder in "
+                          f"{short(str(probe), 200)} ({reason})") from None
 
 
 EFFECT_PRESETS = ("realistic", "none")
