@@ -112,6 +112,8 @@ def read_config_text(path: Path) -> str:
             raise ConfigError(f"config file {where} is larger than {MAX_CONFIG_BYTES // 1_000_000} MB: "
                               "not a config file")
         raw = path.read_bytes()
+    except ConfigError:
+        raise
     except (OSError, ValueError) as exc:  # ValueError: e.g. a NUL character in the path
         raise ConfigError(f"cannot read config file {where}: {getattr(exc, 'strerror', None) or exc}") from None
     try:

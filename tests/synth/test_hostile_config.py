@@ -108,7 +108,8 @@ def test_probe_leaves_nothing(tmp_path):
 def test_config_is_a_folder(tmp_path, capsys):
     folder = tmp_path / "cfg"
     folder.mkdir()
-    refused(capsys, tmp_path, ["--config", str(folder)], "is a folder", str(folder))
+    err = refused(capsys, tmp_path, ["--config", str(folder)], "is a folder", str(folder))
+    assert "cannot read" not in err, err
 
 
 def test_config_not_utf8(tmp_path, capsys):
@@ -118,9 +119,11 @@ def test_config_not_utf8(tmp_path, capsys):
 
 
 def test_config_missing_and_not_a_regular_file(tmp_path, capsys):
-    refused(capsys, tmp_path, ["--config", str(tmp_path / "nope.yaml")], "config file not found")
+    err = refused(capsys, tmp_path, ["--config", str(tmp_path / "nope.yaml")], "config file not found")
+    assert err.count("config file") == 1, err
     if Path("/dev/zero").exists():
-        refused(capsys, tmp_path, ["--config", "/dev/zero"], "is not a regular file")
+        err = refused(capsys, tmp_path, ["--config", "/dev/zero"], "config file '/dev/zero' is not a regular file")
+        assert "cannot read" not in err, err
 
 
 def test_config_duplicate_keys(tmp_path, capsys):
@@ -237,3 +240,11 @@ def test_data_found_without_sys_prefix(monkeypatch, tmp_path):
     monkeypatch.setattr(sys, "prefix", str(tmp_path / "no-such-prefix"))
     assert (res.data_root() / "scenes.yaml").is_file()
     assert res.camera_names()
+
+
+@pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() == 0, reason="root reads any file")
+def test_config_unreadable(tmp_path, capsys):
+    path = tmp_path / "secret.yaml"
+    path.write_text("frames: 3\n")
+    path.chmod(0)
+    refused(capsys, tmp_path, ["--config", str(path)], "cannot read config file", "Permission denied")
