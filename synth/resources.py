@@ -1,10 +1,9 @@
 """Locating and reading the shipped data files: `scenes.yaml` and `assets/`.
 
 Found through `importlib.resources` from the `synth` package, not from the interpreter's
-prefix (which is wrong for --user and --target installs): first as package data in
-`synth/data/` (where a wheel should ship them), then beside the package (a source checkout or
-an editable install: the repository root). `<prefix>/share/endosynth`, where older wheels put
-them (pyproject's data-files), is the last resort until the wheel ships them as package data.
+prefix (which is wrong for --user and --target installs): as package data in `synth/data/`
+(in the repository, symbolic links to the root's `scenes.yaml` and `assets/`; a wheel ships their
+content there), then beside the package (the repository root).
 
 Config files and camera presets are read with `read_config_text` and `load_yaml` (YAML 1.2
 floats such as 2e-5, duplicate keys refused, one-line ConfigError messages).
@@ -13,7 +12,6 @@ floats such as 2e-5, duplicate keys refused, one-line ConfigError messages).
 from __future__ import annotations
 
 import re
-import sys
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -32,7 +30,7 @@ PACKAGE_DATA = "data"  # synth/data/: scenes.yaml and assets/ as package data
 
 def _roots() -> list[Path]:
     package = Path(str(resources.files("synth")))  # a folder for any file-system install
-    return [package / PACKAGE_DATA, package.parent, Path(sys.prefix) / "share" / "endosynth"]
+    return [package / PACKAGE_DATA, package.parent]
 
 
 def data_root() -> Path:
