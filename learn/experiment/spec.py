@@ -17,10 +17,9 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from learn.config import VARIANTS, TrainConfig
 from synth.errors import ConfigError, ExperimentError
+from synth.resources import load_yaml, read_config_text
 
 SPEC_KEYS = {"organ", "domain", "camera", "seed", "frames", "set"}
 TOP_KEYS = {"name", "render", "train", "variants", "variant_train", "max_depth_m", "description"}
@@ -172,9 +171,9 @@ def _read(path: str | Path) -> tuple[Path, dict]:
     if not path.is_file():
         raise ExperimentError(f"experiment config not found: {path}")
     try:
-        cfg = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise ExperimentError(f"{path}: not valid YAML ({' '.join(str(exc).split())})") from None
+        cfg = load_yaml(read_config_text(path), str(path)) or {}
+    except ConfigError as exc:  # invalid YAML, a key given twice, not UTF-8, ...
+        raise ExperimentError(str(exc)) from None
     return path, cfg
 
 

@@ -27,11 +27,10 @@ FAMILIES = ("colon", "small-intestine", "stomach")
 
 @functools.cache
 def _shipped_organ_defaults() -> dict[str, Any]:
-    import yaml
+    from synth.resources import default_scenes_path, load_yaml, read_config_text
 
-    from synth.resources import default_scenes_path
-
-    return (yaml.safe_load(default_scenes_path().read_text()) or {}).get("organ_defaults") or {}
+    path = default_scenes_path()
+    return (load_yaml(read_config_text(path), str(path)) or {}).get("organ_defaults") or {}
 
 
 def family_defaults(family: str) -> dict[str, Any]:
