@@ -10,8 +10,14 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import errno
 import multiprocessing as mp
 import os
+import pickle
+import signal
+import sys
+import threading
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from queue import Empty
@@ -19,6 +25,7 @@ from queue import Empty
 import numpy as np
 from tqdm import tqdm
 
+from synth.errors import UserError
 from synth.light_pass import controlled_scene, probe_frame, probe_plan
 from synth.profiling import StageTimer
 from synth.render.frames import RendererFactory, make_renderer, render_frames
@@ -71,14 +78,72 @@ def claimed_frames(todo: list[int], next_chunk, chunk: int) -> Iterator[int]:
 
 
 WORKER_POLL_S = 1.0  # how often the waiting parent checks whether a worker has died
+PARENT_POLL_S = 0.2  # how often a worker checks that its parent is still alive
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def watch_parent(parent_pid: int, poll_s: float = PARENT_POLL_S) -> None:
+    """End this (worker) process as soon as the process `parent_pid` that started it is gone:
+    a killed parent (kill -9, out of memory) must not leave workers rendering into its folder.
+    On Linux the kernel sends SIGKILL when the parent dies (prctl PR_SET_PDEATHSIG); everywhere
+    a daemon thread also polls the parent's pid (a dead parent's children are re-parented)."""
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(poll_s)
+        os._exit(1)
+
+    if os.getppid() != parent_pid:  # died before the signal was armed
+        os._exit(1)
+    threading.Thread(target=watch, name="synth-parent-watchdog", daemon=True).start()
+
+
+DISK_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT})
+
+
+def _error_report(exc: BaseException) -> dict:
+    """What a worker sends the parent about its failure: the message, the errno of an
+    OSError (so that a full disk is reported as such), and the exception itself where it is a
+    user error that survives pickling (the parent raises it again: one line)."""
+    report = {"message": f"{type(exc).__name__}: {exc}", "errno": getattr(exc, "errno", None),
+              "strerror": getattr(exc, "strerror", None), "filename": getattr(exc, "filename", None),
+              "user_error": None}
+    if isinstance(exc, UserError):
+        with contextlib.suppress(Exception):
+            report["user_error"] = pickle.dumps(exc)
+            pickle.loads(report["user_error"])
+    return report
+
+
+def _raise_worker_error(report: dict) -> None:
+    """Raise in the parent what `_error_report` sent."""
+    exc = None
+    if report.get("user_error") is not None:
+        with contextlib.suppress(Exception):
+            exc = pickle.loads(report["user_error"])
+    if isinstance(exc, UserError):
+        raise exc
+    if report.get("errno") in DISK_FULL_ERRNOS:
+        raise OSError(report["errno"], report.get("strerror") or os.strerror(report["errno"]), report.get("filename"))
+    raise RuntimeError(f"render worker failed: {report['message']}")
 
 
 def _worker(scenes, root: str, todo: list[int], next_chunk, chunk: int, workers: int, queue, next_probe,
-            factory: RendererFactory) -> None:
+            factory: RendererFactory, parent_pid: int | None = None) -> None:
     """Worker process: the parent's scene (pickled, from the queue `scenes`), its own GL
     context. If the scene has no light-control gains yet, it first probes the chunks of
     frames it claims from `next_probe` and reports them, then takes the gains from `scenes`;
-    then it renders the chunks of `todo` it claims and reports frames and its stage timer."""
+    then it renders the chunks of `todo` it claims and reports frames and its stage timer.
+    It ends with its parent (`watch_parent`) and leaves Ctrl-C to the parent, which stops it."""
+    if parent_pid is not None:
+        watch_parent(parent_pid)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         scene = scenes.get()
         timer = StageTimer()
@@ -99,7 +164,7 @@ def _worker(scenes, root: str, todo: list[int], next_chunk, chunk: int, workers:
             renderer.close()
         queue.put(("done", dict(timer.seconds)))
     except BaseException as exc:  # noqa: BLE001 - reported to the parent, which raises
-        queue.put(("error", f"{type(exc).__name__}: {exc}"))
+        queue.put(("error", _error_report(exc)))
 
 
 def render_parallel(scene: Scene, layout: SequenceLayout, todo: list[int], workers: int,
@@ -119,7 +184,8 @@ def render_parallel(scene: Scene, layout: SequenceLayout, todo: list[int], worke
     next_chunk, chunk = ctx.Value("q", 0), frame_chunk(len(todo), workers)
     next_probe = ctx.Value("q", 0)
     procs = [ctx.Process(target=_worker, args=(scenes, str(layout.root), todo, next_chunk, chunk, workers, queue,
-                                               next_probe, factory), daemon=True) for _ in range(workers - 1)]
+                                               next_probe, factory, os.getpid()), daemon=True)
+             for _ in range(workers - 1)]
     for p in procs:
         p.start()
         # Through a queue, whose feeder thread writes the ~20 MB while this process renders
@@ -154,7 +220,7 @@ def render_parallel(scene: Scene, layout: SequenceLayout, todo: list[int], worke
                 for stage, sec in payload.items():
                     timer.add(stage, sec)
             else:
-                raise RuntimeError(f"render worker failed: {payload}")
+                _raise_worker_error(payload)
 
     def on_frame(i: int) -> None:
         bar.update(1)
@@ -179,4 +245,10 @@ def render_parallel(scene: Scene, layout: SequenceLayout, todo: list[int], worke
         for p in procs:
             if p.is_alive() and remaining:
                 p.terminate()
+        for p in procs:
             p.join()
+        # Data a stopped worker never read (its scene, its gains) must not keep this process
+        # waiting at exit for the queues' feeder threads to write it into a pipe nobody reads.
+        for q in (queue, scenes):
+            q.cancel_join_thread()
+            q.close()
