@@ -13,8 +13,20 @@ from typing import Any
 from synth.errors import ConfigError, DataError
 from synth.io.atomic import TMP_PREFIX
 from synth.io.camera_files import read_meta_json
-from synth.sequence.layout import FORMAT, FORMAT_VERSION, SequenceLayout
+from synth.sequence.layout import (
+    BACK_STREAM_DIR,
+    CAM_TXT,
+    FORMAT,
+    FORMAT_VERSION,
+    FRAMES_CSV,
+    LOCK_FILE,
+    META_JSON,
+    POSES_DIR,
+    SequenceLayout,
+)
+from synth.sequence.lock import check_unlocked
 from synth.sequence.meta import config_key
+from synth.sequence.streams import STREAMS
 
 STATES = ("absent", "complete", "partial", "stale")
 
@@ -71,8 +83,29 @@ def sequence_state(cfg: Any) -> str:
     return {"complete": "complete", "rendering": "partial"}.get(meta.get("status"), "stale")
 
 
+# What a render of this tool writes at the top of a sequence folder (a folder holding nothing
+# else was started by it, even where meta.json is missing: a render of an earlier version).
+OWN_NAMES = frozenset({META_JSON, CAM_TXT, FRAMES_CSV, POSES_DIR, BACK_STREAM_DIR, LOCK_FILE}
+                      | {s.folder for s in STREAMS})
+
+
+def _contents(root: Path) -> list[Path]:
+    """The entries of `root` that count (not the render lock, not temporary files)."""
+    return [p for p in root.iterdir() if p.name != LOCK_FILE and not p.name.startswith(TMP_PREFIX)]
+
+
+def _has_frame_files(root: Path) -> bool:
+    return any(p.is_file() for s in STREAMS if (root / s.folder).is_dir() for p in (root / s.folder).iterdir())
+
+
 def prepare_render_dir(cfg: Any, overwrite: bool, resume: bool) -> SequenceLayout:
-    """Validate the target folder of a render of `cfg` without writing anything."""
+    """Validate the target folder of a render of `cfg` without writing anything.
+
+    A folder that another process is rendering into is refused (synth.sequence.lock). One
+    that a render of this tool started and did not finish is accepted by --overwrite and
+    --resume: it holds meta.json (status 'rendering', written before any other file), or only
+    the render lock and temporary files (treated as empty), or, from an earlier version, only
+    names of this layout without meta.json (--overwrite; --resume while it holds no frame)."""
     if overwrite and resume:
         raise ConfigError("--overwrite and --resume exclude each other; choose one")
     out = Path(cfg.out)
@@ -81,10 +114,14 @@ def prepare_render_dir(cfg: Any, overwrite: bool, resume: bool) -> SequenceLayou
     root = layout.root
     if root.exists() and not root.is_dir():
         raise ConfigError(f"sequence path {str(root)!r} exists and is not a folder")
-    if root.is_dir() and any(root.iterdir()):
+    if root.is_dir():
+        check_unlocked(root)
+    if root.is_dir() and (contents := _contents(root)):
         if not (overwrite or resume):
             raise ConfigError(f"sequence folder {str(root)!r} is not empty; use --overwrite or --resume")
         if not layout.meta.is_file():
+            if all(p.name in OWN_NAMES for p in contents) and (overwrite or not _has_frame_files(root)):
+                return layout  # started by an earlier version of this tool, nothing to keep
             raise ConfigError(f"refusing to reuse {str(root)!r}: it holds no meta.json of a synth sequence")
         meta = read_meta_json(layout.meta)
         if meta.get("format") != FORMAT:
@@ -121,10 +158,17 @@ def prepare_derived_dir(source: Path, out: Path, overwrite: bool) -> None:
 
 
 def start_dir(root: Path, overwrite: bool) -> None:
-    """Create (with `overwrite`: first empty) the sequence folder `root` and clear stale temp files."""
-    if overwrite and root.exists():
-        shutil.rmtree(root)
+    """Create (with `overwrite`: first empty, all but the render lock) the sequence folder
+    `root` and clear stale temp files."""
     root.mkdir(parents=True, exist_ok=True)
+    if overwrite:
+        for p in root.iterdir():
+            if p.name == LOCK_FILE:
+                continue
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p)
+            else:
+                p.unlink()
     clear_temp_files(root)
 
 

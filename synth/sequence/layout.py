@@ -21,6 +21,9 @@ TUM_FILE = "trajectory_tum.txt"
 FRAMES_CSV = "frames.csv"
 CAM_TXT = "cam.txt"
 META_JSON = "meta.json"
+# Held (flock) by the process rendering into the folder, with its pid; removed when it ends.
+# Not a file of the sequence: left behind only by a killed render, and taken over by the next.
+LOCK_FILE = ".synth-render.lock"
 
 
 def poses_csv_name(organ: str) -> str:
@@ -105,6 +108,11 @@ class SequenceLayout:
     @property
     def meta(self) -> Path:
         return self.root / META_JSON
+
+    @property
+    def lock(self) -> Path:
+        """The render lock (synth.sequence.lock)."""
+        return self.root / LOCK_FILE
 
     def back(self) -> SequenceLayout:
         """The layout of a rig's back stream inside this sequence."""
