@@ -7,10 +7,15 @@ processes through synth.render.parallel. See docs/ARCHITECTURE.md.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
+import sys
+import threading
 from pathlib import Path
 
 from synth.config import ConfigError, RenderConfig
+from synth.errors import UserError
 from synth.io.camera_files import write_cam_txt, write_meta_json
 from synth.io.frame_table import write_frame_table
 from synth.io.poses import write_tum, write_vrcaps_csv
@@ -19,7 +24,7 @@ from synth.profiling import StageTimer
 from synth.progress import progress_bar
 from synth.render.frames import RendererFactory, expected_files, make_renderer, render_frames
 from synth.render.interface import Renderer
-from synth.render.parallel import llvmpipe_threads, render_parallel
+from synth.render.parallel import DISK_FULL_ERRNOS, llvmpipe_threads, render_parallel
 from synth.scene import (
     MESH_FORMATS,
     Scene,
@@ -31,10 +36,41 @@ from synth.scene import (
 )
 from synth.sequence.dirs import check_writable, prepare_render_dir, sequence_state, start_dir
 from synth.sequence.layout import BACK_STREAM_DIR, SequenceLayout
+from synth.sequence.lock import SequenceLock
 from synth.sequence.meta import build_meta, stream_options
 from synth.sequence.streams import enabled_streams
+from synth.sequence.verify import describe_resume, scan_frames
 
-__all__ = ["default_workers", "prepare_render_dir", "render_sequence", "sequence_state"]
+__all__ = ["DiskFullError", "Terminated", "default_workers", "prepare_render_dir", "render_sequence",
+           "sequence_state"]
+
+
+class DiskFullError(UserError):
+    """The disk (or the user's quota) filled up during a render; the folder stays resumable."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM during a render, handled like Ctrl-C (the workers are stopped, the folder
+    stays resumable); a KeyboardInterrupt, so that callers treating Ctrl-C handle it too."""
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt():
+    """Within the block, SIGTERM raises Terminated in the main thread (a second one ends
+    the process at once: the workers still end with it, see synth.render.parallel)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def on_sigterm(signum, frame):
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        raise Terminated()
+
+    previous = signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
 
 
 def default_workers() -> int:
@@ -69,63 +105,121 @@ def render_sequence(
         check_writable(Path(export_mesh).parent)
     layout = prepare_render_dir(cfg, overwrite, resume)
     timer = timer if timer is not None else StageTimer()
-    with timer("setup"):
-        scene = build_scene(cfg)
-        check_scene(scene)
-        # Starting GL here checks the platform before anything is written.
-        with llvmpipe_threads(workers):
-            renderer = renderer_factory(scene, timer, True)
-        gl = renderer.gl_info()
-    try:
-        start_dir(layout.root, overwrite)
-        if export_mesh is not None:
-            export_organ_mesh(scene, export_mesh)
-        _write_stream(scene, layout, gl, workers, progress, timer, renderer, renderer_factory)
-        if scene.back is not None:
-            renderer.close()  # one EGL context at a time: closing a second one would end the display of both
+    with sigterm_as_interrupt():
+        with timer("setup"):
+            scene = build_scene(cfg)
+            check_scene(scene)
+            walls = [check_clearance(s) for s in (scene, scene.back) if s is not None]
+            # Starting GL here checks the platform before anything is written.
             with llvmpipe_threads(workers):
-                renderer = renderer_factory(scene.back, timer, True)
-            _write_stream(scene.back, layout.back(), gl, workers, progress, timer, renderer, renderer_factory)
-    finally:
-        renderer.close()
+                renderer = renderer_factory(scene, timer, True)
+            gl = renderer.gl_info()
+        lock = SequenceLock(layout.root)
+        try:
+            lock.acquire()
+            start_dir(layout.root, overwrite)
+            if export_mesh is not None:
+                export_organ_mesh(scene, export_mesh)
+            meta = _write_stream(scene, layout, gl, workers, progress, timer, renderer, renderer_factory,
+                                 wall=walls[0], complete=scene.back is None)
+            if scene.back is not None:
+                renderer.close()  # one EGL context at a time: closing a second one would end the display of both
+                with llvmpipe_threads(workers):
+                    renderer = renderer_factory(scene.back, timer, True)
+                _write_stream(scene.back, layout.back(), gl, workers, progress, timer, renderer, renderer_factory,
+                              wall=walls[1])
+                meta["status"] = "complete"  # the front's meta.json last: complete once both streams are
+                write_meta_json(layout.meta, meta)
+        except OSError as exc:
+            if exc.errno in DISK_FULL_ERRNOS:
+                raise DiskFullError(disk_full_message(scene, layout)) from None
+            raise
+        finally:
+            renderer.close()
+            lock.release()
     return layout.root
 
 
-def _write_stream(scene: Scene, layout: SequenceLayout, gl: dict, workers: int, progress: bool, timer: StageTimer,
-                  renderer: Renderer, factory: RendererFactory = make_renderer) -> None:
-    """Render one camera stream of `scene` (the front one, or a rig's back one) into `layout`."""
-    cfg = scene.config
+def check_clearance(scene: Scene) -> float:
+    """The trajectory's closest approach to the wall (metres); ConfigError when it comes
+    closer than half the configured clearance (a clearance the organ cannot give)."""
+    clearance = scene.config.trajectory.clearance_m
     wall = min_wall_distance_m(scene)
+    if wall < 0.5 * clearance:
+        raise ConfigError(f"trajectory.clearance_m={clearance:g} is more than this organ allows: the trajectory "
+                          f"comes {wall:.4f} m from the wall; lower trajectory.clearance_m")
+    return wall
+
+
+def frames_on_disk(scene: Scene, layout: SequenceLayout) -> int:
+    """Frames of `scene` (and of a rig's back stream) with every file in place."""
+    n = sum(all(p.is_file() for p in expected_files(scene, layout, i)) for i in range(scene.config.frames))
+    if scene.back is not None:
+        n += frames_on_disk(scene.back, layout.back())
+    return n
+
+
+def disk_full_message(scene: Scene, layout: SequenceLayout) -> str:
+    """The one line for a full disk: where, how much was written, what to do."""
+    total = scene.config.frames * (2 if scene.back is not None else 1)
+    return (f"disk full (no space left on the device of {str(layout.root)!r}): {frames_on_disk(scene, layout)} of "
+            f"{total} frames written; free some space, then rerun with --resume to finish")
+
+
+def _write_stream(scene: Scene, layout: SequenceLayout, gl: dict, workers: int, progress: bool, timer: StageTimer,
+                  renderer: Renderer, factory: RendererFactory = make_renderer, wall: float | None = None,
+                  complete: bool = True) -> dict:
+    """Render one camera stream of `scene` (the front one, or a rig's back one) into `layout`;
+    returns its meta.json (status 'complete' with `complete`, else still 'rendering').
+
+    meta.json (status 'rendering') is the first file written, so that a folder this tool
+    started is always one --resume and --overwrite accept. Frames already there are kept
+    once checked to be whole (synth.sequence.verify); damaged ones are rendered again."""
+    cfg = scene.config
+    wall = min_wall_distance_m(scene) if wall is None else wall
     if wall < 0.5 * cfg.trajectory.clearance_m:
         raise RuntimeError(f"trajectory comes {wall:.4f} m from the wall")
-    todo = [i for i in range(cfg.frames) if not all(p.is_file() for p in expected_files(scene, layout, i))]
+    moves = motion(scene)
+    meta: dict = build_meta(scene, layout, "rendering", gl, wall, moves)
+    layout.root.mkdir(parents=True, exist_ok=True)
+    write_meta_json(layout.meta, meta)
+    options = stream_options(cfg, bool(scene.polyps))
+    desc = cfg.sequence_name + ("/" + BACK_STREAM_DIR if scene.back is None and scene.rig else "")
+    scan = scan_frames(layout, options, cfg.frames, scene.plan.maps.valid.shape, cfg.output.depth_png_unit_m)
+    if scan.kept or scan.damaged:
+        print(f"synth: {desc}: {describe_resume(scan, cfg.frames)}", file=sys.stderr)
+    for i in scan.damaged:  # gone until rendered again: an interrupted resume finds them missing
+        for p in expected_files(scene, layout, i):
+            p.unlink(missing_ok=True)
+    todo = scan.todo
     parallel = workers > 1 and len(todo) >= 2
     scene = stored_light_control(scene, layout) or scene
     if scene.light_gains is None and (probe_plan(scene) is None or not parallel):
         with timer("light_control"):
             scene = with_light_control(scene, renderer, layout)
-    streams = enabled_streams(stream_options(cfg, bool(scene.polyps)))
+    streams = enabled_streams(options)
     for d in dict.fromkeys([layout.root / s.folder for s in streams] + [layout.poses_dir]):
         d.mkdir(parents=True, exist_ok=True)
     write_cam_txt(layout.cam_txt, scene.camera.K)
     write_vrcaps_csv(layout.poses_csv, scene.trajectory.times, scene.trajectory.poses)
     write_tum(layout.tum, scene.trajectory.times, scene.trajectory.poses)
-    meta: dict = {}
 
     def on_gains(lit: Scene) -> None:
         """frames.csv and meta.json, before any frame is rendered with these gains."""
         write_frame_table(layout.frames_csv, lit.trajectory.times, lit.light_gains, lit.light_luminance)
-        meta.update(build_meta(lit, layout, "rendering", gl, wall, motion(lit)))
+        meta.clear()
+        meta.update(build_meta(lit, layout, "rendering", gl, wall, moves))
         write_meta_json(layout.meta, meta)
 
     if scene.light_gains is not None:
         on_gains(scene)
-    desc = cfg.sequence_name + ("/" + BACK_STREAM_DIR if scene.back is None and scene.rig else "")
     bar = progress_bar(total=cfg.frames, initial=cfg.frames - len(todo), unit="frame", desc=desc, enabled=progress)
     with bar:
         if not parallel:
             render_frames(scene, layout, todo, timer, lambda i: bar.update(1), renderer)
         else:
             render_parallel(scene, layout, todo, min(workers, len(todo)), bar, timer, renderer, on_gains, factory)
-    meta["status"] = "complete"
-    write_meta_json(layout.meta, meta)
+    if complete:
+        meta["status"] = "complete"
+        write_meta_json(layout.meta, meta)
+    return meta
