@@ -4,9 +4,22 @@
 shapes from the pose and the light gain (so the light control, streams, resume and the
 parallel scheduler all run), no OpenGL. `fake_renderer` is the module-level factory the
 pipeline and its spawned workers call (pickled by name).
+
+Faults for the robustness tests, set through the environment (so that spawned workers, which
+call the factory in their own interpreter, see them too):
+- FAKE_RENDER_DELAY_S: seconds each frame's render sleeps (every process);
+- FAKE_DISK_FULL="<where>:<n>" (where: parent, worker or all): in those processes the frame
+  writer fails with ENOSPC after n files;
+- FAKE_FAIL_IN_WORKER=1: a spawned worker's factory raises (a worker failing before its first frame).
+`fake_cli(argv)` runs the `synth` command line with this renderer (`python -c` in a subprocess).
 """
 
 from __future__ import annotations
+
+import errno
+import multiprocessing
+import os
+import time
 
 import numpy as np
 
@@ -22,6 +35,8 @@ class FakeRenderer:
     def render(self, pose_c2w: np.ndarray, light_gain: float = 1.0, probe: bool = False) -> dict[str, np.ndarray]:
         if self.closed:
             raise RuntimeError("render after close")
+        if not probe and (delay := float(os.environ.get("FAKE_RENDER_DELAY_S", 0))):
+            time.sleep(delay)
         views = self.probe_views if probe else self.views
         if not views:
             raise ValueError("this renderer has no probe views")
@@ -44,7 +59,49 @@ class FakeRenderer:
         self.closed = True
 
 
+def _in_worker() -> bool:
+    return multiprocessing.parent_process() is not None
+
+
+def install_disk_full(files: int) -> None:
+    """From now on in this process, the frame writer fails with ENOSPC after `files` files."""
+    import synth.render.frames as frames
+
+    if getattr(frames.atomic_write_bytes, "fake_disk_full", False):
+        return
+    real, written = frames.atomic_write_bytes, [0]
+
+    def write(path, data: bytes) -> None:
+        if written[0] >= files:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+        written[0] += 1
+        real(path, data)
+
+    write.fake_disk_full = True
+    frames.atomic_write_bytes = write
+
+
+def _apply_faults() -> None:
+    where, _, files = os.environ.get("FAKE_DISK_FULL", "").partition(":")
+    if where == "all" or where == ("worker" if _in_worker() else "parent"):
+        install_disk_full(int(files))
+    if _in_worker() and os.environ.get("FAKE_FAIL_IN_WORKER"):
+        raise RuntimeError("the fake worker's renderer failed to start")
+
+
 def fake_renderer(scene, timer=None, probe: bool = False) -> FakeRenderer:
     """The factory `synth.pipeline.render_sequence(..., renderer_factory=fake_renderer)` takes."""
+    _apply_faults()
     coarse = probe_plan(scene) if probe else None
     return FakeRenderer(scene.plan.views, coarse.views if coarse else ())
+
+
+def fake_cli(argv: list[str]) -> int:
+    """`synth` with this stand-in renderer: synth.cli.main(argv) rendering through `fake_renderer`."""
+    import functools
+
+    import synth.cli
+    import synth.pipeline
+
+    synth.pipeline.render_sequence = functools.partial(synth.pipeline.render_sequence, renderer_factory=fake_renderer)
+    return synth.cli.main(argv)
