@@ -90,6 +90,9 @@ def reference(tmp_path_factory) -> Path:
 
 # --- process tree (psutil where installed, else /proc) ---------------------------------------
 
+needs_proc = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads the process tree from /proc")
+
+
 def _children(pid: int) -> list[int]:
     """Pids of the processes whose parent is `pid` (the render workers, the resource tracker)."""
     out = []
@@ -302,6 +305,7 @@ def test_folders_this_tool_started_without_meta_json_are_accepted(tmp_path):
 # --- the parent killed or terminated ----------------------------------------------------------
 
 @pytest.mark.slow
+@needs_proc
 def test_a_killed_parent_leaves_no_worker_and_resume_completes(reference, tmp_path):
     out = tmp_path / "o"
     proc, kids = _start_slow_render(out)
@@ -317,6 +321,7 @@ def test_a_killed_parent_leaves_no_worker_and_resume_completes(reference, tmp_pa
     assert not (seq / LOCK_FILE).exists() and _status(seq) == "complete"
 
 
+@needs_proc
 def test_sigterm_is_handled_like_ctrl_c(tmp_path):
     out = tmp_path / "o"
     proc, kids = _start_slow_render(out)
@@ -334,6 +339,7 @@ def test_sigterm_is_handled_like_ctrl_c(tmp_path):
 # --- one render per folder --------------------------------------------------------------------
 
 @pytest.mark.slow
+@needs_proc
 def test_a_second_render_into_the_same_folder_is_refused(tmp_path):
     out = tmp_path / "o"
     proc, _ = _start_slow_render(out, delay_s=0.3)  # 30 s uninterrupted: longer than the three refusals
@@ -373,6 +379,7 @@ def test_the_lock_is_exclusive_and_released(tmp_path):
 
 # --- a worker failing before its first frame ---------------------------------------------------
 
+@needs_proc
 def test_a_worker_failing_before_its_first_frame_ends_the_run_at_once(tmp_path):
     out = tmp_path / "o"
     # uninterrupted, the parent alone would take 200 x 0.1 s = 20 s
