@@ -1,7 +1,8 @@
 """`synth` command line: a thin parser over synth.pipeline.
 
-Exit codes: 0 done, 2 a usage or configuration error (one line on stderr, nothing written),
-3 no usable OpenGL platform, 130 interrupted (Ctrl-C; rerun with --resume).
+Exit codes: 0 done, 1 an internal error (a bug: a traceback), 2 a usage or configuration error
+or a full disk (one line on stderr; nothing written, or a folder --resume finishes), 3 no usable
+OpenGL platform, 130 interrupted (Ctrl-C; rerun with --resume), 143 stopped by SIGTERM (likewise).
 """
 
 from __future__ import annotations
@@ -9,12 +10,12 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import tempfile
 from pathlib import Path
 
 from synth import __version__
 from synth.config import DOMAINS, ORGANS, ConfigError, load_config, parse_assignment
-from synth.errors import GLPlatformError, UserError, short
+from synth.errors import GLPlatformError, UserError
+from synth.interrupts import Terminated, sigterm_as_interrupt
 from synth.render.gl_platform import PLATFORMS
 from synth.resources import camera_names, default_scenes_path, load_yaml, read_config_text
 
@@ -65,7 +66,8 @@ def _parser() -> argparse.ArgumentParser:
 
     parser = OneLineParser(prog="synth", description="Synthetic capsule-endoscopy data.",
                            epilog="Exit status: 0 done; 2 usage or configuration error (one line, nothing "
-                                  "written); 3 no usable OpenGL platform; 130 interrupted (rerun with --resume).",
+                                  "written; a full disk: rerun with --resume); 3 no usable OpenGL platform; "
+                                  "130 interrupted, 143 SIGTERM (rerun with --resume).",
                            formatter_class=HelpFormatter)
     parser.add_argument("--version", action="version", version=f"synth (endosynth) {__version__}",
                         help="print the version and exit")
@@ -97,6 +99,12 @@ def _parser() -> argparse.ArgumentParser:
                         f"{os.cpu_count() or 1} here)")
     r.add_argument("--sequences", type=int, default=1, metavar="K",
                    help="render K sequences with seeds SEED..SEED+K-1 (with randomize.enabled: K different domains)")
+    r.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
+                   help="render the sequences as Ray tasks, one per sequence: on the cluster at ADDRESS "
+                        "(e.g. auto or ray://head:10001), or a local Ray without ADDRESS (needs the cluster "
+                        "extra; default: no Ray)")
+    r.add_argument("--ray-gpus", type=float, default=0.0, metavar="G",
+                   help="GPUs per Ray task (EGL renders on the GPU Ray assigns; default: %(default)s)")
     r.add_argument("--polyps", type=int, metavar="N",
                    help=f"number of polyps (writes Masks/; same as --set polyps.count=N; {default('polyps', 'count')})")
     r.add_argument("--randomize", action="store_true",
@@ -124,16 +132,17 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        outputs = _render(args) if args.command == "render" else [_run_tool(args)]
+        with sigterm_as_interrupt():
+            outputs = _render(args) if args.command == "render" else [_run_tool(args)]
     except GLPlatformError as exc:
         print(f"synth: error: {exc}", file=sys.stderr)
         return 3
     except UserError as exc:
         print(f"synth: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         print("synth: interrupted; rerun with --resume to finish", file=sys.stderr)
-        return 130
+        return 143 if isinstance(exc, Terminated) else 130
     for path in outputs:
         print(path)
     return 0
@@ -159,37 +168,29 @@ def _render(args: argparse.Namespace) -> list:
         raise ConfigError("--export-mesh writes one mesh; use it with --sequences 1")
     cfg = load_config(args.config, overrides)
     from synth.pipeline import prepare_render_dir, render_sequence
+    from synth.sequence.dirs import check_writable
 
     # each sequence's config is resolved with its own seed (a randomized domain is drawn from it)
     cfgs = [cfg] if args.sequences == 1 else [
         load_config(args.config, [*overrides, {"seed": cfg.seed + k, "name": f"{cfg.name}_{k:03d}" if cfg.name
                                                 else None}]) for k in range(args.sequences)]
+    if args.ray is not None:
+        if args.export_mesh:
+            raise ConfigError("--export-mesh is not available with --ray")
+        from synth.cluster import render_on_ray
+
+        check_writable(Path(cfg.out), "output folder")
+        return render_on_ray(cfgs, None if args.ray == "local" else args.ray, overwrite=args.overwrite,
+                             resume=args.resume, progress=not args.no_progress, gpus_per_task=args.ray_gpus)
     for c in cfgs:  # every target checked before anything is written
         prepare_render_dir(c, args.overwrite, args.resume)
-    probe_writable(Path(cfg.out), "output folder")
+    check_writable(Path(cfg.out), "output folder")
     if args.export_mesh:
-        probe_writable(Path(args.export_mesh).parent, "--export-mesh folder")
+        check_writable(Path(args.export_mesh).parent, "--export-mesh folder")
     roots = [render_sequence(c, overwrite=args.overwrite, resume=args.resume,
                              export_mesh=args.export_mesh, progress=not args.no_progress,
                              workers=args.workers) for c in cfgs]
     return roots
-
-
-def probe_writable(folder: Path, what: str) -> None:
-    """ConfigError unless a folder can really be created where `folder` is (or is to be):
-    permissions alone do not tell (e.g. /proc accepts no new folders, even for root). Creates
-    and at once removes an empty folder in the nearest existing parent; leaves nothing."""
-    probe = folder
-    try:
-        while not probe.exists() and probe.parent != probe:
-            probe = probe.parent
-        if not probe.is_dir():
-            return  # synth.sequence.dirs.check_writable names the file that is in the way
-        os.rmdir(tempfile.mkdtemp(prefix=".synth-probe-", dir=probe))
-    except (OSError, ValueError) as exc:
-        reason = getattr(exc, "strerror", None) or str(exc)
-        raise ConfigError(f"{what} {short(str(folder), 200)} is not writable: cannot create a folder in "
-                          f"{short(str(probe), 200)} ({reason})") from None
 
 
 EFFECT_PRESETS = ("realistic", "none")

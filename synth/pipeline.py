@@ -7,15 +7,13 @@ processes through synth.render.parallel. See docs/ARCHITECTURE.md.
 
 from __future__ import annotations
 
-import contextlib
 import os
-import signal
 import sys
-import threading
 from pathlib import Path
 
 from synth.config import ConfigError, RenderConfig
 from synth.errors import UserError
+from synth.interrupts import Terminated, sigterm_as_interrupt
 from synth.io.camera_files import write_cam_txt, write_meta_json
 from synth.io.frame_table import write_frame_table
 from synth.io.poses import write_tum, write_vrcaps_csv
@@ -47,30 +45,6 @@ __all__ = ["DiskFullError", "Terminated", "default_workers", "prepare_render_dir
 
 class DiskFullError(UserError):
     """The disk (or the user's quota) filled up during a render; the folder stays resumable."""
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM during a render, handled like Ctrl-C (the workers are stopped, the folder
-    stays resumable); a KeyboardInterrupt, so that callers treating Ctrl-C handle it too."""
-
-
-@contextlib.contextmanager
-def sigterm_as_interrupt():
-    """Within the block, SIGTERM raises Terminated in the main thread (a second one ends
-    the process at once: the workers still end with it, see synth.render.parallel)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def on_sigterm(signum, frame):
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        raise Terminated()
-
-    previous = signal.signal(signal.SIGTERM, on_sigterm)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
 
 
 def default_workers() -> int:

@@ -7,10 +7,11 @@ from __future__ import annotations
 
 import os
 import shutil
+import tempfile
 from pathlib import Path
 from typing import Any
 
-from synth.errors import ConfigError, DataError
+from synth.errors import ConfigError, DataError, short
 from synth.io.atomic import TMP_PREFIX
 from synth.io.camera_files import read_meta_json
 from synth.sequence.layout import (
@@ -31,17 +32,25 @@ from synth.sequence.streams import STREAMS
 STATES = ("absent", "complete", "partial", "stale")
 
 
-def check_writable(out: Path) -> None:
-    """Raise ConfigError unless `out` is (or can be created as) a writable folder."""
+def check_writable(out: Path, what: str = "output folder") -> None:
+    """Raise ConfigError unless `out` is (or can be created as) a writable folder. Permissions
+    alone do not tell (e.g. /proc accepts no new folders, even for root), so this creates and
+    at once removes an empty folder in the nearest existing parent; it leaves nothing."""
     probe = out
     while not probe.exists():
         if probe.parent == probe:
             break
         probe = probe.parent
     if not probe.is_dir():
-        raise ConfigError(f"output folder {str(out)!r} is not writable: {str(probe)!r} is not a folder")
+        raise ConfigError(f"{what} {str(out)!r} is not writable: {str(probe)!r} is not a folder")
     if not os.access(probe, os.W_OK | os.X_OK):
-        raise ConfigError(f"output folder {str(out)!r} is not writable (no write permission on {str(probe)!r})")
+        raise ConfigError(f"{what} {str(out)!r} is not writable (no write permission on {str(probe)!r})")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".synth-probe-", dir=probe))
+    except (OSError, ValueError) as exc:
+        reason = getattr(exc, "strerror", None) or str(exc)
+        raise ConfigError(f"{what} {short(str(out), 200)} is not writable: cannot create a folder in "
+                          f"{short(str(probe), 200)} ({reason})") from None
 
 
 def clear_temp_files(root: Path) -> None:

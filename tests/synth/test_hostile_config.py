@@ -14,9 +14,10 @@ from pathlib import Path
 import pytest
 
 from synth import __version__
-from synth.cli import _parser, main, probe_writable
+from synth.cli import _parser, main
 from synth.config import ConfigError, load_config, parse_assignment
 from synth.errors import short
+from synth.sequence.dirs import check_writable
 
 REPO = Path(__file__).resolve().parents[2]
 # small texture: the cases that reach the scene check (clearance) build it
@@ -101,7 +102,7 @@ def test_out_under_proc(tmp_path, capsys):
 
 
 def test_probe_leaves_nothing(tmp_path):
-    probe_writable(tmp_path / "a" / "b", "output folder")
+    check_writable(tmp_path / "a" / "b", "output folder")
     assert list(tmp_path.iterdir()) == []
 
 

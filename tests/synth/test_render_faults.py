@@ -329,7 +329,7 @@ def test_sigterm_is_handled_like_ctrl_c(tmp_path):
     proc.send_signal(signal.SIGTERM)
     _, stderr = proc.communicate(timeout=30)
     assert time.monotonic() - t0 < 10
-    assert proc.returncode == 130 and _one_line(stderr) == INTERRUPTED
+    assert proc.returncode == 143 and _one_line(stderr) == INTERRUPTED
     time.sleep(2.0)
     assert not _alive(kids)
     seq = out / NAME
@@ -351,7 +351,7 @@ def test_a_second_render_into_the_same_folder_is_refused(tmp_path):
     finally:
         proc.terminate()
         proc.communicate(timeout=30)
-    assert proc.returncode == 130
+    assert proc.returncode == 143  # SIGTERM: 128 + 15
 
 
 def test_a_stale_lock_is_taken_over(reference, tmp_path):
