@@ -33,6 +33,28 @@ def _ray():
     return ray
 
 
+CONNECT_TIMEOUT_S = 5.0  # Ray itself waits minutes for an address that does not answer
+
+
+def check_reachable(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
+    """ConfigError within `timeout_s` unless something listens at `address` ([ray://]host:port;
+    "auto" is left to Ray, which fails at once without a local cluster)."""
+    import socket
+
+    if address == "auto":
+        return
+    hostport = address.split("://", 1)[-1]
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not port.isdigit() or not host:
+        raise ConfigError(f"--ray address must be auto, host:port or ray://host:port, got {address!r}")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise ConfigError(f"cannot reach the Ray cluster at {address!r}: {reason} (within {timeout_s:g} s)") from None
+
+
 def connect(address: str | None = None, num_cpus: int | None = None) -> Any:
     """Connect to the Ray cluster at `address` ("auto": the one this machine belongs to), or
     start a local one with `num_cpus` CPUs for None / "local". Returns the ray module; a
@@ -41,6 +63,8 @@ def connect(address: str | None = None, num_cpus: int | None = None) -> Any:
     if ray.is_initialized():
         return ray
     local = address in (None, "", "local")
+    if not local:
+        check_reachable(address)
     try:
         ray.init(address=None if local else address, num_cpus=num_cpus if local else None,
                  include_dashboard=False, log_to_driver=False, logging_level="ERROR", configure_logging=True)

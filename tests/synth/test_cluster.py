@@ -71,8 +71,30 @@ def test_a_killed_task_is_retried_and_resumes_to_the_same_bytes(local_ray, local
 
 
 def test_unreachable_cluster_and_missing_ray_are_one_line_errors(monkeypatch):
+    import time
+
     import synth.cluster as cluster
 
+    t0 = time.monotonic()
+    with pytest.raises(ConfigError, match="cannot reach the Ray cluster at '127.0.0.1:1'"):
+        cluster.check_reachable("127.0.0.1:1")
+    assert time.monotonic() - t0 < 10
+    with pytest.raises(ConfigError, match="must be auto, host:port or ray://host:port"):
+        cluster.check_reachable("nowhere")
     monkeypatch.setattr(cluster, "_ray", lambda: (_ for _ in ()).throw(ConfigError("--ray needs Ray")))
     with pytest.raises(ConfigError, match="needs Ray"):
         cluster.connect("ray://nowhere:1")
+
+
+@pytest.mark.gl
+def test_cli_ray_render_of_two_sequences_equals_the_local_render(local_ray, tmp_path):
+    from synth.cli import main
+
+    small = ["--frames", "3", "--sequences", "2", "--seed", "7", "--effects", "none", "--no-progress",
+             "--set", "texture.height_px=128", "--set", "texture.width_px=256", "--set", "texture.texel_size_m=0.00128"]
+    assert main(["render", "--out", str(tmp_path / "local"), "--workers", "1", *small]) == 0
+    assert main(["render", "--out", str(tmp_path / "ray"), "--ray", *small]) == 0
+    names = sorted(p.name for p in (tmp_path / "local").iterdir())
+    assert names == sorted(p.name for p in (tmp_path / "ray").iterdir()) and len(names) == 2
+    for n in names:
+        assert _same(tmp_path / "local" / n, tmp_path / "ray" / n), n
