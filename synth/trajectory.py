@@ -17,6 +17,7 @@ from scipy.signal import lfilter
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
+from synth.errors import ConfigError
 from synth.geometry.centerline import Centerline
 
 
@@ -101,7 +102,8 @@ def sample_trajectory(
     s_lo = params.end_margin_m
     s_hi = centerline.length - params.end_margin_m
     if s_hi <= s_lo:
-        raise ValueError("organ too short for the trajectory's end margins")
+        raise ConfigError(f"'trajectory.end_margin_m' {params.end_margin_m:g} m leaves no room: the organ's "
+                          f"centerline is {centerline.length:.3f} m long; use less than {centerline.length / 2:.3f}")
     s = np.empty(n)
     heading = np.empty(n)  # +1 forward along the organ, -1 backward
     s_cur, h_cur = s_lo + 0.2 * (s_hi - s_lo) * streams[1].random(), 1.0

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from synth.errors import ConfigError
 from synth.organs.tube import OrganMesh
 
 POLYP_KINDS = ("sessile", "pedunculated")
@@ -134,7 +135,8 @@ def sample_polyps(mesh: OrganMesh, radius: np.ndarray, params: PolypParams,
     n_rings, n_around = radius.shape
     rings = np.nonzero((line.s > params.end_margin_m) & (line.s < line.s[-1] - params.end_margin_m))[0]
     if params.count and len(rings) == 0:
-        raise ValueError("organ too short for polyps with this end margin")
+        raise ConfigError(f"'polyps.end_margin_m' {params.end_margin_m:g} m leaves no room for polyps: the organ's "
+                          f"centerline is {float(line.s[-1]):.3f} m long")
     polyps = []
     for _ in range(params.count):
         i = int(rng.choice(rings))

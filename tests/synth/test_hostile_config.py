@@ -249,3 +249,12 @@ def test_config_unreadable(tmp_path, capsys):
     path.write_text("frames: 3\n")
     path.chmod(0)
     refused(capsys, tmp_path, ["--config", str(path)], "cannot read config file", "Permission denied")
+
+
+@pytest.mark.parametrize("key", ["trajectory.end_margin_m=5", "polyps.end_margin_m=5"])
+def test_end_margins_longer_than_the_organ_are_one_line(key, tmp_path, capsys):
+    out = tmp_path / "out"
+    code = main(["render", "--frames", "3", "--polyps", "1", "--set", key, "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and key.split("=")[0] in err and "leaves no room" in err, err
+    assert not out.exists()
