@@ -214,6 +214,9 @@ def _parser() -> argparse.ArgumentParser:
     x = _subparser(sub, "experiment", "render, train and evaluate as an experiment YAML says; one report")
     x.add_argument("config", help="e.g. experiments/smoke.yaml")
     x.add_argument("--out", required=True, metavar="DIR", help="report folder, e.g. reports/smoke")
+    x.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
+                   help="render the sequences and run the trainings as Ray tasks, each with --threads CPUs: on "
+                        "the cluster at ADDRESS, or a local Ray without ADDRESS (cluster extra; default: no Ray)")
     _add_common(x)
     from learn.metrics.cli import add_arguments
 
@@ -279,7 +282,7 @@ def _run(args: argparse.Namespace) -> int:
     elif args.command == "experiment":
         from learn.experiment import run_experiment
 
-        run_experiment(args.config, args.out, progress=not args.no_progress)
+        run_experiment(args.config, args.out, progress=not args.no_progress, ray=args.ray, threads=args.threads)
         print(f"{args.out}/report.md")
     elif args.command == "eval":
         from learn.evaluate import evaluate

@@ -169,3 +169,32 @@ def render_on_ray(cfgs: Sequence[RenderConfig], address: str | None = None, over
                                    "times; rerun to resume") from None
             bar.update(cfgs[k].frames)
     return roots
+
+
+def run_tasks(fn: Callable, calls: Sequence[tuple], address: str | None = None, cpus_per_task: float = 1.0,
+              gpus_per_task: float = 0.0, env: dict[str, str] | None = None) -> list:
+    """fn(*args) for every args tuple in `calls`, each as a Ray task (retried when its worker
+    dies, TASK_RETRIES times), results in the order of `calls`. `fn` must be importable by the
+    workers (a module-level function); `env`: environment variables set in the task first
+    (e.g. OMP_NUM_THREADS). A task's UserError comes back as itself (one line)."""
+    from synth.errors import UserError
+
+    ray = connect(address)
+
+    @ray.remote(num_cpus=cpus_per_task, num_gpus=gpus_per_task, max_retries=TASK_RETRIES, retry_exceptions=False)
+    def task(args: tuple) -> Any:
+        os.environ.update(env or {})
+        use_assigned_gpu(ray.get_gpu_ids())
+        return fn(*args)
+
+    refs = [task.remote(a) for a in calls]
+    try:
+        return ray.get(refs)
+    except ray.exceptions.RayTaskError as exc:
+        cause = getattr(exc, "cause", None)
+        for ref in refs:
+            ray.cancel(ref, force=True)
+        if isinstance(cause, UserError):
+            raise cause from None
+        raise RuntimeError(f"a Ray task of {getattr(fn, '__name__', fn)} failed: "
+                           f"{type(cause or exc).__name__}: {cause or exc}") from None

@@ -25,29 +25,63 @@ def run_health(last: dict, cfg: TrainConfig) -> dict:
             "restarts": restarts, "seed": restart_seed(cfg.seed, restarts)}
 
 
-def run_experiment(config: str | Path, out: str | Path, progress: bool = True) -> dict:
-    """Run the experiment file `config` into the report folder `out`; returns results.json's content."""
+def _map(fn, calls: list[tuple], ray: str | None, threads: int | None) -> list:
+    """fn(*args) for each call: here, one after another, or as Ray tasks (`ray`: an address,
+    "local" for a Ray on this machine), each with `threads` CPUs and torch threads."""
+    if ray is None:
+        return [fn(*a) for a in calls]
+    from synth.cluster import run_tasks
+
+    n = threads or 1
+    return run_tasks(fn, calls, None if ray == "local" else ray, cpus_per_task=n,
+                     env={"OMP_NUM_THREADS": str(n), "LP_NUM_THREADS": str(n)})
+
+
+def _train_task(tcfg: TrainConfig, config: str, threads: int | None) -> dict:
+    """One training of the experiment (a Ray task, or in this process)."""
+    if threads:
+        import torch
+
+        torch.set_num_threads(threads)
+    return train_cached(tcfg, config, False)
+
+
+def run_experiment(config: str | Path, out: str | Path, progress: bool = True, ray: str | None = None,
+                   threads: int | None = None) -> dict:
+    """Run the experiment file `config` into the report folder `out`; returns results.json's content.
+
+    ray: None (here, one thing after another) or a Ray address ("local": a Ray on this machine)
+    to render the sequences and run the trainings as Ray tasks (each with `threads` CPUs); the
+    results are the same (each render and training is deterministic); evaluation runs here."""
     from learn.evaluate import evaluate
 
     spec = load_spec(config)
     out = Path(out)
     data = out / "data"
-    train_roots = {ts: [render_cached(s, data / "train" / ts if ts else data / "train", progress) for s in specs]
-                   for ts, specs in spec.train_sets.items()}
-    tests = {name: [render_cached(s, data / "test" / name, progress) for s in specs]
-             for name, specs in spec.test_sets.items()}
+    jobs = [(s, data / "train" / ts if ts else data / "train") for ts, specs in spec.train_sets.items() for s in specs]
+    jobs += [(s, data / "test" / name) for name, specs in spec.test_sets.items() for s in specs]
+    roots = iter(_map(render_cached, [(s, d, progress and ray is None) for s, d in jobs], ray, 1))
+    train_roots = {ts: [next(roots) for _ in specs] for ts, specs in spec.train_sets.items()}
+    tests = {name: [next(roots) for _ in specs] for name, specs in spec.test_sets.items()}
     max_depth = spec.max_depth_m
     results: dict = {"name": spec.name, "config": spec.raw, "variants": {}, "baselines": {}, "training": {}}
     prior = training_depth_prior([r for roots in train_roots.values() for r in roots])
     for name, roots in tests.items():
         per = [sequence_baselines(r, max_depth, prior) for r in roots]
         results["baselines"][name] = {k: float(np.mean([p[k] for p in per])) for k in per[0]}
+    runs = []
     for ts, variant in [(ts, variant) for ts in train_roots for variant in spec.variants]:
         key = f"{variant} [train: {ts}]" if ts else variant
         run_dir = out / "runs" / (f"{ts}_{variant}" if ts else variant)
         tcfg = TrainConfig(data=[str(r) for r in train_roots[ts]], out=str(run_dir), variant=variant,
                            **spec.train_settings(variant))
-        results["training"][key] = run_health(train_cached(tcfg, config, progress), tcfg)
+        runs.append((key, run_dir, tcfg))
+    if ray is None:
+        lasts = [train_cached(tcfg, config, progress) for _, _, tcfg in runs]
+    else:
+        lasts = _map(_train_task, [(tcfg, str(config), threads) for _, _, tcfg in runs], ray, threads)
+    for (key, run_dir, tcfg), last in zip(runs, lasts, strict=True):
+        results["training"][key] = run_health(last, tcfg)
         results["variants"][key] = {}
         for name, roots in tests.items():
             ev = evaluate(str(run_dir / "last.pt"), [str(r) for r in roots], str(out / "eval" / run_dir.name / name),
