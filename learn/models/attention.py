@@ -21,11 +21,15 @@ class SpatialAttention(nn.Module):
     ``P = relu(theta @ phi^T / N)`` (B, C, C) is scaled by 1 / N (N = pooled pixels) for numerical stability, mixed by
     ``psi`` (a Linear(C, C) on the last dim), softmax-normalised over the last dim, and applied to g: ``Z = A @ g``.
 
-    ``variant="reference"`` follows the public Endo-SfMLearner code: ``q = pool(conv(X))``,
-    ``a = softmax(conv(relu(q * q)), dim=1)`` (over channels), ``Z = a * q``.
-
-    Finally ``S = up(conv1x1(Z, C -> channels))``. That last conv (``self.out``) is zero-initialised, so the block
+    Then ``S = up(conv1x1(Z, C -> channels))``. That last conv (``self.out``) is zero-initialised, so the block
     is exactly the identity at initialisation and training starts from the plain network.
+
+    ``variant="reference"`` is the public Endo-SfMLearner code's block, operation for operation (docs/reference.md):
+    three bias-free 1x1 convs ``conv1`` (channels -> C), ``conv2`` (C -> C), ``conv3`` (C -> channels), PyTorch's
+    default initialisation (528 parameters for 64 -> 4), and, for X of shape (B, channels, H, W) with H and W
+    multiples of 4: ``q = maxpool4x4(conv1(X))`` (B, C, h, w); ``r = q.reshape(B, C, w, h)`` (memory order, not a
+    transpose); ``y = relu(r @ q)`` (B, C, w, w); ``t = softmax(conv2(y), dim=1)``; ``o = t @ r`` (B, C, w, h);
+    ``u = nearest-upsample x4 of conv3(o)`` (B, channels, 4w, 4h) reshaped (memory order) to X's shape; X + u.
     """
 
     def __init__(self, channels: int = 64, inner_channels: int = 4, variant: str = "paper") -> None:
@@ -37,15 +41,18 @@ class SpatialAttention(nn.Module):
         self.channels = channels
         self.inner_channels = inner_channels
         self.variant = variant
+        if variant == "reference":
+            self.conv1 = nn.Conv2d(channels, inner_channels, kernel_size=1, bias=False)
+            self.conv2 = nn.Conv2d(inner_channels, inner_channels, kernel_size=1, bias=False)
+            self.conv3 = nn.Conv2d(inner_channels, channels, kernel_size=1, bias=False)
+            self.pool = nn.MaxPool2d(kernel_size=4, stride=4)
+            return
         self.pool = nn.MaxPool2d(kernel_size=4, stride=4, ceil_mode=True)
         if variant == "paper":
             self.theta = nn.Conv2d(channels, inner_channels, kernel_size=1)
             self.phi = nn.Conv2d(channels, inner_channels, kernel_size=1)
             self.g = nn.Conv2d(channels, inner_channels, kernel_size=1)
             self.psi = nn.Linear(inner_channels, inner_channels)
-        else:
-            self.query = nn.Conv2d(channels, inner_channels, kernel_size=1)
-            self.mix = nn.Conv2d(inner_channels, inner_channels, kernel_size=1)
         self.out = nn.Conv2d(inner_channels, channels, kernel_size=1)
         nn.init.zeros_(self.out.weight)
         nn.init.zeros_(self.out.bias)
@@ -62,14 +69,24 @@ class SpatialAttention(nn.Module):
         return torch.bmm(a, g).view(b, c, h, w)  # (B, C, h, w)
 
     def _reference(self, x: Tensor) -> Tensor:
-        q = self.pool(self.query(x))  # (B, C, h, w)
-        a = torch.softmax(self.mix(F.relu(q * q)), dim=1)
-        return a * q
+        b, _, height, width = x.shape
+        if height % 4 or width % 4:
+            raise ValueError(f"the reference attention needs H and W divisible by 4, got {height}x{width}")
+        q = self.pool(self.conv1(x))  # (B, C, h, w)
+        _, c, h, w = q.shape
+        r = q.reshape(b, c, w, h)  # memory order, as the public code
+        y = F.relu(torch.matmul(r, q))  # (B, C, w, w)
+        t = torch.softmax(self.conv2(y), dim=1)
+        o = torch.matmul(t, r)  # (B, C, w, h)
+        u = F.interpolate(self.conv3(o), scale_factor=4, mode="nearest")  # (B, channels, 4w, 4h)
+        return x + u.reshape(x.shape)
 
     def forward(self, x: Tensor) -> Tensor:
         """(B, channels, H, W) -> (B, channels, H, W)."""
         if x.dim() != 4 or x.shape[1] != self.channels:
             raise ValueError(f"expected input of shape (B, {self.channels}, H, W), got {tuple(x.shape)}")
-        z = self._paper(x) if self.variant == "paper" else self._reference(x)
+        if self.variant == "reference":
+            return self._reference(x)
+        z = self._paper(x)
         s = F.interpolate(self.out(z), size=x.shape[-2:], mode="nearest")
         return x + s

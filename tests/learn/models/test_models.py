@@ -74,7 +74,7 @@ def _fake_torchvision_file(tmp_path, wrap: str | None = None):
 @pytest.mark.parametrize("wrap", [None, "state_dict", "model"])
 def test_load_imagenet_weights_round_trip(tmp_path, wrap) -> None:
     src, state, path = _fake_torchvision_file(tmp_path, wrap)
-    enc = ResNet18Encoder(6, stem_attention=SpatialAttention(variant="reference"))
+    enc = ResNet18Encoder(6, stem_attention=SpatialAttention(variant="paper"))
     load_imagenet_weights(enc, path)
     w = state["conv1.weight"]
     torch.testing.assert_close(enc.conv1.weight, torch.cat([w, w], dim=1) / 2)
@@ -147,9 +147,8 @@ def test_dispnet_rejects_bad_size() -> None:
         DispNet()(torch.rand(1, 3, 100, 100))
 
 
-@pytest.mark.parametrize("variant", ["paper", "reference"])
-def test_attention_identity_at_init(variant) -> None:
-    att = SpatialAttention(64, 4, variant)
+def test_paper_attention_is_the_identity_at_init() -> None:
+    att = SpatialAttention(64, 4, "paper")
     x = torch.randn(2, 64, 33, 47)
     torch.testing.assert_close(att(x), x, rtol=0, atol=0)
 
@@ -157,19 +156,51 @@ def test_attention_identity_at_init(variant) -> None:
 @pytest.mark.parametrize("variant", ["paper", "reference"])
 def test_attention_shape_and_gradients(variant) -> None:
     att = SpatialAttention(64, 4, variant)
-    with torch.no_grad():
-        att.out.weight.normal_()
-        att.out.bias.normal_()
-    x = torch.randn(2, 64, 33, 47, requires_grad=True)
+    if variant == "paper":
+        with torch.no_grad():
+            att.out.weight.normal_()
+            att.out.bias.normal_()
+    x = torch.randn(2, 64, 32, 48, requires_grad=True)
     y = att(x)
     assert y.shape == x.shape
     assert not torch.allclose(y, x)
     y.square().sum().backward()
     assert x.grad is not None and torch.isfinite(x.grad).all()
-    first = att.theta if variant == "paper" else att.query
+    first = att.theta if variant == "paper" else att.conv1
     assert first.weight.grad is not None and first.weight.grad.abs().sum() > 0
     for name, p in att.named_parameters():
         assert p.grad is not None, name
+
+
+def _public_esab(x, w1, w2, w3):
+    """The public Endo-SfMLearner block's arithmetic written out (x: (B, 64, H, W))."""
+    b, c, height, width = x.shape
+    q = torch.nn.functional.max_pool2d(torch.nn.functional.conv2d(x, w1), 4)
+    _, k, h, w = q.shape
+    r = q.view(b, k, w, h)
+    y = torch.relu(torch.bmm(r.reshape(b * k, w, h), q.reshape(b * k, h, w))).view(b, k, w, w)
+    t = torch.softmax(torch.nn.functional.conv2d(y, w2), dim=1)
+    o = torch.bmm(t.reshape(b * k, w, w), r.reshape(b * k, w, h)).view(b, k, w, h)
+    u = torch.nn.functional.interpolate(torch.nn.functional.conv2d(o, w3), scale_factor=4, mode="nearest")
+    return x + u.view(b, c, height, width)
+
+
+@pytest.mark.parametrize("size", [(32, 32), (32, 48)])
+def test_reference_attention_is_the_public_block(size) -> None:
+    att = SpatialAttention(64, 4, "reference")
+    assert sum(p.numel() for p in att.parameters()) == 528 and all(m.bias is None for m in (att.conv1, att.conv2,
+                                                                                            att.conv3))
+    x = torch.randn(2, 64, *size)
+    want = _public_esab(x, att.conv1.weight, att.conv2.weight, att.conv3.weight)
+    torch.testing.assert_close(att(x), want, rtol=0, atol=0)
+    with pytest.raises(ValueError, match="divisible by 4"):
+        att(torch.randn(1, 64, 30, 32))
+
+
+def test_parameter_totals_match_the_reference_networks() -> None:
+    # the public code's totals minus torchvision ResNet-18's unused 513,000-parameter classifier
+    assert sum(p.numel() for p in PoseNet(attention="reference").parameters()) == 13_012_478 - 513_000
+    assert sum(p.numel() for p in DispNet().parameters()) == 14_842_236 - 513_000
 
 
 def test_attention_rejects_unknown_variant() -> None:
@@ -193,13 +224,14 @@ def test_posenet_gradient_reaches_attention(attention) -> None:
     att = net.encoder.stem_attention
     pose = net(torch.rand(2, 3, 64, 96), torch.rand(2, 3, 64, 96))
     pose.sum().backward()
-    # at init only the zero-initialised output conv receives gradient; the block is otherwise a no-op
-    assert att.out.weight.grad is not None and att.out.weight.grad.abs().sum() > 0
-    with torch.no_grad():
-        att.out.weight.normal_(std=0.1)
-    net.zero_grad()
-    net(torch.rand(2, 3, 64, 96), torch.rand(2, 3, 64, 96)).sum().backward()
-    first = att.theta if attention == "paper" else att.query
+    if attention == "paper":
+        # at init only the zero-initialised output conv receives gradient; the block is otherwise a no-op
+        assert att.out.weight.grad is not None and att.out.weight.grad.abs().sum() > 0
+        with torch.no_grad():
+            att.out.weight.normal_(std=0.1)
+        net.zero_grad()
+        net(torch.rand(2, 3, 64, 96), torch.rand(2, 3, 64, 96)).sum().backward()
+    first = att.theta if attention == "paper" else att.conv1
     assert first.weight.grad is not None and first.weight.grad.abs().sum() > 0
 
 
