@@ -82,8 +82,7 @@ def render_sequence(
     with sigterm_as_interrupt():
         with timer("setup"):
             scene = build_scene(cfg)
-            check_scene(scene)
-            walls = [check_clearance(s) for s in (scene, scene.back) if s is not None]
+            walls = check_scene(scene)  # also the wall distance of each stream (ConfigError when too near)
             # Starting GL here checks the platform before anything is written.
             with llvmpipe_threads(workers):
                 renderer = renderer_factory(scene, timer, True)
@@ -112,17 +111,6 @@ def render_sequence(
             renderer.close()
             lock.release()
     return layout.root
-
-
-def check_clearance(scene: Scene) -> float:
-    """The trajectory's closest approach to the wall (metres); ConfigError when it comes
-    closer than half the configured clearance (a clearance the organ cannot give)."""
-    clearance = scene.config.trajectory.clearance_m
-    wall = min_wall_distance_m(scene)
-    if wall < 0.5 * clearance:
-        raise ConfigError(f"trajectory.clearance_m={clearance:g} is more than this organ allows: the trajectory "
-                          f"comes {wall:.4f} m from the wall; lower trajectory.clearance_m")
-    return wall
 
 
 def frames_on_disk(scene: Scene, layout: SequenceLayout) -> int:

@@ -164,29 +164,34 @@ def min_wall_distance_m(scene: Scene) -> float:
     return float(min_wall_distance(scene.surface_vertices, scene.trajectory.poses[:, :3, 3]).min())
 
 
-def check_scene(scene: Scene) -> None:
-    """Settings that the scene's camera cannot honour. Raises ConfigError."""
+def check_scene(scene: Scene) -> tuple[float, ...]:
+    """Settings that the scene's camera cannot honour. Raises ConfigError. Returns each camera
+    stream's closest approach to the wall (metres; front, then a rig's back stream)."""
     cfg = scene.config
     for s in (scene, scene.back):
         if s is not None and cfg.effects.defocus.enabled and s.camera.depth_of_field_m is None:
             raise ConfigError(f"effects.defocus needs the camera's depth of field; preset {s.camera.name!r} "
                               "has none (depth_of_field_m: null): disable effects.defocus")
-    check_clearance(scene)
+    return check_clearance(scene)
 
 
-def check_clearance(scene: Scene) -> None:
+def check_clearance(scene: Scene) -> tuple[float, ...]:
     """The wall-distance check of the render (the camera keeps at least half of
     trajectory.clearance_m from every surface), made before anything is written: a clearance
-    larger than the organ's free radius leaves the camera on the centerline, too near the wall."""
+    larger than the organ's free radius leaves the camera on the centerline, too near the wall.
+    Returns each stream's closest approach (metres)."""
     clearance = scene.config.trajectory.clearance_m
+    walls = []
     for s in (scene, scene.back):
         if s is None:
             continue
         wall = min_wall_distance_m(s)
+        walls.append(wall)
         if wall < 0.5 * clearance:
             hint = np.floor(2e4 * wall) / 1e4  # a clearance under twice the distance passes this check
             raise ConfigError(f"'trajectory.clearance_m' {clearance:g} m is larger than the organ allows: the camera "
                               f"comes {wall:.4f} m from the wall, less than half of it; use a value below {hint:g}")
+    return tuple(walls)
 
 
 def organ_trimesh(scene: Scene):
