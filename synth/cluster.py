@@ -48,8 +48,7 @@ def check_reachable(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
     if not sep or not port.isdigit() or not host:
         raise ConfigError(f"--ray address must be auto, host:port or ray://host:port, got {address!r}")
     try:
-        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
-            pass
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s).close()
     except OSError as exc:
         reason = exc.strerror or type(exc).__name__
         raise ConfigError(f"cannot reach the Ray cluster at {address!r}: {reason} (within {timeout_s:g} s)") from None
