@@ -11,7 +11,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from synth.errors import ConfigError, DataError, short
+from synth.errors import ConfigError, short
 from synth.io.atomic import TMP_PREFIX
 from synth.io.camera_files import read_meta_json
 from synth.sequence.layout import (
@@ -181,5 +181,5 @@ def start_dir(root: Path, overwrite: bool) -> None:
     clear_temp_files(root)
 
 
-__all__ = ["STATES", "DataError", "check_writable", "clear_temp_files", "prepare_derived_dir", "prepare_render_dir",
+__all__ = ["STATES", "check_writable", "clear_temp_files", "prepare_derived_dir", "prepare_render_dir",
            "sequence_state", "start_dir"]
