@@ -189,6 +189,9 @@ def _parser() -> argparse.ArgumentParser:
     add_train_arguments(t)
     t.add_argument("--no-attention", action="store_true", help="PoseNet without ESAB (same as --variant no-attention)")
     t.add_argument("--resume", action="store_true", help="continue the run in --out from last.pt")
+    t.add_argument("--nproc", type=_threads, default=1, metavar="N",
+                   help="train in N processes with DistributedDataParallel (gloo on the CPU, one GPU each with "
+                        "--device cuda); --batch-size stays the global batch (as torchrun --nproc-per-node N)")
     _add_common(t)
     i = _subparser(sub, "infer", "depth maps and trajectory of a sequence")
     i.add_argument("--checkpoint", required=True, metavar="PT", help="a learn checkpoint (last.pt or best.pt of a run)")
@@ -265,11 +268,44 @@ def _non_finite_message(exc: Exception, out: str) -> str:
             "--warmup-steps or another --seed")
 
 
-def _run(args: argparse.Namespace) -> int:
+def _without_nproc(argv: list[str]) -> list[str]:
+    """argv without its --nproc option (the launched processes are the ranks)."""
+    out, skip = [], False
+    for arg in argv:
+        if skip:
+            skip = False
+        elif arg == "--nproc":
+            skip = True
+        elif not arg.startswith("--nproc="):
+            out.append(arg)
+    return out
+
+
+def _launch_training(args: argparse.Namespace, argv: list[str]) -> int:
+    """`learn train --nproc N` (N > 1): check what can be checked here, then start the ranks."""
+    import torch
+
+    from learn.ddp.data import local_batch_size
+    from learn.ddp.launch import launch_training
+    from learn.ddp.world import World, world_from_env
+
+    if world_from_env().distributed:
+        raise ConfigError("--nproc inside a torchrun process: start the ranks with one or the other")
+    local_batch_size(train_config(args), World(0, args.nproc, 0))
+    if torch.device(args.device).type == "cuda" and args.nproc > torch.cuda.device_count():
+        raise ConfigError(f"--nproc {args.nproc} with --device cuda: this machine has {torch.cuda.device_count()} "
+                          "GPU(s), one per process")
+    threads = args.threads or max(1, default_threads() // args.nproc)
+    return launch_training(_without_nproc(argv), args.nproc, threads)
+
+
+def _run(args: argparse.Namespace, argv: list[str]) -> int:
     require_torch(args.command)
     _set_threads(args.threads)
     if getattr(args, "device", None) is not None:
         check_device(args.device)
+    if args.command == "train" and args.nproc > 1:
+        return _launch_training(args, argv)
     if args.command == "train":
         from learn.train import NonFiniteLossError, train
 
@@ -299,6 +335,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of `learn`; returns the exit status (EXIT_CODES; 2: a user error, printed as one line)."""
+    argv = sys.argv[1:] if argv is None else list(argv)
     with quiet_broken_pipe():  # `learn --help | head` too
         args = _parser().parse_args(argv)
         if args.command == "metrics":
@@ -306,7 +343,7 @@ def main(argv: list[str] | None = None) -> int:
 
             return run(args)
         try:
-            return _run(args)
+            return _run(args, argv)
         except UserError as exc:
             message = " ".join(str(exc).split())
             print(f"learn: error: {message}", file=sys.stderr)

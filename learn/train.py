@@ -8,13 +8,14 @@ Small functions rather than one trainer class: `build_models`, `train_epoch`, `v
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
 import torch
 from torch.utils.data import DataLoader
 from tqdm import tqdm
@@ -23,10 +24,14 @@ from learn.checkpoint import checkpoint_config, load_checkpoint, save_checkpoint
 from learn.config import TrainConfig
 from learn.data.sequence import find_sequences
 from learn.data.snippets import SnippetDataset, split_train_val
+from learn.ddp.batch import local_statistics
+from learn.ddp.data import BATCH_ORDER_SEED_STEP, local_batch_size, train_loader, val_loader
+from learn.ddp.step import distributed_forward
+from learn.ddp.world import SINGLE_PROCESS, World, joined, rank_device, world_from_env
 from learn.health import NonFiniteLossError, check_finite, collapse_warning, disparity_spread, restart_seed
-from learn.metrics.depth import median_scaled_errors
+from learn.metrics.depth import MEDIAN_SCALED_KEYS, median_scaled_errors
 from learn.models import DispNet, PoseNet, load_imagenet_weights
-from learn.objective import snippet_losses
+from learn.objective import objective_terms, snippet_losses
 from learn.schedule import learning_rate, set_learning_rate, steps_per_epoch
 from synth.errors import ConfigError
 from synth.progress import progress_bar
@@ -58,29 +63,41 @@ def build_optimizer(disp_net: DispNet, pose_net: PoseNet, cfg: TrainConfig) -> t
 
 
 def train_epoch(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader, optimizer: torch.optim.Optimizer,
-                cfg: TrainConfig, epoch: int, progress: bool = True) -> dict[str, float]:
-    """One epoch; the learning rate of each step follows `learning_rate` over all cfg.epochs."""
+                cfg: TrainConfig, epoch: int, progress: bool = True, forward: Callable | None = None,
+                world: World = SINGLE_PROCESS) -> dict[str, float]:
+    """One epoch; the learning rate of each step follows `learning_rate` over all cfg.epochs.
+
+    `forward(batch)` gives the loss dict (default: `snippet_losses` of the two networks; the DDP
+    module in distributed training). With several processes the logged losses are the means over
+    ranks (the one-process batch's values), reduced every step so that every rank sees a
+    non-finite loss and stops together."""
     disp_net.train()
     pose_net.train()
+    forward = forward or (lambda b: snippet_losses(disp_net, pose_net, b, cfg))
     sums: dict[str, float] = {}
     n_batches, n_images, start = 0, 0, time.perf_counter()
     total_steps = steps_per_epoch(len(loader), cfg)
     first_step, run_steps = epoch * total_steps, cfg.epochs * total_steps
-    bar = progress_bar(loader, total=total_steps, desc=f"epoch {epoch}", unit="batch", enabled=progress, leave=False)
+    bar = progress_bar(loader, total=total_steps, desc=f"epoch {epoch}", unit="batch",
+                       enabled=progress and world.is_main, leave=False)
     for step, batch in enumerate(bar):
         if step >= total_steps:
             break
-        losses = snippet_losses(disp_net, pose_net, batch, cfg)
-        check_finite(losses, epoch, step)
+        losses = forward(batch)
+        logged = losses
+        if world.distributed:  # mean over ranks: the global batch's values, identical everywhere
+            mean = world.sum(torch.stack([v.detach() for v in losses.values()])) / world.size
+            logged = dict(zip(losses, mean.unbind(), strict=True))
+        check_finite(logged, epoch, step)
         set_learning_rate(optimizer, learning_rate(first_step + step, run_steps, cfg))
         optimizer.zero_grad(set_to_none=True)
         losses["total"].backward()
         optimizer.step()
-        for k, v in losses.items():
+        for k, v in logged.items():
             sums[k] = sums.get(k, 0.0) + v.item()
         n_batches += 1
-        n_images += batch["tgt"].shape[0]
-        bar.set_postfix(loss=f"{losses['total'].item():.4f}", img_s=f"{n_images / (time.perf_counter() - start):.1f}")
+        n_images += batch["tgt"].shape[0] * world.size
+        bar.set_postfix(loss=f"{logged['total'].item():.4f}", img_s=f"{n_images / (time.perf_counter() - start):.1f}")
     metrics = {f"train/{k}": v / max(n_batches, 1) for k, v in sums.items()}
     metrics["train/images_per_s"] = n_images / max(time.perf_counter() - start, 1e-9)
     metrics["train/lr"] = learning_rate(first_step + max(n_batches - 1, 0), run_steps, cfg)
@@ -89,32 +106,49 @@ def train_epoch(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader, optimi
 
 @torch.no_grad()
 def validate(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader,
-             cfg: TrainConfig) -> tuple[dict[str, float], dict]:
-    """Validation losses (no augmentation) and, where ground truth exists, depth errors.
-    Also returns a few (image, predicted depth) pairs for logging."""
+             cfg: TrainConfig, world: World = SINGLE_PROCESS) -> tuple[dict[str, float], dict]:
+    """Validation losses (no augmentation) and, where ground truth exists, depth errors: means
+    over batches (summed over ranks when the batches are dealt out to several). Also returns a
+    few (image, predicted depth) pairs of the first batch for logging (rank 0)."""
     disp_net.eval()
     pose_net.eval()
     sums: dict[str, float] = {}
-    errs: dict[str, list[float]] = {}
-    n, sample, spreads = 0, {}, []
-    for batch in loader:
-        losses = snippet_losses(disp_net, pose_net, batch, cfg)
-        for k, v in losses.items():
-            sums[k] = sums.get(k, 0.0) + v.item()
-        n += 1
-        disp = disp_net(batch["tgt"].to(cfg.device))[0]
-        spreads.append(disparity_spread(disp))
-        if "depth" in batch:
-            pred = 1.0 / disp
-            for k, v in median_scaled_errors(pred.cpu(), batch["depth"]).items():
-                errs.setdefault(k, []).append(v)
-            if not sample:
-                sample = {"image": batch["tgt"][:4], "depth": pred[:4].cpu()}
-    metrics = {f"val/{k}": v / max(n, 1) for k, v in sums.items()}
-    metrics.update({f"val/depth_{k}": float(np.mean(v)) for k, v in errs.items()})
-    if spreads:
-        metrics["val/disp_spread"] = float(np.mean(spreads))
+    n, sample = 0, {}
+    with local_statistics():
+        for batch in loader:
+            losses = snippet_losses(disp_net, pose_net, batch, cfg)
+            for k, v in losses.items():
+                sums[k] = sums.get(k, 0.0) + v.item()
+            n += 1
+            disp = disp_net(batch["tgt"].to(cfg.device))[0]
+            sums["@disp_spread"] = sums.get("@disp_spread", 0.0) + disparity_spread(disp)
+            if "depth" in batch:
+                pred = 1.0 / disp
+                errors = median_scaled_errors(pred.cpu(), batch["depth"])
+                for k, v in errors.items():
+                    sums[f"@depth_{k}"] = sums.get(f"@depth_{k}", 0.0) + v
+                if errors:
+                    sums["@n_depth"] = sums.get("@n_depth", 0.0) + 1
+                if not sample:
+                    sample = {"image": batch["tgt"][:4], "depth": pred[:4].cpu()}
+    sums["@n"] = float(n)
+    if world.distributed:  # every rank needs the same keys: a rank without batches has none
+        keys = validation_keys(cfg, loader.dataset)
+        sums = world.sum_dict({k: sums.get(k, 0.0) for k in keys})
+    n, n_depth = sums.pop("@n"), sums.pop("@n_depth", 0.0)
+    metrics = {f"val/{k}": v / max(n, 1) for k, v in sums.items() if not k.startswith("@")}
+    metrics.update({f"val/{k[1:]}": v / n_depth for k, v in sums.items() if k.startswith("@depth_") and n_depth})
+    if n:
+        metrics["val/disp_spread"] = sums["@disp_spread"] / n
     return metrics, sample
+
+
+def validation_keys(cfg: TrainConfig, dataset) -> list[str]:
+    """The validation sums every rank reports, in one order (losses, spread, depth errors, counts)."""
+    keys = ["total", *(term.name for term in objective_terms(cfg)), "@disp_spread"]
+    if getattr(dataset, "with_depth", False):
+        keys += [f"@depth_{k}" for k in MEDIAN_SCALED_KEYS] + ["@n_depth"]
+    return keys + ["@n"]
 
 
 def _loaders(cfg: TrainConfig) -> tuple[SnippetDataset, SnippetDataset, tuple[int, int]]:
@@ -168,12 +202,27 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
 
     When the depth network collapses (validation disparity spread below COLLAPSED_DISP_SPREAD)
     the run starts again from epoch 0 with a new initialisation, at most cfg.collapse_restarts
-    times; metrics["restart"] counts the restarts (metrics.jsonl keeps every attempt's epochs)."""
+    times; metrics["restart"] counts the restarts (metrics.jsonl keeps every attempt's epochs).
+
+    Under torchrun (WORLD_SIZE > 1) every process runs this: cfg.batch_size is the global
+    batch, split over the processes; rank 0 alone writes files and shows progress (learn.ddp)."""
+    world = world_from_env()
+    device = rank_device(world, cfg.device)
+    local_batch_size(cfg, world)
+    with joined(world, device):
+        metrics = _train(cfg, dataclasses.replace(cfg, device=device), resume, progress, world)
+        world.barrier()  # every rank returns once rank 0 has written the last epoch
+    return metrics
+
+
+def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool, world: World) -> dict:
+    """`train` in one process of `world`; run_cfg is cfg on this rank's device (cfg is what
+    config.json and the checkpoints record)."""
     from torch.utils.tensorboard import SummaryWriter
 
     out = Path(cfg.out)
     train_set, val_set, size = _loaders(cfg)
-    disp_net, pose_net = build_models(cfg)
+    disp_net, pose_net = build_models(run_cfg)
     optimizer = build_optimizer(disp_net, pose_net, cfg)
     start_epoch, best, restart = 0, math.inf, 0
     if resume:
@@ -187,71 +236,78 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         raise RunExistsError(f"{out} already holds a run; use --resume or another --out")
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out}: exists and is not a folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
-    (out / "config.json").write_text(json.dumps(dict(cfg.to_dict(), resolved_size=list(size)), indent=2) + "\n")
-    writer = SummaryWriter(str(out / "tensorboard"))
-    val_loader = DataLoader(val_set, batch_size=cfg.batch_size, shuffle=False, num_workers=cfg.num_workers)
+    writer = None
+    if world.is_main:
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
+        (out / "config.json").write_text(json.dumps(dict(cfg.to_dict(), resolved_size=list(size)), indent=2) + "\n")
+        writer = SummaryWriter(str(out / "tensorboard"))
+    forward = distributed_forward(disp_net, pose_net, run_cfg, world)
+    val_batches = val_loader(val_set, cfg, world)
     metrics: dict = {}
     try:
         while True:
             seed = restart_seed(cfg.seed, restart)
             for epoch in range(start_epoch, cfg.epochs):
-                metrics = _train_and_validate(disp_net, pose_net, optimizer, train_set, val_loader, cfg, epoch, seed,
-                                              writer, restart * cfg.epochs + epoch, progress)
+                metrics = _train_and_validate(disp_net, pose_net, optimizer, train_set, val_batches, run_cfg, epoch,
+                                              seed, writer, restart * cfg.epochs + epoch, progress, forward, world)
                 # Model selection: the photometric validation loss (no ground truth needed), or
                 # the supervised variant's total loss.
                 selection = metrics["val/total" if cfg.supervised else "val/photo"]
                 best = min(best, selection)
                 metrics["best_val"], metrics["restart"] = best, restart
-                save_checkpoint(out / "last.pt", disp_net, pose_net, optimizer, epoch, cfg.to_dict(), metrics)
-                if selection <= best:
-                    save_checkpoint(out / "best.pt", disp_net, pose_net, None, epoch, cfg.to_dict(), metrics)
-                with open(out / "metrics.jsonl", "a") as f:
-                    f.write(json.dumps(dict(epoch=epoch, **metrics)) + "\n")
-                if progress:
-                    tqdm.write(f"epoch {epoch}: " + ", ".join(f"{k}={v:.4f}" for k, v in sorted(metrics.items())))
+                if world.is_main:
+                    save_checkpoint(out / "last.pt", disp_net, pose_net, optimizer, epoch, cfg.to_dict(), metrics)
+                    if selection <= best:
+                        save_checkpoint(out / "best.pt", disp_net, pose_net, None, epoch, cfg.to_dict(), metrics)
+                    with open(out / "metrics.jsonl", "a") as f:
+                        f.write(json.dumps(dict(epoch=epoch, **metrics)) + "\n")
+                    if progress:
+                        tqdm.write(f"epoch {epoch}: " + ", ".join(f"{k}={v:.4f}" for k, v in sorted(metrics.items())))
                 if (message := collapse_warning(metrics, epoch)) is None:
                     continue
                 if restart < cfg.collapse_restarts:
-                    warnings.warn(f"{message}; starting again from epoch 0 with seed "
-                                  f"{restart_seed(cfg.seed, restart + 1)} (restart {restart + 1} of at most "
-                                  f"{cfg.collapse_restarts})", RuntimeWarning, stacklevel=2)
+                    if world.is_main:
+                        warnings.warn(f"{message}; starting again from epoch 0 with seed "
+                                      f"{restart_seed(cfg.seed, restart + 1)} (restart {restart + 1} of at most "
+                                      f"{cfg.collapse_restarts})", RuntimeWarning, stacklevel=2)
                     break
-                warnings.warn(f"{message} ({restart} restart(s) done, collapse_restarts={cfg.collapse_restarts}): "
-                              "retrain with another seed, a lower learning rate, a warm-up or pretrained encoder "
-                              "weights", RuntimeWarning, stacklevel=2)
+                if world.is_main:
+                    warnings.warn(f"{message} ({restart} restart(s) done, collapse_restarts={cfg.collapse_restarts}): "
+                                  "retrain with another seed, a lower learning rate, a warm-up or pretrained encoder "
+                                  "weights", RuntimeWarning, stacklevel=2)
             else:  # every epoch ran: done
                 break
             restart += 1
-            disp_net, pose_net = build_models(cfg, restart_seed(cfg.seed, restart))
+            disp_net, pose_net = build_models(run_cfg, restart_seed(cfg.seed, restart))
             optimizer = build_optimizer(disp_net, pose_net, cfg)
+            forward = distributed_forward(disp_net, pose_net, run_cfg, world)
             start_epoch, best = 0, math.inf
     finally:
-        writer.close()
+        if writer is not None:
+            writer.close()
     return metrics
 
 
 def _train_and_validate(disp_net: DispNet, pose_net: PoseNet, optimizer: torch.optim.Optimizer,
-                        train_set: SnippetDataset, val_loader: DataLoader, cfg: TrainConfig, epoch: int, seed: int,
-                        writer, log_step: int, progress: bool) -> dict:
+                        train_set: SnippetDataset, val_batches: DataLoader, cfg: TrainConfig, epoch: int, seed: int,
+                        writer, log_step: int, progress: bool, forward: Callable, world: World) -> dict:
     """One training epoch (batch order and augmentation noise from `seed` and the epoch) and
     validation; logs the scalars and a few depth maps to TensorBoard at `log_step` (attempts
-    after a restart follow the earlier ones). Returns the metrics."""
+    after a restart follow the earlier ones; `writer` None: not this rank). Returns the metrics."""
     train_set.set_epoch(epoch)
-    gen = torch.Generator().manual_seed(seed * 100_003 + epoch)
-    loader = DataLoader(train_set, batch_size=cfg.batch_size, shuffle=True, generator=gen,
-                        num_workers=cfg.num_workers, drop_last=len(train_set) > cfg.batch_size)
-    torch.manual_seed(seed * 100_003 + epoch)
-    metrics = train_epoch(disp_net, pose_net, loader, optimizer, cfg, epoch, progress)
-    val_metrics, sample = validate(disp_net, pose_net, val_loader, cfg)
+    loader = train_loader(train_set, cfg, world, seed, epoch)
+    torch.manual_seed(seed * BATCH_ORDER_SEED_STEP + epoch)
+    metrics = train_epoch(disp_net, pose_net, loader, optimizer, cfg, epoch, progress, forward, world)
+    val_metrics, sample = validate(disp_net, pose_net, val_batches, cfg, world)
     metrics.update(val_metrics)
-    for k, v in metrics.items():
-        writer.add_scalar(k, v, log_step)
-    if sample:
-        writer.add_images("val/image", sample["image"], log_step)
-        d = sample["depth"]
-        writer.add_images("val/depth", d / d.amax((1, 2, 3), keepdim=True), log_step)
+    if writer is not None:
+        for k, v in metrics.items():
+            writer.add_scalar(k, v, log_step)
+        if sample:
+            writer.add_images("val/image", sample["image"], log_step)
+            d = sample["depth"]
+            writer.add_images("val/depth", d / d.amax((1, 2, 3), keepdim=True), log_step)
     return metrics

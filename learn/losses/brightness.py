@@ -4,7 +4,7 @@ Modes (selectable for ablations):
 - "affine" (default): closed form per image and channel over valid pixels,
   a = std_t / std_w, c = mean_t - a * mean_w (matches mean and contrast exactly).
 - "reference": as the public Endo-SfMLearner code: per-channel statistics over the whole
-  batch, padding included, with the scale inverted (a = std_w / std_t); in effect mostly
+  (global) batch, padding included, with the scale inverted (a = std_w / std_t); in effect mostly
   the mean is matched. Kept to reproduce published numbers.
 - "none": no alignment (SC-SfMLearner).
 """
@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import torch
 from torch import nn
+
+from learn.ddp.batch import channel_mean_std
 
 BRIGHTNESS_MODES = ("affine", "reference", "none")
 
@@ -26,9 +28,7 @@ def align_brightness(
     if mode == "none":
         return warped
     if mode == "reference":
-        dims = (0, 2, 3)
-        mean_w, mean_t = warped.mean(dims, keepdim=True), target.mean(dims, keepdim=True)
-        std_w, std_t = warped.std(dims, keepdim=True), target.std(dims, keepdim=True)
+        (mean_w, std_w), (mean_t, std_t) = channel_mean_std(warped), channel_mean_std(target)
         a = std_w / (std_t + eps)
         return a * (warped - mean_w) + mean_t
     n = valid.sum((2, 3), keepdim=True).clamp(min=1.0)

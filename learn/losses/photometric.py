@@ -12,17 +12,13 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from learn.ddp.batch import masked_mean
 from learn.geometry import inverse_warp
 from learn.losses.brightness import align_brightness
 from learn.losses.ssim import ssim_dissimilarity
 
 L1_WEIGHT = 0.15
 SSIM_WEIGHT = 0.85
-
-
-def _mean_on_mask(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    mask = mask.expand_as(x)
-    return (x * mask).sum() / mask.sum().clamp(min=1.0)
 
 
 def photo_geometric_loss(
@@ -41,6 +37,7 @@ def photo_geometric_loss(
 
     Images (B, 3, H, W) in [0, 1]; depths (B, 1, H, W); pose (B, 6) target -> reference;
     K (B, 3, 3); optional masks (B, 1, H, W) of pixels with image content (1) in each frame.
+    Both means pool all valid pixels of the batch (of the global batch in distributed training).
     """
     if tgt_img.shape != ref_img.shape or tgt_depth.shape[-2:] != tgt_img.shape[-2:]:
         raise ValueError(f"mismatched shapes: images {tuple(tgt_img.shape)} / {tuple(ref_img.shape)}, "
@@ -56,7 +53,7 @@ def photo_geometric_loss(
     diff = L1_WEIGHT * (tgt_img - aligned).abs().clamp(0.0, 1.0) + SSIM_WEIGHT * ssim_dissimilarity(tgt_img, aligned)
     if depth_weighting:
         diff = diff * (1.0 - diff_depth)
-    return _mean_on_mask(diff, valid), _mean_on_mask(diff_depth, valid)
+    return masked_mean(diff, valid), masked_mean(diff_depth, valid)
 
 
 class PhotoGeometricLoss(nn.Module):

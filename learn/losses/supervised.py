@@ -11,6 +11,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from learn.ddp.batch import mean_of_items
 from learn.geometry import pose_vec_to_matrix
 
 
@@ -18,7 +19,7 @@ def scale_invariant_log_loss(pred: torch.Tensor, gt: torch.Tensor, valid: torch.
                              lam: float = 0.85) -> torch.Tensor:
     """Mean over images of mean(d^2) - lam * mean(d)^2, d = log(pred) - log(gt), over pixels
     with gt > 0 (and `valid`). pred, gt, valid: (B, 1, H, W); pred > 0. Images without
-    ground truth are skipped; returns 0 if none has any."""
+    ground truth are skipped (the mean is over the global batch's images with it); returns 0 if none has any."""
     if pred.shape != gt.shape:
         raise ValueError(f"pred {tuple(pred.shape)} and gt {tuple(gt.shape)} must have the same shape")
     mask = gt > 0
@@ -30,7 +31,7 @@ def scale_invariant_log_loss(pred: torch.Tensor, gt: torch.Tensor, valid: torch.
             continue
         d = torch.log(p[m]) - torch.log(g[m])
         losses.append((d * d).mean() - lam * d.mean() ** 2)
-    return torch.stack(losses).mean() if losses else pred.sum() * 0.0
+    return mean_of_items(losses, pred)
 
 
 def relative_pose_loss(pred_vec: torch.Tensor, gt: torch.Tensor, rot_weight: float = 10.0) -> torch.Tensor:

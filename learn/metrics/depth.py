@@ -160,6 +160,9 @@ def simcol_metrics(pred: np.ndarray, gt: np.ndarray, clip: float = 0.2) -> dict[
     }
 
 
+MEDIAN_SCALED_KEYS = ("abs_rel", "rmse")
+
+
 def median_scaled_errors(pred, gt, min_pixels: int = 10) -> dict[str, float]:
     """abs_rel and rmse (m) of per-image median-scaled predictions, as `depth_metrics(...,
     scaling="median")` but on torch tensors in their own precision (float32 during
@@ -170,7 +173,7 @@ def median_scaled_errors(pred, gt, min_pixels: int = 10) -> dict[str, float]:
         pred: (B, 1, H, W) or (B, H, W) torch tensor of predicted depth (any scale).
         gt: same shape, metres (0 = no surface).
     """
-    out: dict[str, list[float]] = {"abs_rel": [], "rmse": []}
+    out: dict[str, list[float]] = {k: [] for k in MEDIAN_SCALED_KEYS}
     for p, g in zip(pred, gt, strict=True):
         valid = g > 0
         if valid.sum() < min_pixels:
