@@ -29,6 +29,7 @@ from synth.errors import UserError
 from synth.light_pass import controlled_scene, probe_frame, probe_plan
 from synth.profiling import StageTimer
 from synth.render.frames import RendererFactory, make_renderer, render_frames
+from synth.render.gpus import egl_device, gpu_devices, worker_devices
 from synth.render.interface import Renderer
 from synth.scene import Scene
 from synth.sequence.layout import SequenceLayout
@@ -134,11 +135,12 @@ def _raise_worker_error(report: dict) -> None:
     raise RuntimeError(f"render worker failed: {report['message']}")
 
 
-def _worker(scenes, root: str, todo: list[int], next_chunk, chunk: int, workers: int, queue, next_probe,
+def _worker(scenes, gains_queue, root: str, todo: list[int], next_chunk, chunk: int, workers: int, queue, next_probe,
             factory: RendererFactory, parent_pid: int | None = None) -> None:
     """Worker process: the parent's scene (pickled, from the queue `scenes`), its own GL
     context. If the scene has no light-control gains yet, it first probes the chunks of
-    frames it claims from `next_probe` and reports them, then takes the gains from `scenes`;
+    frames it claims from `next_probe` and reports them, then takes the gains from `gains_queue`
+    (a queue of its own: a fast worker must not take a slower one's scene for its gains);
     then it renders the chunks of `todo` it claims and reports frames and its stage timer.
     It ends with its parent (`watch_parent`) and leaves Ctrl-C to the parent, which stops it."""
     if parent_pid is not None:
@@ -156,7 +158,7 @@ def _worker(scenes, root: str, todo: list[int], next_chunk, chunk: int, workers:
                 n = len(scene.trajectory.poses)
                 for i in claimed_frames(list(range(n)), next_probe, frame_chunk(n, workers)):
                     queue.put(("probe", (i, probe_frame(scene, renderer, coarse, i))))
-                gains, luminance = scenes.get()
+                gains, luminance = gains_queue.get()
                 scene = dataclasses.replace(scene, light_gains=gains, light_luminance=luminance)
             render_frames(scene, layout, claimed_frames(todo, next_chunk, chunk), timer,
                           lambda i: queue.put(("frame", i)), renderer)
@@ -180,14 +182,17 @@ def render_parallel(scene: Scene, layout: SequenceLayout, todo: list[int], worke
     meta.json before any frame), and hands the gains to the workers. `factory` makes each
     worker's renderer (a module-level function: it is pickled by name)."""
     ctx = mp.get_context("spawn")  # fresh interpreters: GL contexts are not fork-safe
-    queue, scenes = ctx.Queue(), ctx.Queue()
+    queue, scenes, gains_queue = ctx.Queue(), ctx.Queue(), ctx.Queue()
     next_chunk, chunk = ctx.Value("q", 0), frame_chunk(len(todo), workers)
     next_probe = ctx.Value("q", 0)
-    procs = [ctx.Process(target=_worker, args=(scenes, str(layout.root), todo, next_chunk, chunk, workers, queue,
-                                               next_probe, factory, os.getpid()), daemon=True)
+    procs = [ctx.Process(target=_worker, args=(scenes, gains_queue, str(layout.root), todo, next_chunk, chunk,
+                                               workers, queue, next_probe, factory, os.getpid()), daemon=True)
              for _ in range(workers - 1)]
-    for p in procs:
-        p.start()
+    # Several GPUs: worker k renders on GPU k mod n (the parent keeps EGL's default device).
+    devices = worker_devices(workers, gpu_devices(), os.environ.get("EGL_DEVICE_ID"))
+    for p, device in zip(procs, devices[1:], strict=True):
+        with egl_device(device):
+            p.start()
         # Through a queue, whose feeder thread writes the ~20 MB while this process renders
         # (as a Process argument it would block start() until the child has imported synth).
         scenes.put(scene)
@@ -238,7 +243,7 @@ def render_parallel(scene: Scene, layout: SequenceLayout, todo: list[int], worke
                 scene = controlled_scene(scene, probes)
             on_gains(scene)
             for _ in procs:
-                scenes.put((scene.light_gains, scene.light_luminance))
+                gains_queue.put((scene.light_gains, scene.light_luminance))
         render_frames(scene, layout, claimed_frames(todo, next_chunk, chunk), timer, on_frame, renderer)
         handle(block=True)
     finally:
@@ -249,6 +254,6 @@ def render_parallel(scene: Scene, layout: SequenceLayout, todo: list[int], worke
             p.join()
         # Data a stopped worker never read (its scene, its gains) must not keep this process
         # waiting at exit for the queues' feeder threads to write it into a pipe nobody reads.
-        for q in (queue, scenes):
+        for q in (queue, scenes, gains_queue):
             q.cancel_join_thread()
             q.close()
