@@ -39,6 +39,7 @@ EXIT_CODES = """exit status:
   2    a user error: bad option, data, configuration or checkpoint, an existing run without --resume,
        PyTorch not installed (one line on stderr, nothing written to --out)
   130  interrupted (Ctrl-C); `learn train --resume` continues from the last finished epoch
+  143  terminated (SIGTERM; with --nproc the launcher stops every rank and says so in one line)
   141  stdout closed by its reader (e.g. `| head`): ends quietly"""
 INSTALL_HINT = "pip install 'endosynth[learn]'"
 
@@ -349,6 +350,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"learn: error: {message}", file=sys.stderr)
             return 2
         except KeyboardInterrupt:
+            if os.environ.get("LEARN_DDP_LAUNCHED"):  # a rank of `learn train --nproc`: the launcher says it
+                return 130
             hint = "; `learn train --resume` continues from the last finished epoch" if args.command == "train" else ""
             print(f"learn: interrupted{hint}", file=sys.stderr)
             return 130

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import shutil
 import sys
 import tempfile
@@ -17,17 +18,20 @@ import uuid
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
+# Set in the ranks `launch_training` starts.
+LAUNCHED_ENV = "LEARN_DDP_LAUNCHED"
+
 
 @contextlib.contextmanager
 def _quiet_launcher() -> Iterator[None]:
-    """Silence the elastic agent's own logging (rendezvous, 'Sending process ... SIGTERM')."""
-    logger = logging.getLogger("torch.distributed")
-    level = logger.level
-    logger.setLevel(logging.CRITICAL + 1)
+    """Silence the elastic agent's own logging (rendezvous, 'Received 15 death signal', 'Sending
+    process ... SIGTERM'): its loggers set their own levels, so logging is disabled outright in
+    this process (it only launches) for the duration."""
+    logging.disable(logging.CRITICAL)
     try:
         yield
     finally:
-        logger.setLevel(level)
+        logging.disable(logging.NOTSET)
 
 
 def _last_line(log_dir: Path, local_rank: int) -> str:
@@ -59,6 +63,7 @@ def launch_training(argv: Sequence[str], nproc: int, threads: int) -> int:
         rdzv_endpoint="localhost:0", max_restarts=0, monitor_interval=0.1, start_method="spawn",
         logs_specs=DefaultLogsSpecs(log_dir=str(log_dir), redirects={r: Std.ALL for r in range(1, nproc)}))
     args = ["-m", "learn", *argv, "--threads", str(threads)]
+    os.environ[LAUNCHED_ENV] = "1"  # the ranks leave the interrupt message to this process
     try:
         with _quiet_launcher():
             elastic_launch(config, sys.executable)(*args)
@@ -75,4 +80,5 @@ def launch_training(argv: Sequence[str], nproc: int, threads: int) -> int:
         print("learn: interrupted; `learn train --resume` continues from the last finished epoch", file=sys.stderr)
         return 128 + int(exc.sigval)
     finally:
+        os.environ.pop(LAUNCHED_ENV, None)
         shutil.rmtree(log_dir, ignore_errors=True)

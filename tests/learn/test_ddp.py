@@ -7,9 +7,11 @@ from __future__ import annotations
 import builtins
 import json
 import os
+import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -297,3 +299,24 @@ def test_nproc_errors_before_launching(tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert code == 2 and len(err.splitlines()) == 1 and words in err, err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.slow
+def test_sigterm_to_an_nproc_run_stops_every_rank_with_one_line(two_sequences, tmp_path):
+    out = tmp_path / "run"
+    env = dict(os.environ, OMP_NUM_THREADS="1", PYTHONPATH=str(REPO))
+    proc = subprocess.Popen([sys.executable, "-m", "learn", "train", "--data", str(two_sequences), "--out", str(out),
+                             "--epochs", "100", "--batch-size", "4", "--size", "64", "64", "--steps-per-epoch", "1",
+                             "--no-progress", "--nproc", "2"], stderr=subprocess.PIPE, text=True, env=env, cwd=REPO,
+                            start_new_session=True)
+    deadline = time.monotonic() + 120
+    while not (out / "last.pt").exists() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    assert (out / "last.pt").exists(), "no epoch finished"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143 and err.strip().splitlines() == [
+        "learn: interrupted; `learn train --resume` continues from the last finished epoch"], err
+    left = subprocess.run(["pgrep", "-f", str(out)], capture_output=True, text=True).stdout.split()
+    assert left == []  # no rank left behind
+    assert torch.load(out / "last.pt", weights_only=True)["epoch"] >= 0  # a whole checkpoint
