@@ -2,7 +2,12 @@
 (DispNet + Attention PoseNet, 3-frame snippets, both warp directions, batch 4) on random
 data at 320x320 and 128x128. The last line of output is JSON.
 
-    python benchmarks/train_step.py [--device cpu] [--steps 5] [--sizes 320 128]
+    python benchmarks/train_step.py [--device cpu] [--steps 5] [--sizes 320 128] [--threads 2]
+    python benchmarks/train_step.py --sizes 128 --profile     # also: where a step's time goes
+
+`--profile` prints, per size, torch.profiler's table of the operators with the most CPU time
+in one step (self time, so the rows add up), then the share of the step by part: the depth
+network, the pose network, the losses, the backward pass and the optimiser.
 """
 
 from __future__ import annotations
@@ -18,7 +23,19 @@ from learn.config import TrainConfig
 from learn.train import build_models, build_optimizer, snippet_losses
 
 
-def bench(size: int, steps: int, device: str, batch: int) -> dict:
+def profile_step(step, parts: dict) -> None:
+    """Print the operator table and the per-part shares of one profiled call of `step`."""
+    from torch.profiler import ProfilerActivity, profile
+
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        step()
+    events = prof.key_averages()
+    print(events.table(sort_by="self_cpu_time_total", row_limit=15))
+    total = sum(parts.values())
+    print("step by part: " + ", ".join(f"{k} {100 * v / total:.0f}% ({1000 * v:.0f} ms)" for k, v in parts.items()))
+
+
+def bench(size: int, steps: int, device: str, batch: int, show_profile: bool = False) -> dict:
     cfg = TrainConfig(device=device, batch_size=batch, size=(size, size))
     disp_net, pose_net = build_models(cfg)
     opt = build_optimizer(disp_net, pose_net, cfg)
@@ -31,11 +48,29 @@ def bench(size: int, steps: int, device: str, batch: int) -> dict:
     if device.startswith("cuda"):
         torch.cuda.reset_peak_memory_stats()
 
+    parts = dict.fromkeys(("depth network", "pose network", "losses", "backward", "optimiser"), 0.0)
+
+    def timed_net(name: str, net):
+        def run(*args):
+            t0 = time.perf_counter()
+            out = net(*args)
+            parts[name] += time.perf_counter() - t0
+            return out
+        return run
+
     def step() -> None:
-        loss = snippet_losses(disp_net, pose_net, data, cfg)["total"]
+        t0 = time.perf_counter()
+        loss = snippet_losses(timed_net("depth network", disp_net), timed_net("pose network", pose_net), data,
+                              cfg)["total"]
+        t1 = time.perf_counter()
+        parts["losses"] += t1 - t0
         opt.zero_grad(set_to_none=True)
         loss.backward()
+        t2 = time.perf_counter()
         opt.step()
+        t3 = time.perf_counter()
+        parts["backward"] += t2 - t1
+        parts["optimiser"] += t3 - t2
 
     step()  # warm-up
     if device.startswith("cuda"):
@@ -46,6 +81,11 @@ def bench(size: int, steps: int, device: str, batch: int) -> dict:
     if device.startswith("cuda"):
         torch.cuda.synchronize()
     sec = (time.perf_counter() - start) / steps
+    if show_profile:
+        for k in parts:
+            parts[k] /= steps + 1
+        parts["losses"] -= parts["depth network"] + parts["pose network"]  # the networks ran inside
+        profile_step(step, dict(parts))
     out = {"size": size, "batch": batch, "seconds_per_step": round(sec, 3), "images_per_s": round(batch / sec, 2),
            "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
     if device.startswith("cuda"):
@@ -59,9 +99,13 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=5)
     parser.add_argument("--batch", type=int, default=4)
     parser.add_argument("--sizes", type=int, nargs="+", default=[128, 320])
+    parser.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
+    parser.add_argument("--profile", action="store_true", help="print where one step's time goes")
     args = parser.parse_args()
+    if args.threads:
+        torch.set_num_threads(args.threads)
     results = {"device": args.device, "torch_threads": torch.get_num_threads(),
-               "runs": [bench(s, args.steps, args.device, args.batch) for s in args.sizes]}
+               "runs": [bench(s, args.steps, args.device, args.batch, args.profile) for s in args.sizes]}
     print(json.dumps(results))
 
 

@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from learn import __version__
-from learn.config import ATTENTION_IMPLS, BRIGHTNESS_OVERRIDES, VARIANTS, TrainConfig
+from learn.config import ATTENTION_IMPLS, BRIGHTNESS_OVERRIDES, LOSS_IMAGES, VARIANTS, TrainConfig
 from learn.schedule import LR_SCHEDULES
 from synth.errors import ConfigError, UserError
 
@@ -109,6 +109,9 @@ TRAIN_FLAGS: dict[str, tuple[str, dict[str, Any]]] = {
     "attention_impl": ("--attention", dict(choices=list(ATTENTION_IMPLS), help="ESAB form")),
     "brightness": ("--brightness", dict(choices=list(BRIGHTNESS_OVERRIDES), help="override the brightness mode "
                                                                                 "(default: the variant's)")),
+    "loss_images": ("--loss-images", dict(choices=list(LOSS_IMAGES), help="images the photometric and smoothness "
+                                          "losses compare: normalised ((x - 0.45) / 0.225, out-of-frame pixels 0; "
+                                          "the public code's scale) or unit ([0, 1])")),
     "epochs": ("--epochs", dict(help="training epochs (with --resume and --lr-schedule constant: may be raised to "
                                      "continue a finished run)")),
     "batch_size": ("--batch-size", dict(help="snippets per optimiser step")),
@@ -125,6 +128,9 @@ TRAIN_FLAGS: dict[str, tuple[str, dict[str, Any]]] = {
     "collapse_restarts": ("--collapse-restarts", dict(
         metavar="N", help="start again with a new initialisation when the depth network collapses, at most N times")),
     "num_workers": ("--workers", dict(help="data-loader processes (0: load in the training process)")),
+    "init": ("--init", dict(metavar="PT", help="start from the weights of a learn checkpoint (last.pt or best.pt of "
+                                               "any variant with the same networks, e.g. a supervised run; strict "
+                                               "keys; not its optimiser or epoch)")),
     "pretrained": ("--pretrained", dict(metavar="PATH", help="torchvision ResNet-18 ImageNet state dict file for both "
                                                                  "encoders (default: random initialisation)")),
 }

@@ -33,6 +33,12 @@ VARIANTS: dict[str, Variant] = {
 SUPERVISED = tuple(name for name, v in VARIANTS.items() if v.objective == "supervised")
 ATTENTION_IMPLS = ("paper", "reference")
 BRIGHTNESS_OVERRIDES = ("affine", "reference", "none")
+# Images the photometric and smoothness losses compare: "normalised" as the public code, the
+# networks' inputs (x - 0.45) / 0.225, with pixels outside the image content (undistortion
+# borders) at 0, the grey that out-of-view warped pixels also get; "unit": [0, 1] images, as
+# this project's runs before that (about 3x less photometric weight against the other terms).
+LOSS_IMAGES = ("normalised", "unit")
+LOSS_IMAGE_MEAN, LOSS_IMAGE_STD = 0.45, 0.225
 
 
 @dataclass(frozen=True)
@@ -44,6 +50,7 @@ class TrainConfig:
     variant: str = "endosfm"
     attention_impl: str = "paper"  # ESAB form when the variant uses attention: paper | reference
     brightness: str | None = None  # override the variant's brightness mode: affine | reference | none
+    loss_images: str = "normalised"  # photometric / smoothness losses on: normalised | unit (LOSS_IMAGES)
     epochs: int = 200
     batch_size: int = 4
     lr: float = 1e-4
@@ -61,6 +68,7 @@ class TrainConfig:
     max_steps_per_epoch: int | None = None
     num_workers: int = 0
     pretrained: str | None = None
+    init: str | None = None  # a learn checkpoint (any variant) whose weights start the run (strict)
     # A collapsed depth network (see learn.health) never recovers: start again from epoch 0
     # with a new initialisation (seed `restart_seed(seed, k)`) up to this many times.
     collapse_restarts: int = 2
@@ -69,6 +77,7 @@ class TrainConfig:
         for name, value, allowed in (("variant", self.variant, tuple(VARIANTS)),
                                      ("attention", self.attention_impl, ATTENTION_IMPLS),
                                      ("brightness", self.brightness, (None, *BRIGHTNESS_OVERRIDES)),
+                                     ("loss_images", self.loss_images, LOSS_IMAGES),
                                      ("lr_schedule", self.lr_schedule, LR_SCHEDULES)):
             if value not in allowed:
                 raise ConfigError(f"unknown {name} {value!r}; allowed: {', '.join(a for a in allowed if a)}")
@@ -110,8 +119,10 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> TrainConfig:
-        """Inverse of `to_dict`; unknown keys are a ConfigError."""
+        """Inverse of `to_dict`; unknown keys are a ConfigError. A run recorded before
+        `loss_images` existed computed its losses on [0, 1] images ("unit")."""
         d = dict(d)
+        d.setdefault("loss_images", "unit")
         unknown = set(d) - {f.name for f in dataclasses.fields(cls)}
         if unknown:
             raise ConfigError(f"unknown training settings {sorted(unknown)}")

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import torch
 
-from learn.config import TrainConfig
+from learn.config import LOSS_IMAGE_MEAN, LOSS_IMAGE_STD, TrainConfig
 from learn.losses.photometric import photo_geometric_loss
 from learn.losses.smoothness import edge_aware_smoothness
 from learn.losses.supervised import relative_pose_loss, scale_invariant_log_loss
@@ -108,6 +108,15 @@ def weighted_total(terms: Sequence[LossTerm], values: dict[str, torch.Tensor]) -
     return total
 
 
+def loss_images(frames: Sequence[torch.Tensor], masks: Sequence[torch.Tensor], mode: str) -> list[torch.Tensor]:
+    """The images the photometric and smoothness losses compare (see learn.config.LOSS_IMAGES):
+    frames (B, 3, H, W) in [0, 1] themselves ("unit"), or (x - 0.45) / 0.225 with the pixels
+    outside each frame's image content (masks (B, 1, H, W), 1 inside) at 0 ("normalised")."""
+    if mode == "unit":
+        return list(frames)
+    return [(f - LOSS_IMAGE_MEAN) / LOSS_IMAGE_STD * m for f, m in zip(frames, masks, strict=True)]
+
+
 def view_synthesis(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: TrainConfig) -> ViewSynthesis:
     """Run the networks on a batch of snippets and warp both ways at full resolution.
 
@@ -126,12 +135,14 @@ def view_synthesis(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: Train
     firsts = torch.cat([x for j in range(n_ref) for x in (tgt, frames[1 + j])])
     seconds = torch.cat([x for j in range(n_ref) for x in (frames[1 + j], tgt)])
     poses = pose_net(firsts, seconds).split(b)
+    seen = loss_images(frames, [mask] + [ref_masks[:, j] for j in range(n_ref)], cfg.loss_images)
+    tgt = seen[0]
     # The losses are computed in this order (target smoothness, then per reference frame both
     # warps and its smoothness) so that autograd accumulates the gradients in the same order
     # as the original inline loss: bit-identical training runs.
     pairs, smoothness = [], [edge_aware_smoothness(depths[0], tgt)]
     for j in range(n_ref):
-        ref, ref_depth, ref_mask = frames[1 + j], depths[1 + j], ref_masks[:, j]
+        ref, ref_depth, ref_mask = seen[1 + j], depths[1 + j], ref_masks[:, j]
         pairs.append(photo_geometric_loss(tgt, ref, depths[0], ref_depth, poses[2 * j], K, cfg.brightness_mode,
                                           tgt_mask=mask, ref_mask=ref_mask))
         pairs.append(photo_geometric_loss(ref, tgt, ref_depth, depths[0], poses[2 * j + 1], K, cfg.brightness_mode,

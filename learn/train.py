@@ -20,7 +20,7 @@ import torch
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
-from learn.checkpoint import checkpoint_config, load_checkpoint, save_checkpoint
+from learn.checkpoint import checkpoint_config, load_checkpoint, read_checkpoint, restore, save_checkpoint
 from learn.config import TrainConfig
 from learn.data.sequence import find_sequences
 from learn.data.snippets import SnippetDataset, split_train_val
@@ -47,12 +47,15 @@ class RunExistsError(ConfigError, FileExistsError):
 
 
 def build_models(cfg: TrainConfig, seed: int | None = None) -> tuple[DispNet, PoseNet]:
-    """The two networks, initialised from `seed` (default cfg.seed), on cfg.device."""
+    """The two networks, initialised from `seed` (default cfg.seed), then from cfg.pretrained's
+    ImageNet encoder weights and cfg.init's checkpoint weights when given, on cfg.device."""
     torch.manual_seed(cfg.seed if seed is None else seed)
     disp_net, pose_net = DispNet(), PoseNet(attention=cfg.attention)
     if cfg.pretrained:
         load_imagenet_weights(disp_net.encoder, cfg.pretrained)
         load_imagenet_weights(pose_net.encoder, cfg.pretrained)
+    if cfg.init:  # weights only: the run's optimiser, schedule and epochs start afresh
+        restore(read_checkpoint(cfg.init), disp_net, pose_net, None, cfg.init)
     return disp_net.to(cfg.device), pose_net.to(cfg.device)
 
 
@@ -221,9 +224,9 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
     from torch.utils.tensorboard import SummaryWriter
 
     out = Path(cfg.out)
-    train_set, val_set, size = _loaders(cfg)
-    disp_net, pose_net = build_models(run_cfg)
+    disp_net, pose_net = build_models(run_cfg)  # first: a bad --init is reported before the data is read
     optimizer = build_optimizer(disp_net, pose_net, cfg)
+    train_set, val_set, size = _loaders(cfg)
     start_epoch, best, restart = 0, math.inf, 0
     if resume:
         if not (out / "last.pt").exists():

@@ -196,3 +196,70 @@ def test_supervised_objective_terms():
     losses = snippet_losses(disp_net, pose_net, batch, cfg)
     assert list(losses) == ["total", "depth", "pose"]
     assert losses["total"] == losses["depth"] + 2.0 * losses["pose"]
+
+
+# The public Endo-SfMLearner / SC-SfMLearner loss arithmetic, written out (its SSIM module, its
+# get_smooth_loss, the pairwise loss without brightness alignment), on the networks' normalised
+# inputs (x - 0.45) / 0.225. Its mean_on_mask is 0 below 10,000 valid pixels: the pair has more.
+def _public_ssim(x, y):
+    pool = torch.nn.AvgPool2d(3, 1)
+    x, y = torch.nn.ReflectionPad2d(1)(x), torch.nn.ReflectionPad2d(1)(y)
+    mu_x, mu_y = pool(x), pool(y)
+    sigma_x, sigma_y, sigma_xy = pool(x ** 2) - mu_x ** 2, pool(y ** 2) - mu_y ** 2, pool(x * y) - mu_x * mu_y
+    n = (2 * mu_x * mu_y + 0.01 ** 2) * (2 * sigma_xy + 0.03 ** 2)
+    d = (mu_x ** 2 + mu_y ** 2 + 0.01 ** 2) * (sigma_x + sigma_y + 0.03 ** 2)
+    return torch.clamp((1 - n / d) / 2, 0, 1)
+
+
+def _public_smooth(disp, img):
+    norm = disp / (disp.mean(2, True).mean(3, True) + 1e-7)
+    gx, gy = (norm[:, :, :, :-1] - norm[:, :, :, 1:]).abs(), (norm[:, :, :-1, :] - norm[:, :, 1:, :]).abs()
+    ix = (img[:, :, :, :-1] - img[:, :, :, 1:]).abs().mean(1, keepdim=True)
+    iy = (img[:, :, :-1, :] - img[:, :, 1:, :]).abs().mean(1, keepdim=True)
+    return (gx * torch.exp(-ix)).mean() + (gy * torch.exp(-iy)).mean()
+
+
+def _public_pair(tgt_n, ref_n, tgt_depth, ref_depth, pose, k):
+    warped, valid, computed, projected = inverse_warp(ref_n, tgt_depth, ref_depth, pose, k)
+    diff_depth = ((computed - projected).abs() / (computed + projected)).clamp(0, 1)
+    diff = 0.15 * (tgt_n - warped).abs().clamp(0, 1) + 0.85 * _public_ssim(tgt_n, warped)
+    diff = diff * (1 - diff_depth)
+    mask = valid.expand_as(diff)
+    assert mask.sum() > 10000
+    return (diff * mask).sum() / mask.sum(), (diff_depth * valid).sum() / valid.sum()
+
+
+def test_default_loss_images_give_the_public_loss_scale():
+    from learn.objective import loss_images
+
+    g = torch.Generator().manual_seed(3)
+    base = torch.nn.functional.interpolate(torch.rand(1, 3, 16, 16, generator=g), size=(128, 128), mode="bilinear")
+    tgt, ref = base, (base * 0.9 + 0.05).roll(2, dims=3)
+    depth = 0.05 + 0.01 * torch.rand(1, 1, 128, 128, generator=g)
+    pose = torch.tensor([[0.001, -0.0005, 0.002, 0.003, -0.002, 0.001]])
+    k = torch.tensor([[[100.0, 0.0, 63.5], [0.0, 100.0, 63.5], [0.0, 0.0, 1.0]]])
+    ones = torch.ones(1, 1, 128, 128)
+    tgt_n, ref_n = loss_images([tgt, ref], [ones, ones], "normalised")
+    torch.testing.assert_close(tgt_n, (tgt - 0.45) / 0.225)
+    ours = photo_geometric_loss(tgt_n, ref_n, depth, depth, pose, k, "none")
+    public = _public_pair((tgt - 0.45) / 0.225, (ref - 0.45) / 0.225, depth, depth, pose, k)
+    for a, b in zip(ours, public, strict=True):
+        torch.testing.assert_close(a, b, atol=1e-6, rtol=1e-5)
+    torch.testing.assert_close(edge_aware_smoothness(depth, tgt_n), _public_smooth(depth, (tgt - 0.45) / 0.225))
+    unit = photo_geometric_loss(tgt, ref, depth, depth, pose, k, "none")[0]
+    assert float(ours[0]) > 1.5 * float(unit)  # the [0, 1] form weighs the photometric term less
+    assert loss_images([tgt], [ones], "unit")[0] is tgt
+
+
+def test_normalised_loss_images_put_out_of_frame_pixels_at_the_out_of_view_grey():
+    from learn.objective import loss_images
+
+    frame, mask = torch.rand(2, 3, 8, 8), torch.ones(2, 1, 8, 8)
+    mask[:, :, :2] = 0
+    (n,) = loss_images([frame], [mask], "normalised")
+    assert torch.all(n[:, :, :2] == 0)
+    torch.testing.assert_close(n[:, :, 2:], (frame[:, :, 2:] - 0.45) / 0.225)
+    # grid_sample's zero padding of a normalised image is the same grey
+    warped, *_ = inverse_warp(n, torch.ones(2, 1, 8, 8), torch.ones(2, 1, 8, 8),
+                              torch.tensor([[0.5, 0, 0, 0, 0, 0]] * 2), K.repeat(2, 1, 1))
+    assert float(warped[..., -1].abs().max()) == 0.0

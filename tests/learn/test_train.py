@@ -163,14 +163,19 @@ def test_supervised_variant_trains_on_ground_truth(two_sequences, tmp_path):
     assert (tmp_path / "sup" / "best.pt").is_file()
 
 
-def test_batched_snippet_losses_equal_one_network_call_per_frame_and_pair():
+@pytest.mark.parametrize("images", ["normalised", "unit"])
+def test_batched_snippet_losses_equal_one_network_call_per_frame_and_pair(images):
     """snippet_losses stacks all frames into one depth-network call and all ordered pairs
     into one pose-network call; in eval mode (fixed batch-norm statistics) that must give
-    the losses of the per-frame / per-pair formulation."""
+    the losses of the per-frame / per-pair formulation (the losses on the networks' normalised
+    inputs by default, on the [0, 1] frames with loss_images="unit")."""
     from learn.losses.photometric import photo_geometric_loss
     from learn.losses.smoothness import edge_aware_smoothness
 
-    c = TrainConfig(size=(64, 64))
+    def seen(x):
+        return (x - 0.45) / 0.225 if images == "normalised" else x
+
+    c = TrainConfig(size=(64, 64), loss_images=images)
     disp_net, pose_net = train_mod.build_models(c)
     disp_net.eval()
     pose_net.eval()
@@ -184,16 +189,16 @@ def test_batched_snippet_losses_equal_one_network_call_per_frame_and_pair():
         tgt = batch["tgt"]
         tgt_depth = 1.0 / disp_net(tgt)[0]
         photo = geometry = 0.0
-        smooth = edge_aware_smoothness(tgt_depth, tgt)
+        smooth = edge_aware_smoothness(tgt_depth, seen(tgt))
         for j in range(n_ref):
             ref = batch["refs"][:, j]
             ref_depth = 1.0 / disp_net(ref)[0]
-            p1, g1 = photo_geometric_loss(tgt, ref, tgt_depth, ref_depth, pose_net(tgt, ref), K, c.brightness_mode,
-                                          tgt_mask=batch["mask"], ref_mask=batch["ref_masks"][:, j])
-            p2, g2 = photo_geometric_loss(ref, tgt, ref_depth, tgt_depth, pose_net(ref, tgt), K, c.brightness_mode,
-                                          tgt_mask=batch["ref_masks"][:, j], ref_mask=batch["mask"])
+            p1, g1 = photo_geometric_loss(seen(tgt), seen(ref), tgt_depth, ref_depth, pose_net(tgt, ref), K,
+                                          c.brightness_mode, tgt_mask=batch["mask"], ref_mask=batch["ref_masks"][:, j])
+            p2, g2 = photo_geometric_loss(seen(ref), seen(tgt), ref_depth, tgt_depth, pose_net(ref, tgt), K,
+                                          c.brightness_mode, tgt_mask=batch["ref_masks"][:, j], ref_mask=batch["mask"])
             photo, geometry = photo + p1 + p2, geometry + g1 + g2
-            smooth = smooth + edge_aware_smoothness(ref_depth, ref)
+            smooth = smooth + edge_aware_smoothness(ref_depth, seen(ref))
     for name, want in (("photo", photo), ("geometry", geometry), ("smooth", smooth)):
         torch.testing.assert_close(got[name], want, rtol=1e-4, atol=1e-6)
     assert got["photo"] > 0 and got["geometry"] > 0
@@ -385,3 +390,25 @@ def test_cli_bad_checkpoint_is_a_one_line_error(small_sequence, tmp_path, capsys
                            str(tmp_path / "inf"), "--no-progress"])
         err = capsys.readouterr().err.strip()
         assert code == 2 and len(err.splitlines()) == 1 and words in err, err
+
+
+def test_init_starts_from_a_checkpoints_weights_strictly(tmp_path, capsys):
+    from learn.checkpoint import save_checkpoint
+
+    source = TrainConfig(variant="supervised", seed=5)
+    disp, pose = train_mod.build_models(source)
+    save_checkpoint(tmp_path / "sup.pt", disp, pose, None, 3, source.to_dict(), {})
+    d2, p2 = train_mod.build_models(TrainConfig(variant="endosfm", seed=0, init=str(tmp_path / "sup.pt")))
+    for a, b in ((disp, d2), (pose, p2)):
+        for (ka, va), (kb, vb) in zip(a.state_dict().items(), b.state_dict().items(), strict=True):
+            assert ka == kb and torch.equal(va, vb)
+    fresh, _ = train_mod.build_models(TrainConfig(seed=0))
+    assert not torch.equal(fresh.state_dict()["encoder.conv1.weight"], d2.state_dict()["encoder.conv1.weight"])
+    # Another pose network (no attention): one line, exit 2, nothing written.
+    code = learn_main(["train", "--data", str(tmp_path), "--out", str(tmp_path / "o"), "--variant", "no-attention",
+                       "--init", str(tmp_path / "sup.pt")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and "do not fit" in err, err
+    code = learn_main(["train", "--data", str(tmp_path), "--out", str(tmp_path / "o"), "--init", str(tmp_path / "x")])
+    assert code == 2 and "not found" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
