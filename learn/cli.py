@@ -214,9 +214,10 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--out", required=True, metavar="DIR", help="output folder: metrics.json, report.md, figures/")
     e.add_argument("--max-depth", type=float, metavar="M",
                    help="depth cap in metres for the depth metrics (default: no cap)")
-    e.add_argument("--layout", default="synth", choices=["synth", "endoslam", "unitycam", "simcol"],
+    e.add_argument("--layout", default="synth", choices=["synth", "endoslam", "unitycam", "simcol", "checkerboard"],
                    help="dataset layout of --data (endoslam: .../Cameras/<cam>/<organ>/<trajectory>, or a folder "
-                        "holding Cameras/)")
+                        "holding Cameras/; checkerboard: a folder of real MiroCam checkerboard frames "
+                        "mirocam_checkerboard_*.jpg, depth scored on the board)")
     e.add_argument("--depth-scale", type=float, metavar="M",
                    help="UnityCam: metres per unit of the 8-bit depth (VR-Caps depth has no known unit)")
     e.add_argument("--device", default="cpu", help="torch device: cpu, cuda, cuda:1, mps")

@@ -141,6 +141,12 @@ def evaluate(checkpoint: str, data: list[str], out: str, device: str = "cpu", ma
     report.md and figures/ under `out`. Returns the metrics dict."""
     if max_depth is not None and not max_depth > 0:
         raise ConfigError(f"max depth must be > 0 m, got {max_depth}")
+    if layout == "checkerboard":  # real frames of a known board (learn.checkerboard)
+        from learn.checkerboard import evaluate_checkerboard
+
+        if len(data) != 1:
+            raise ConfigError("--layout checkerboard takes one --data folder of checkerboard frames")
+        return evaluate_checkerboard(checkpoint, data[0], out, device)
     disp_net, pose_net, cfg = load_models(checkpoint, device)
     sequences = load_eval_sequences(data, layout, depth_scale_m)
     for seq in sequences:

@@ -37,6 +37,7 @@ from synth.effects.color_response import ColorResponseParams, apply_color_respon
 from synth.effects.compression import jpeg_roundtrip  # noqa: E402
 from synth.effects.context import EffectContext  # noqa: E402
 from synth.effects.noise import NoiseParams, noise_std  # noqa: E402
+from synth.geometry.board import board_coordinates, board_pose, find_corners  # noqa: E402
 
 REFERENCE_DIR = Path(os.environ.get("SYNTH_REFERENCE_FRAMES",
                                     Path(__file__).resolve().parents[2] / "shared" / "reference_frames"))
@@ -200,58 +201,6 @@ def blockiness_quality(rgb: np.ndarray, qualities: range = range(50, 101, 1)) ->
 # ---------------------------------------------------------------------------------------------
 # Board geometry: corners, PnP pose, per-pixel board coordinates, LED irradiance
 # ---------------------------------------------------------------------------------------------
-
-
-def find_corners(gray: np.ndarray, pattern: tuple[int, int]) -> list[np.ndarray]:
-    """Candidate (N, 2) inner-corner sets (row-major, pattern[0] per row) of an 8-bit gray
-    frame: OpenCV's sector-based detector (with a fixed random seed: it samples) and the
-    classic detector refined with cornerSubPix. Empty if neither finds the board."""
-    out = []
-    cv2.setRNGSeed(0)
-    ok, c = cv2.findChessboardCornersSB(gray, pattern, flags=cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY)
-    if ok:
-        out.append(c.reshape(-1, 2).astype(np.float64))
-    ok, c = cv2.findChessboardCorners(gray, pattern, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
-    if ok:
-        c = cv2.cornerSubPix(gray, c, (4, 4), (-1, -1), (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 0.01))
-        out.append(c.reshape(-1, 2).astype(np.float64))
-    return out
-
-
-def board_object_points(pattern: tuple[int, int], square_m: float) -> np.ndarray:
-    """(N, 3) board-frame corner positions (metres), in the corner order of find_corners."""
-    return np.array([[i * square_m, j * square_m, 0.0] for j in range(pattern[1]) for i in range(pattern[0])])
-
-
-def board_pose(camera: Any, corners: np.ndarray, pattern: tuple[int, int], square_m: float
-               ) -> tuple[np.ndarray, np.ndarray, float]:
-    """PnP with any synth camera model: (R (3, 3), t (3,) metres, RMS reprojection error px)
-    mapping board points X_b to camera points R X_b + t. Initial pose from cv2.solvePnP on the
-    model's undistorted rays, refined by least squares through camera.project."""
-    obj = board_object_points(pattern, square_m)
-    rays, _ = camera.pixel_rays(corners)
-    xy = rays[:, :2] / rays[:, 2:]
-    _, rvec, tvec = cv2.solvePnP(obj, xy, np.eye(3), None, flags=cv2.SOLVEPNP_ITERATIVE)
-
-    def residual(p: np.ndarray) -> np.ndarray:
-        return (camera.project(obj @ cv2.Rodrigues(p[:3])[0].T + p[3:])[0] - corners).ravel()
-
-    sol = least_squares(residual, np.r_[rvec.ravel(), tvec.ravel()])
-    return cv2.Rodrigues(sol.x[:3])[0], sol.x[3:], float(np.sqrt(np.mean(sol.fun**2)))
-
-
-def board_coordinates(camera: Any, R: np.ndarray, t: np.ndarray, square_m: float
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per pixel of the frame: the board-plane point it sees ((H, W, 3), camera frame, metres), its
-    board coordinates in squares (H, W, 2) (inner corners at integers) and validity (H, W)."""
-    rays, valid = camera.pixel_rays()
-    normal = R[:, 2]
-    den = rays @ normal
-    safe = np.where(np.abs(den) > 1e-9, den, 1.0)
-    lam = np.where(np.abs(den) > 1e-9, (t @ normal) / safe, -1.0)
-    points = rays * lam[..., None]
-    q = (points - t) @ R
-    return points, q[..., :2] / square_m, valid & (lam > 0)
 
 
 def led_irradiance(points: np.ndarray, normal: np.ndarray, n_leds: int) -> np.ndarray:
