@@ -10,7 +10,7 @@ from typing import NamedTuple
 from learn.schedule import LR_SCHEDULES
 from synth.errors import ConfigError
 
-OBJECTIVES = ("self-supervised", "supervised")
+OBJECTIVES = ("self-supervised", "supervised", "monodepth2")
 
 
 class Variant(NamedTuple):
@@ -26,6 +26,9 @@ VARIANTS: dict[str, Variant] = {
     "no-attention": Variant(None, "affine"),
     "no-brightness": Variant("paper", "none"),
     "sc-sfmlearner": Variant(None, "none"),
+    # Godard et al. 2019: per-pixel minimum reprojection over the source frames, auto-masking,
+    # four scales upsampled to full resolution, disparity smoothness 1e-3 / 2^s (learn/losses/monodepth2.py).
+    "monodepth2": Variant(None, "none", "monodepth2"),
     # Same networks trained on the synthetic ground truth instead of the photometric loss:
     # scale-invariant log depth loss + relative-pose loss (the sim-to-real upper baseline).
     "supervised": Variant("paper", "none", "supervised"),
@@ -100,6 +103,11 @@ class TrainConfig:
     def attention(self) -> str | None:
         """The PoseNet's ESAB form, None for a variant without attention."""
         return self.attention_impl if VARIANTS[self.variant].attention else None
+
+    @property
+    def objective(self) -> str:
+        """The variant's training objective (OBJECTIVES)."""
+        return VARIANTS[self.variant].objective
 
     @property
     def supervised(self) -> bool:

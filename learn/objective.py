@@ -13,8 +13,11 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import torch
+import torch.nn.functional as F
 
 from learn.config import LOSS_IMAGE_MEAN, LOSS_IMAGE_STD, TrainConfig
+from learn.geometry import inverse_warp
+from learn.losses.monodepth2 import disparity_smoothness, min_reprojection_loss
 from learn.losses.photometric import photo_geometric_loss
 from learn.losses.smoothness import edge_aware_smoothness
 from learn.losses.supervised import relative_pose_loss, scale_invariant_log_loss
@@ -46,7 +49,18 @@ class Supervision:
     poses: list[torch.Tensor]
 
 
-Outputs = ViewSynthesis | Supervision
+@dataclass(frozen=True)
+class MultiScaleSynthesis:
+    """Scalars of one Monodepth2 batch, per scale s (full resolution first): the minimum
+    reprojection loss and the disparity smoothness (unweighted)."""
+
+    photo: list[torch.Tensor]
+    smooth: list[torch.Tensor]
+
+
+Outputs = ViewSynthesis | Supervision | MultiScaleSynthesis
+# Monodepth2's published smoothness weight (its terms are averaged over the scales).
+MONODEPTH2_SMOOTH_WEIGHT = 1e-3
 
 
 @dataclass(frozen=True)
@@ -91,10 +105,24 @@ def pose_term(out: Supervision) -> torch.Tensor:
     return _accumulate(out.poses, torch.zeros((), device=out.depth.device))
 
 
+def multiscale_photo_term(out: MultiScaleSynthesis) -> torch.Tensor:
+    """Monodepth2: the minimum reprojection loss averaged over the scales."""
+    return _accumulate(out.photo[1:], out.photo[0]) / len(out.photo)
+
+
+def multiscale_smooth_term(out: MultiScaleSynthesis) -> torch.Tensor:
+    """Monodepth2: sum_s smoothness_s / 2^s, averaged over the scales."""
+    return _accumulate([v / 2**s for s, v in enumerate(out.smooth)][1:], out.smooth[0]) / len(out.smooth)
+
+
 def objective_terms(cfg: TrainConfig) -> list[LossTerm]:
-    """The variant's loss terms, weights from `cfg` (published: 1 / 0.1 / 0.5)."""
+    """The variant's loss terms, weights from `cfg` (published: 1 / 0.1 / 0.5) or, for
+    monodepth2, its own (1 / 1e-3)."""
     if cfg.supervised:
         return [LossTerm("depth", 1.0, depth_term), LossTerm("pose", cfg.pose_weight, pose_term)]
+    if cfg.objective == "monodepth2":
+        return [LossTerm("photo", 1.0, multiscale_photo_term),
+                LossTerm("smooth", MONODEPTH2_SMOOTH_WEIGHT, multiscale_smooth_term)]
     return [LossTerm("photo", cfg.photo_weight, photometric_term),
             LossTerm("smooth", cfg.smooth_weight, smoothness_term),
             LossTerm("geometry", cfg.geometry_weight, geometry_term)]
@@ -165,11 +193,36 @@ def supervision(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: TrainCon
     return Supervision(depth, poses)
 
 
+def multiscale_synthesis(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: TrainConfig) -> MultiScaleSynthesis:
+    """Monodepth2's forward pass: the depth network on the targets only (all scales), the pose
+    network on every (target, source) pair at once (target -> source), each scale's target
+    disparity upsampled to full resolution and every source warped with it. Images in [0, 1]."""
+    dev = cfg.device
+    tgt, refs, K = batch["tgt"].to(dev), batch["refs"].to(dev), batch["K"].to(dev)
+    mask, ref_masks = batch["mask"].to(dev), batch["ref_masks"].to(dev)
+    n_ref, b = refs.shape[1], tgt.shape[0]
+    sources = [refs[:, j] for j in range(n_ref)]
+    poses = pose_net(torch.cat([tgt] * n_ref), torch.cat(sources)).split(b)
+    photo, smooth = [], []
+    for disp in disp_net(tgt):
+        depth = 1.0 / F.interpolate(disp, size=tgt.shape[-2:], mode="bilinear", align_corners=False)
+        warped, valid = [], []
+        for j, src in enumerate(sources):
+            w, v, _, _ = inverse_warp(src, depth, depth, poses[j], K)
+            src_mask, *_ = inverse_warp(ref_masks[:, j], depth, depth, poses[j], K)
+            warped.append(w)
+            valid.append(v * (src_mask > 0.999).to(v.dtype))
+        photo.append(min_reprojection_loss(tgt, sources, warped, valid, mask))
+        smooth.append(disparity_smoothness(disp, tgt))
+    return MultiScaleSynthesis(photo, smooth)
+
+
 def snippet_losses(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: TrainConfig,
                    terms: Sequence[LossTerm] | None = None) -> dict[str, torch.Tensor]:
     """{"total": weighted sum, <term name>: value, ...} of a batch (scalars); `terms`
     defaults to `objective_terms(cfg)`."""
     terms = objective_terms(cfg) if terms is None else terms
-    outputs = (supervision if cfg.supervised else view_synthesis)(disp_net, pose_net, batch, cfg)
+    forward = {"supervised": supervision, "monodepth2": multiscale_synthesis}.get(cfg.objective, view_synthesis)
+    outputs = forward(disp_net, pose_net, batch, cfg)
     values = {term.name: term.fn(outputs) for term in terms}
     return {"total": weighted_total(terms, values), **values}

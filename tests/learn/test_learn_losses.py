@@ -263,3 +263,52 @@ def test_normalised_loss_images_put_out_of_frame_pixels_at_the_out_of_view_grey(
     warped, *_ = inverse_warp(n, torch.ones(2, 1, 8, 8), torch.ones(2, 1, 8, 8),
                               torch.tensor([[0.5, 0, 0, 0, 0, 0]] * 2), K.repeat(2, 1, 1))
     assert float(warped[..., -1].abs().max()) == 0.0
+
+
+def test_monodepth2_min_reprojection_auto_masking_and_validity():
+    from learn.losses.monodepth2 import min_reprojection_loss, reprojection_error
+
+    g = torch.Generator().manual_seed(1)
+    tgt = torch.rand(2, 3, 16, 16, generator=g)
+    other = torch.rand(2, 3, 16, 16, generator=g)
+    ones = torch.ones(2, 1, 16, 16)
+    # Each pixel takes the better source: A right on the left half, B on the right half.
+    a, b = other.clone(), other.clone()
+    a[..., :8], b[..., 8:] = tgt[..., :8], tgt[..., 8:]
+    assert float(min_reprojection_loss(tgt, [other, other], [a, b], [ones, ones], automask=False)) < 0.2 * float(
+        reprojection_error(other, tgt).mean())
+    exact = tgt.clone()
+    assert float(min_reprojection_loss(tgt, [other], [exact], [ones], automask=False)) == pytest.approx(0, abs=1e-6)
+    # A static scene: the unwarped source already equals the target, so auto-masking makes
+    # every pixel cost only the identity error (~0), whatever the warp.
+    assert float(min_reprojection_loss(tgt, [tgt], [other], [ones])) < 1e-4
+    assert float(min_reprojection_loss(tgt, [tgt], [other], [ones], automask=False)) > 0.05
+    # A warp that leaves the image does not count; no valid pixel anywhere: 0.
+    half = ones.clone()
+    half[..., 8:] = 0
+    wrong = torch.rand(2, 3, 16, 16, generator=g)
+    wrong[..., :9] = tgt[..., :9]  # SSIM windows of the valid columns 0-7 reach column 8
+    assert float(min_reprojection_loss(tgt, [other], [wrong], [half], automask=False)) == pytest.approx(0, abs=1e-6)
+    assert float(min_reprojection_loss(tgt, [other], [wrong], [ones * 0], automask=False)) == 0.0
+    warped = other.clone().requires_grad_()
+    min_reprojection_loss(tgt, [other], [warped], [ones]).backward()
+    assert warped.grad is not None and torch.isfinite(warped.grad).all()
+
+
+def test_monodepth2_objective_terms():
+    from learn.config import TrainConfig
+    from learn.objective import MONODEPTH2_SMOOTH_WEIGHT, objective_terms, snippet_losses
+    from learn.train import build_models
+
+    cfg = TrainConfig(variant="monodepth2", size=(64, 64))
+    assert [t.name for t in objective_terms(cfg)] == ["photo", "smooth"] and cfg.attention is None
+    disp, pose = build_models(cfg)
+    b = 2
+    k = torch.tensor([[32.0, 0, 31.5], [0, 32.0, 31.5], [0, 0, 1]]).repeat(b, 1, 1)
+    batch = {"tgt": torch.rand(b, 3, 64, 64), "refs": torch.rand(b, 2, 3, 64, 64), "mask": torch.ones(b, 1, 64, 64),
+             "ref_masks": torch.ones(b, 2, 1, 64, 64), "K": k}
+    losses = snippet_losses(disp, pose, batch, cfg)
+    torch.testing.assert_close(losses["total"], losses["photo"] + MONODEPTH2_SMOOTH_WEIGHT * losses["smooth"])
+    losses["total"].backward()
+    heads = [m.weight.grad for m in disp.dispconvs.modules() if isinstance(m, torch.nn.Conv2d)]
+    assert len(heads) == 4 and all(g is not None for g in heads)  # every scale is trained

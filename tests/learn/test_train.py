@@ -10,7 +10,7 @@ import torch
 import learn.train as train_mod
 from learn.checkpoint import load_checkpoint
 from learn.cli import main as learn_main
-from learn.config import TrainConfig
+from learn.config import VARIANTS, TrainConfig
 from learn.models import DispNet, PoseNet
 from synth.io.poses import read_tum
 
@@ -412,3 +412,14 @@ def test_init_starts_from_a_checkpoints_weights_strictly(tmp_path, capsys):
     code = learn_main(["train", "--data", str(tmp_path), "--out", str(tmp_path / "o"), "--init", str(tmp_path / "x")])
     assert code == 2 and "not found" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+def test_every_variant_trains_and_evaluates(two_sequences, tmp_path, variant):
+    run = cfg(two_sequences, tmp_path / "r", epochs=1, variant=variant)
+    metrics = train_mod.train(run, progress=False)
+    assert np.isfinite(metrics["train/total"]) and np.isfinite(metrics["val/total"])
+    assert np.isfinite(metrics["val/depth_rmse"])
+    code = learn_main(["eval", "--checkpoint", str(tmp_path / "r" / "last.pt"), "--data", str(two_sequences / "a"),
+                       "--out", str(tmp_path / "ev"), "--no-progress"])
+    assert code == 0 and (tmp_path / "ev" / "metrics.json").is_file()
