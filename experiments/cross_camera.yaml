@@ -9,5 +9,5 @@ render:
     highcam: [{organ: colon, camera: highcam, seed: 91, frames: 300}]
     lowcam: [{organ: colon, camera: lowcam, seed: 91, frames: 300}]
 train: {epochs: 20, size: [256, 256], batch_size: 4}
-variants: [endosfm, no-attention, no-brightness, sc-sfmlearner]
+variants: [endosfm, no-attention, no-brightness, sc-sfmlearner, sfmlearner, monodepth2]
 max_depth_m: 0.2

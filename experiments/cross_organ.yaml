@@ -11,5 +11,5 @@ render:
     small_intestine: [{organ: small-intestine, camera: mirocam, seed: 91, frames: 300}]
     stomach: [{organ: stomach, camera: mirocam, seed: 91, frames: 300}]
 train: {epochs: 20, size: [256, 256], batch_size: 4}
-variants: [endosfm, no-attention, no-brightness, sc-sfmlearner, supervised]
+variants: [endosfm, no-attention, no-brightness, sc-sfmlearner, sfmlearner, monodepth2, supervised]
 max_depth_m: 0.2

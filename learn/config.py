@@ -10,7 +10,7 @@ from typing import NamedTuple
 from learn.schedule import LR_SCHEDULES
 from synth.errors import ConfigError
 
-OBJECTIVES = ("self-supervised", "supervised", "monodepth2")
+OBJECTIVES = ("self-supervised", "supervised", "monodepth2", "sfmlearner")
 
 
 class Variant(NamedTuple):
@@ -29,6 +29,9 @@ VARIANTS: dict[str, Variant] = {
     # Godard et al. 2019: per-pixel minimum reprojection over the source frames, auto-masking,
     # four scales upsampled to full resolution, disparity smoothness 1e-3 / 2^s (learn/losses/monodepth2.py).
     "monodepth2": Variant(None, "none", "monodepth2"),
+    # Zhou et al. 2017: L1 view synthesis weighted by a learned explainability mask (with its
+    # regulariser), second-order disparity smoothness, four scales (learn/losses/sfmlearner.py).
+    "sfmlearner": Variant(None, "none", "sfmlearner"),
     # Same networks trained on the synthetic ground truth instead of the photometric loss:
     # scale-invariant log depth loss + relative-pose loss (the sim-to-real upper baseline).
     "supervised": Variant("paper", "none", "supervised"),

@@ -26,7 +26,7 @@ def load_models(checkpoint: str | Path, device: str = "cpu") -> tuple[DispNet, P
     """The networks of a checkpoint (eval mode, on `device`) and the run's TrainConfig."""
     ckpt = read_checkpoint(checkpoint)
     cfg = TrainConfig.from_dict(ckpt["config"])
-    disp_net, pose_net = DispNet(), PoseNet(attention=cfg.attention)
+    disp_net, pose_net = DispNet(), PoseNet(attention=cfg.attention, explainability=cfg.objective == "sfmlearner")
     restore(ckpt, disp_net, pose_net, path=checkpoint)
     return disp_net.to(device).eval(), pose_net.to(device).eval(), cfg
 

@@ -19,6 +19,7 @@ from learn.config import LOSS_IMAGE_MEAN, LOSS_IMAGE_STD, TrainConfig
 from learn.geometry import inverse_warp
 from learn.losses.monodepth2 import disparity_smoothness, min_reprojection_loss
 from learn.losses.photometric import photo_geometric_loss
+from learn.losses.sfmlearner import explainability_regulariser, explained_l1, second_order_smoothness
 from learn.losses.smoothness import edge_aware_smoothness
 from learn.losses.supervised import relative_pose_loss, scale_invariant_log_loss
 from learn.models import DispNet, PoseNet
@@ -58,9 +59,22 @@ class MultiScaleSynthesis:
     smooth: list[torch.Tensor]
 
 
-Outputs = ViewSynthesis | Supervision | MultiScaleSynthesis
+@dataclass(frozen=True)
+class ExplainedSynthesis:
+    """Scalars of one SfMLearner batch, per scale s (full resolution first): the explained L1
+    view-synthesis error and the explainability regulariser, summed over the source frames, and
+    the disparity's second-order smoothness (unweighted)."""
+
+    photo: list[torch.Tensor]
+    explain: list[torch.Tensor]
+    smooth: list[torch.Tensor]
+
+
+Outputs = ViewSynthesis | Supervision | MultiScaleSynthesis | ExplainedSynthesis
 # Monodepth2's published smoothness weight (its terms are averaged over the scales).
 MONODEPTH2_SMOOTH_WEIGHT = 1e-3
+# SfMLearner's published weights (summed over the scales): smoothness 0.5 / 2^s, explainability 0.2.
+SFMLEARNER_SMOOTH_WEIGHT, SFMLEARNER_EXPLAIN_WEIGHT = 0.5, 0.2
 
 
 @dataclass(frozen=True)
@@ -115,11 +129,30 @@ def multiscale_smooth_term(out: MultiScaleSynthesis) -> torch.Tensor:
     return _accumulate([v / 2**s for s, v in enumerate(out.smooth)][1:], out.smooth[0]) / len(out.smooth)
 
 
+def explained_photo_term(out: ExplainedSynthesis) -> torch.Tensor:
+    """SfMLearner: the explained L1 error summed over the scales."""
+    return _accumulate(out.photo[1:], out.photo[0])
+
+
+def explained_smooth_term(out: ExplainedSynthesis) -> torch.Tensor:
+    """SfMLearner: sum_s second-order smoothness_s / 2^s."""
+    return _accumulate([v / 2**s for s, v in enumerate(out.smooth)][1:], out.smooth[0])
+
+
+def explainability_term(out: ExplainedSynthesis) -> torch.Tensor:
+    """SfMLearner: the explainability regulariser summed over the scales."""
+    return _accumulate(out.explain[1:], out.explain[0])
+
+
 def objective_terms(cfg: TrainConfig) -> list[LossTerm]:
     """The variant's loss terms, weights from `cfg` (published: 1 / 0.1 / 0.5) or, for
     monodepth2, its own (1 / 1e-3)."""
     if cfg.supervised:
         return [LossTerm("depth", 1.0, depth_term), LossTerm("pose", cfg.pose_weight, pose_term)]
+    if cfg.objective == "sfmlearner":
+        return [LossTerm("photo", 1.0, explained_photo_term),
+                LossTerm("smooth", SFMLEARNER_SMOOTH_WEIGHT, explained_smooth_term),
+                LossTerm("explain", SFMLEARNER_EXPLAIN_WEIGHT, explainability_term)]
     if cfg.objective == "monodepth2":
         return [LossTerm("photo", 1.0, multiscale_photo_term),
                 LossTerm("smooth", MONODEPTH2_SMOOTH_WEIGHT, multiscale_smooth_term)]
@@ -217,12 +250,56 @@ def multiscale_synthesis(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg:
     return MultiScaleSynthesis(photo, smooth)
 
 
+def _scaled_intrinsics(K: torch.Tensor, sx: float, sy: float) -> torch.Tensor:
+    """K (B, 3, 3) of images resized by (sx, sy), pixel centres at integers (as scale_intrinsics)."""
+    out = K.clone()
+    out[:, 0, 0], out[:, 0, 1], out[:, 0, 2] = K[:, 0, 0] * sx, K[:, 0, 1] * sx, (K[:, 0, 2] + 0.5) * sx - 0.5
+    out[:, 1, 1], out[:, 1, 2] = K[:, 1, 1] * sy, (K[:, 1, 2] + 0.5) * sy - 0.5
+    return out
+
+
+def explained_synthesis(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: TrainConfig) -> ExplainedSynthesis:
+    """SfMLearner's forward pass: the depth network on the targets (all scales), the pose and
+    explainability network on every (target, source) pair at once; at each scale the images
+    area-downsampled, K scaled, each source warped with the target's depth. Images in [0, 1]."""
+    dev = cfg.device
+    tgt, refs, K = batch["tgt"].to(dev), batch["refs"].to(dev), batch["K"].to(dev)
+    mask, ref_masks = batch["mask"].to(dev), batch["ref_masks"].to(dev)
+    n_ref, b = refs.shape[1], tgt.shape[0]
+    H, W = tgt.shape[-2:]
+    sources = [refs[:, j] for j in range(n_ref)]
+    pose, masks = pose_net.pose_and_masks(torch.cat([tgt] * n_ref), torch.cat(sources))
+    poses = pose.split(b)
+    photo, explain, smooth = [], [], []
+    for s, disp in enumerate(disp_net(tgt)):
+        h, w = disp.shape[-2:]
+        K_s, depth = _scaled_intrinsics(K, w / W, h / H), 1.0 / disp
+
+        def at_scale(x, h=h, w=w):
+            return x if x.shape[-2:] == (h, w) else F.interpolate(x, size=(h, w), mode="area")
+
+        tgt_s, content = at_scale(tgt), (at_scale(mask) > 0.999).to(tgt.dtype)
+        p = e = torch.zeros((), device=tgt.device)
+        for j, src in enumerate(sources):
+            warped, valid, _, _ = inverse_warp(at_scale(src), depth, depth, poses[j], K_s)
+            src_mask, *_ = inverse_warp(at_scale(ref_masks[:, j]), depth, depth, poses[j], K_s)
+            valid = valid * content * (src_mask > 0.999).to(valid.dtype)
+            e_mask = masks[s].split(b)[j]
+            p = p + explained_l1(tgt_s, warped, e_mask, valid)
+            e = e + explainability_regulariser(e_mask)
+        photo.append(p)
+        explain.append(e)
+        smooth.append(second_order_smoothness(disp))
+    return ExplainedSynthesis(photo, explain, smooth)
+
+
 def snippet_losses(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: TrainConfig,
                    terms: Sequence[LossTerm] | None = None) -> dict[str, torch.Tensor]:
     """{"total": weighted sum, <term name>: value, ...} of a batch (scalars); `terms`
     defaults to `objective_terms(cfg)`."""
     terms = objective_terms(cfg) if terms is None else terms
-    forward = {"supervised": supervision, "monodepth2": multiscale_synthesis}.get(cfg.objective, view_synthesis)
+    forward = {"supervised": supervision, "monodepth2": multiscale_synthesis,
+               "sfmlearner": explained_synthesis}.get(cfg.objective, view_synthesis)
     outputs = forward(disp_net, pose_net, batch, cfg)
     values = {term.name: term.fn(outputs) for term in terms}
     return {"total": weighted_total(terms, values), **values}

@@ -50,7 +50,7 @@ def build_models(cfg: TrainConfig, seed: int | None = None) -> tuple[DispNet, Po
     """The two networks, initialised from `seed` (default cfg.seed), then from cfg.pretrained's
     ImageNet encoder weights and cfg.init's checkpoint weights when given, on cfg.device."""
     torch.manual_seed(cfg.seed if seed is None else seed)
-    disp_net, pose_net = DispNet(), PoseNet(attention=cfg.attention)
+    disp_net, pose_net = DispNet(), PoseNet(attention=cfg.attention, explainability=cfg.objective == "sfmlearner")
     if cfg.pretrained:
         load_imagenet_weights(disp_net.encoder, cfg.pretrained)
         load_imagenet_weights(pose_net.encoder, cfg.pretrained)

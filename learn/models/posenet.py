@@ -45,17 +45,30 @@ class PoseNet(nn.Module):
     Euler angles in radians.
     """
 
-    def __init__(self, attention: str | None = "paper") -> None:
+    def __init__(self, attention: str | None = "paper", explainability: bool = False) -> None:
         super().__init__()
         stem = None if attention is None else SpatialAttention(channels=64, variant=attention)
         self.encoder = ResNet18Encoder(in_channels=6, stem_attention=stem)
         self.decoder = PoseDecoder(self.encoder.num_ch_enc[-1])
+        if explainability:  # SfMLearner's mask branch (learn.models.explainability)
+            from learn.models.explainability import ExplainabilityDecoder
 
-    def forward(self, img1: Tensor, img2: Tensor) -> Tensor:
-        """(B, 3, H, W), (B, 3, H, W) in [0, 1] -> (B, 6)."""
+            self.explainability = ExplainabilityDecoder(self.encoder.num_ch_enc[-1])
+
+    def _features(self, img1: Tensor, img2: Tensor) -> Tensor:
         if img1.dim() != 4 or img1.shape[1] != 3 or img1.shape != img2.shape:
             raise ValueError(
                 f"expected two images of the same shape (B, 3, H, W), got {tuple(img1.shape)} and {tuple(img2.shape)}"
             )
         x = torch.cat([(img1 - MEAN) / STD, (img2 - MEAN) / STD], dim=1)
-        return self.decoder(self.encoder(x)[-1])
+        return self.encoder(x)[-1]
+
+    def forward(self, img1: Tensor, img2: Tensor) -> Tensor:
+        """(B, 3, H, W), (B, 3, H, W) in [0, 1] -> (B, 6)."""
+        return self.decoder(self._features(img1, img2))
+
+    def pose_and_masks(self, img1: Tensor, img2: Tensor) -> tuple[Tensor, list[Tensor]]:
+        """(B, 6) pose and the explainability masks of the pair, full resolution first (a
+        PoseNet built with explainability=True)."""
+        feat = self._features(img1, img2)
+        return self.decoder(feat), self.explainability(feat)

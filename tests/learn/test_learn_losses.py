@@ -312,3 +312,38 @@ def test_monodepth2_objective_terms():
     losses["total"].backward()
     heads = [m.weight.grad for m in disp.dispconvs.modules() if isinstance(m, torch.nn.Conv2d)]
     assert len(heads) == 4 and all(g is not None for g in heads)  # every scale is trained
+
+
+def test_sfmlearner_losses():
+    from learn.losses.sfmlearner import explainability_regulariser, explained_l1, second_order_smoothness
+
+    g = torch.Generator().manual_seed(2)
+    tgt, warped = torch.rand(2, 3, 8, 8, generator=g), torch.rand(2, 3, 8, 8, generator=g)
+    ones = torch.ones(2, 1, 8, 8)
+    torch.testing.assert_close(explained_l1(tgt, warped, ones, ones), (tgt - warped).abs().mean())
+    assert float(explained_l1(tgt, warped, ones * 0, ones)) == 0.0  # explaining everything away...
+    assert float(explainability_regulariser(ones)) == pytest.approx(0, abs=1e-6)
+    assert float(explainability_regulariser(ones * 0.5)) == pytest.approx(np.log(2), rel=1e-6)  # ...costs this
+    v, u = torch.meshgrid(torch.arange(8.0), torch.arange(8.0), indexing="ij")
+    plane = (0.3 * u + 0.2 * v + 1)[None, None]  # second differences of a plane are 0
+    assert float(second_order_smoothness(plane)) == pytest.approx(0, abs=1e-6)
+    assert float(second_order_smoothness(plane + (u**2)[None, None])) > 1.0
+
+
+def test_sfmlearner_objective_terms_and_explainability_masks():
+    from learn.config import TrainConfig
+    from learn.objective import objective_terms, snippet_losses
+    from learn.train import build_models
+
+    cfg = TrainConfig(variant="sfmlearner", size=(64, 64))
+    assert [(t.name, t.weight) for t in objective_terms(cfg)] == [("photo", 1.0), ("smooth", 0.5), ("explain", 0.2)]
+    disp, pose = build_models(cfg)
+    assert hasattr(pose, "explainability") and not hasattr(build_models(TrainConfig())[1], "explainability")
+    b = 2
+    k = torch.tensor([[32.0, 0, 31.5], [0, 32.0, 31.5], [0, 0, 1]]).repeat(b, 1, 1)
+    batch = {"tgt": torch.rand(b, 3, 64, 64), "refs": torch.rand(b, 2, 3, 64, 64), "mask": torch.ones(b, 1, 64, 64),
+             "ref_masks": torch.ones(b, 2, 1, 64, 64), "K": k}
+    losses = snippet_losses(disp, pose, batch, cfg)
+    torch.testing.assert_close(losses["total"], losses["photo"] + 0.5 * losses["smooth"] + 0.2 * losses["explain"])
+    losses["total"].backward()
+    assert all(p.grad is not None for p in pose.explainability.parameters())
