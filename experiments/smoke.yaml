@@ -10,6 +10,9 @@
 # detected after the epoch and trained again from a new initialisation, see collapse_restarts;
 # two later runs of that pair did not collapse: -19.8% / see the issue note), the supervised
 # one reached -53%. Warm-up + cosine schedules, lr 6e-4 and lr 1e-4 were tried and did worse on 11 / 99.
+# The numbers above are from before the losses moved to the normalised images (loss_images,
+# 2026-12-17); with them, one run: RMSE 0.0221 (-16.2% vs constant, +14.6% vs the fixed depth
+# map 0.0193, one collapse restart), ATE 0.0324 (constant velocity 0.0327); supervised 0.0100.
 name: smoke
 description: short CPU run of the transfer pipeline (render, train, evaluate, report)
 render:
