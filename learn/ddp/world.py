@@ -77,6 +77,9 @@ def world_from_env(environ: dict[str, str] | None = None) -> World:
                           "training with torchrun or `learn train --nproc N`") from None
     if not 0 <= rank < size:
         raise ConfigError(f"RANK {rank} is not in [0, WORLD_SIZE {size})")
+    if not env.get("MASTER_ADDR") or not env.get("MASTER_PORT"):
+        raise ConfigError(f"WORLD_SIZE is {size} but MASTER_ADDR / MASTER_PORT are not set: start distributed "
+                          "training with torchrun or `learn train --nproc N`")
     return World(rank, size, local_rank)
 
 

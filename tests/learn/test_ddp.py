@@ -138,8 +138,10 @@ def test_sync_batchnorm_keeps_state_dict_keys_and_is_batchnorm_without_a_group()
 
 def test_world_from_env():
     assert world_from_env({}) == World() and not World().distributed
-    assert world_from_env({"WORLD_SIZE": "4", "RANK": "2", "LOCAL_RANK": "0"}) == World(2, 4, 0)
-    for env in ({"WORLD_SIZE": "2"}, {"WORLD_SIZE": "2", "RANK": "x"}, {"WORLD_SIZE": "2", "RANK": "2"}):
+    master = {"MASTER_ADDR": "127.0.0.1", "MASTER_PORT": "29500"}
+    assert world_from_env({"WORLD_SIZE": "4", "RANK": "2", "LOCAL_RANK": "0", **master}) == World(2, 4, 0)
+    for env in ({"WORLD_SIZE": "2"}, {"WORLD_SIZE": "2", "RANK": "x"}, {"WORLD_SIZE": "2", "RANK": "2"},
+                {"WORLD_SIZE": "2", "RANK": "1"}):  # the last: no MASTER_ADDR (not started by torchrun)
         with pytest.raises(ConfigError):
             world_from_env(env)
 
@@ -214,6 +216,7 @@ def _train_worker(rank: int, port: int, cfg: dict, record: str) -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.gl  # renders its data
 @pytest.mark.parametrize(("variant", "overall", "per_tensor"), [("endosfm", 1e-4, 0.02), ("supervised", 1e-2, 0.03)])
 def test_two_process_step_equals_one_process_with_the_same_global_batch(two_sequences, tmp_path, monkeypatch,
                                                                         variant, overall, per_tensor):
@@ -267,6 +270,7 @@ def _learn(*args: str) -> subprocess.CompletedProcess:
 
 
 @pytest.mark.slow
+@pytest.mark.gl  # renders its data
 def test_nproc_run_resumes_exactly_and_reports_errors_in_one_line(two_sequences, tmp_path):
     common = ["--data", str(two_sequences), "--batch-size", "4", "--size", "64", "64", "--steps-per-epoch", "1",
               "--no-progress", "--nproc", "2"]
@@ -302,6 +306,7 @@ def test_nproc_errors_before_launching(tmp_path, capsys):
 
 
 @pytest.mark.slow
+@pytest.mark.gl  # renders its data
 def test_sigterm_to_an_nproc_run_stops_every_rank_with_one_line(two_sequences, tmp_path):
     out = tmp_path / "run"
     env = dict(os.environ, OMP_NUM_THREADS="1", PYTHONPATH=str(REPO))

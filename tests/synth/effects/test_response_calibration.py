@@ -21,6 +21,7 @@ from synth.effects.color import to_uint8
 from synth.effects.color_response import apply_color_response
 from synth.effects.compression import jpeg_roundtrip
 from synth.effects.params import realistic_params
+from synth.geometry.board import board_coordinates, board_object_points, board_pose
 from synth.resources import camera_dir, load_camera
 from tests.paths import REPO
 
@@ -231,11 +232,11 @@ def test_board_pose_and_led_irradiance():
     camera = load_camera("mirocam-dataset")
     R = cv2.Rodrigues(np.array([0.15, -0.1, 0.05]))[0]
     t = np.array([-0.006, -0.005, 0.015])
-    obj = cal.board_object_points((7, 6), 0.002)
+    obj = board_object_points((7, 6), 0.002)
     corners = camera.project(obj @ R.T + t)[0]
-    R2, t2, rms = cal.board_pose(camera, corners, (7, 6), 0.002)
+    R2, t2, rms = board_pose(camera, corners, (7, 6), 0.002)
     assert rms < 1e-3 and np.allclose(R2, R, atol=1e-5) and np.allclose(t2, t, atol=1e-7)
-    points, q, valid = cal.board_coordinates(camera, R, t, 0.002)
+    points, q, valid = board_coordinates(camera, R, t, 0.002)
     v, u = np.round(corners[9][::-1]).astype(int)
     assert valid[v, u] and np.allclose(q[v, u], [2, 1], atol=0.6)
     # LEDs: on the axis of a frontal plane, the irradiance falls ~ 1 / d^2 far from the ring
