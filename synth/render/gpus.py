@@ -60,18 +60,23 @@ def gpu_devices() -> list[int]:
 
 
 @contextlib.contextmanager
-def egl_device(device: str | None) -> Iterator[None]:
-    """Within this block EGL_DEVICE_ID is `device` (unchanged for None): a process started
-    inside it inherits the value."""
-    if device is None:
+def environment_variable(name: str, value: str | None) -> Iterator[None]:
+    """Within this block the environment variable `name` is `value` (unchanged for None), then
+    as it was: a process started inside it inherits the value."""
+    if value is None:
         yield
         return
-    saved = os.environ.get("EGL_DEVICE_ID")
-    os.environ["EGL_DEVICE_ID"] = device
+    saved = os.environ.get(name)
+    os.environ[name] = value
     try:
         yield
     finally:
         if saved is None:
-            os.environ.pop("EGL_DEVICE_ID", None)
+            os.environ.pop(name, None)
         else:
-            os.environ["EGL_DEVICE_ID"] = saved
+            os.environ[name] = saved
+
+
+def egl_device(device: str | None) -> contextlib.AbstractContextManager[None]:
+    """Within this block EGL_DEVICE_ID is `device` (unchanged for None)."""
+    return environment_variable("EGL_DEVICE_ID", device)

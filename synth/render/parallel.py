@@ -29,7 +29,7 @@ from synth.errors import UserError
 from synth.light_pass import controlled_scene, probe_frame, probe_plan
 from synth.profiling import StageTimer
 from synth.render.frames import RendererFactory, make_renderer, render_frames
-from synth.render.gpus import egl_device, gpu_devices, worker_devices
+from synth.render.gpus import egl_device, environment_variable, gpu_devices, worker_devices
 from synth.render.interface import Renderer
 from synth.scene import Scene
 from synth.sequence.layout import SequenceLayout
@@ -43,15 +43,8 @@ def _lp_threads(workers: int) -> str:
 def llvmpipe_threads(workers: int):
     """Give GL contexts created inside the block llvmpipe's share of cores for `workers`
     rendering processes (Mesa reads LP_NUM_THREADS when the context's screen is created)."""
-    saved = os.environ.get("LP_NUM_THREADS")
-    os.environ["LP_NUM_THREADS"] = _lp_threads(workers)
-    try:
+    with environment_variable("LP_NUM_THREADS", _lp_threads(workers)):
         yield
-    finally:
-        if saved is None:
-            os.environ.pop("LP_NUM_THREADS", None)
-        else:
-            os.environ["LP_NUM_THREADS"] = saved
 
 
 # Frames are handed out in chunks of up to this many on demand, so that a process that
