@@ -104,7 +104,8 @@ TRAIN_FLAGS: dict[str, tuple[str, dict[str, Any]]] = {
     "data": ("--data", dict(action="append", required=True, metavar="DIR",
                             help="a sequence folder or a folder of sequences (repeatable)")),
     "out": ("--out", dict(help="run folder (checkpoints, config.json, TensorBoard)")),
-    "variant": ("--variant", dict(choices=list(VARIANTS), help="model and loss: endosfm (the paper), an ablation, "
+    "variant": ("--variant", dict(choices=list(VARIANTS), help="model and loss: endosfm (the paper), an ablation "
+                                  "(no-attention, no-brightness, sc-sfmlearner), a baseline (sfmlearner, monodepth2), "
                                   "or supervised (trained on the ground truth)")),
     "attention_impl": ("--attention", dict(choices=list(ATTENTION_IMPLS), help="ESAB form")),
     "brightness": ("--brightness", dict(choices=list(BRIGHTNESS_OVERRIDES), help="override the brightness mode "
