@@ -26,3 +26,5 @@ variants: [endosfm, supervised]
 variant_train:
   supervised: {epochs: 2}
 max_depth_m: 0.2
+# Each model's depth on the real reference frames (a picture) and on the real checkerboards (numbers).
+real_frames: ../../shared/reference_frames

@@ -37,7 +37,7 @@ PATTERN = (7, 6)  # inner corners per row, rows
 SQUARE_M = 0.002
 CAMERA = "mirocam-dataset"
 FRAME_GLOB = "mirocam_checkerboard_*.jpg"
-COLUMNS = ["reprojection_px", "board_distance_mm", "abs_rel", "rmse"]
+COLUMNS = ["reprojection_px", "board_distance_mm", "abs_rel", "rmse", "constant_abs_rel"]
 
 
 @dataclass(frozen=True)
@@ -109,9 +109,11 @@ def evaluate_checkerboard(checkpoint: str, folder: str, out: str, device: str = 
         pred = (1.0 / disp_net(x)[0])[0, 0].cpu().numpy().astype(np.float64)
         gt = board_ground_truth(f, camera.K, size)
         m = depth_metrics(pred[None], gt[None], scaling="median")
+        # The baseline a model must beat: one depth everywhere (median-scaled: the board's median).
+        flat = depth_metrics(np.ones_like(gt)[None], gt[None], scaling="median")
         distance = float(np.median(gt[gt > 0])) * 1000.0
         rows[f.name] = {"reprojection_px": f.reprojection_px, "board_distance_mm": distance,
-                        "abs_rel": m["abs_rel"], "rmse": m["rmse"]}
+                        "abs_rel": m["abs_rel"], "rmse": m["rmse"], "constant_abs_rel": flat["abs_rel"]}
         images.append(img)
         gts.append(gt)
         preds.append(pred)
@@ -128,5 +130,6 @@ def evaluate_checkerboard(checkpoint: str, folder: str, out: str, device: str = 
         (stage / "report.md").write_text(
             f"# Depth on the real {camera_name} checkerboard frames\n\n{__doc__.split(chr(10) + chr(10))[1]}\n\n"
             f"Checkpoint `{checkpoint}`, input {size[1]}x{size[0]}; depth median-scaled per frame, scored on the "
-            f"board's squares.\n\n{table}\n\n![depth](figures/checkerboard_depth.png)\n")
+            f"board's squares; constant_abs_rel: one depth everywhere (the baseline to beat: the boards are "
+            f"nearly frontal).\n\n{table}\n\n![depth](figures/checkerboard_depth.png)\n")
     return result

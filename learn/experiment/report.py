@@ -40,5 +40,20 @@ def report_markdown(results: dict) -> str:
         lines.append(f"**Warning: {v}'s depth network collapsed to a constant depth** (validation disparity "
                      f"spread {spread:.2e} < {COLLAPSED_DISP_SPREAD:g} after its last epoch): its depth errors "
                      "equal the constant baseline's by construction; retrain it with another seed.\n")
+    real = results.get("real_frames")
+    if real is not None:
+        lines.append("## Real frames (no ground truth but the checkerboards)\n")
+        if "missing" in real:
+            lines.append(f"The real-frames folder `{real['missing']}` is not there: no picture.\n")
+        else:
+            if real["frames"]:
+                lines.append("Each model's depth on real frames (near = bright), resized as they are "
+                             "(their distortion not removed): a picture, not a measurement.\n")
+                lines.append("![real frames](real_frames.png)\n")
+            if real.get("board"):
+                lines.append("Depth error on the board of the ten real MiroCam checkerboard frames (median-scaled "
+                             "per frame; board pose by PnP, see `learn eval --layout checkerboard`):\n")
+                lines.append(markdown_table(real["board"], ["abs_rel", "constant_abs_rel", "rmse",
+                                                            "board_distance_mm"]))
     lines.append("Depth: per-image median scaling; trajectories: Sim(3) alignment. Figures under `eval/`.\n")
     return "\n".join(lines)

@@ -46,6 +46,22 @@ def _train_task(tcfg: TrainConfig, config: str, threads: int | None) -> dict:
     return train_cached(tcfg, config, False)
 
 
+def _real_frames(folder: Path, checkpoints: dict[str, str], out: Path) -> dict:
+    """Each model's depth on the real frames in `folder` (figure real_frames.png) and, where the
+    MiroCam checkerboard frames are there, its depth error on the boards; {"missing": folder}
+    when the folder is not there."""
+    from learn.checkerboard import FRAME_GLOB, evaluate_checkerboard
+    from learn.real_frames import real_frame_figure
+
+    if not folder.is_dir():
+        return {"missing": str(folder)}
+    result: dict = {"folder": str(folder), "frames": real_frame_figure(checkpoints, folder, out / "real_frames.png")}
+    if any(folder.glob(FRAME_GLOB)):
+        result["board"] = {key: evaluate_checkerboard(ckpt, str(folder), str(out / "eval" / "board" / str(i)))["mean"]
+                           for i, (key, ckpt) in enumerate(checkpoints.items())}
+    return result
+
+
 def run_experiment(config: str | Path, out: str | Path, progress: bool = True, ray: str | None = None,
                    threads: int | None = None) -> dict:
     """Run the experiment file `config` into the report folder `out`; returns results.json's content.
@@ -87,6 +103,9 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True, r
             ev = evaluate(str(run_dir / "last.pt"), [str(r) for r in roots], str(out / "eval" / run_dir.name / name),
                           max_depth=max_depth, progress=progress)
             results["variants"][key][name] = ev["mean"]
+    if spec.real_frames is not None:
+        results["real_frames"] = _real_frames(spec.real_frames, {key: str(run_dir / "last.pt")
+                                                                  for key, run_dir, _ in runs}, out)
     (out / "results.json").write_text(json.dumps(results, indent=2, default=str) + "\n")
     (out / "report.md").write_text(report_markdown(results))
     return results

@@ -6,7 +6,9 @@ Keys: name; description; render.train: list of sequence specs, or {training-set 
 overrides; train: TrainConfig fields (epochs, max_steps_per_epoch, size, batch_size, lr,
 lr_schedule, warmup_steps, skip, seed, device, ...); variants: list of variant names;
 variant_train: optional {variant: TrainConfig fields} overriding `train` for that variant
-(e.g. a shorter run for the supervised reference); max_depth_m (metres).
+(e.g. a shorter run for the supervised reference); max_depth_m (metres); real_frames: optional
+folder of real reference frames (relative to the file's folder): each model's depth on them
+appears in the report as a picture, and its depth error on the MiroCam checkerboards.
 
 Every problem is an ExperimentError with a one-line message naming the file.
 """
@@ -22,7 +24,7 @@ from synth.errors import ConfigError, ExperimentError
 from synth.resources import load_yaml, read_config_text
 
 SPEC_KEYS = {"organ", "domain", "camera", "seed", "frames", "set"}
-TOP_KEYS = {"name", "render", "train", "variants", "variant_train", "max_depth_m", "description"}
+TOP_KEYS = {"name", "render", "train", "variants", "variant_train", "max_depth_m", "description", "real_frames"}
 # TrainConfig fields an experiment may set (data, out and variant are the experiment's own).
 TRAIN_KEYS = {f.name for f in fields(TrainConfig)} - {"data", "out", "variant"}
 
@@ -69,6 +71,7 @@ class ExperimentSpec:
     variant_train: dict[str, dict[str, Any]]
     max_depth_m: float | None
     raw: dict
+    real_frames: Path | None = None  # folder of real reference frames (relative paths: to the file's folder)
 
     def train_settings(self, variant: str) -> dict[str, Any]:
         """TrainConfig keyword arguments of `variant`: `train`, updated by `variant_train[variant]`."""
@@ -163,7 +166,18 @@ def parse_experiment(cfg: dict, path: str | Path) -> ExperimentSpec:
         name=str(cfg.get("name", path.stem)),
         train_sets={k: parsed[f"render.train.{k}" if k else "render.train"] for k in train_raw},
         test_sets={k: parsed[f"render.test.{k}"] for k in test_raw},
-        variants=list(variants), train=train, variant_train=variant_train, max_depth_m=max_depth, raw=cfg)
+        variants=list(variants), train=train, variant_train=variant_train, max_depth_m=max_depth, raw=cfg,
+        real_frames=_real_frames(path, cfg.get("real_frames")))
+
+
+def _real_frames(path: Path, value: object) -> Path | None:
+    """The real-frames folder of an experiment file (relative to the file's folder), or None."""
+    if value is None:
+        return None
+    if not isinstance(value, str) or not value.strip():
+        raise ExperimentError(f"{path}: real_frames must be a folder path, got {value!r}")
+    folder = Path(value)
+    return folder if folder.is_absolute() else path.parent / folder
 
 
 def _read(path: str | Path) -> tuple[Path, dict]:

@@ -99,6 +99,7 @@ def test_learn_eval_scores_depth_on_the_real_boards(tmp_path, capsys):
     result = json.loads((tmp_path / "ev" / "metrics.json").read_text())
     assert len(result["frames"]) == 10 and result["size"] == [96, 96]
     assert all(np.isfinite(r["abs_rel"]) and r["reprojection_px"] < 1 for r in result["frames"].values())
+    assert 0 < result["mean"]["constant_abs_rel"] < 0.1  # nearly frontal boards: a flat depth is close
     assert (tmp_path / "ev" / "figures" / "checkerboard_depth.png").is_file()
     assert "does not show" in (tmp_path / "ev" / "report.md").read_text()
     assert json.loads(capsys.readouterr().out)["abs_rel"] == pytest.approx(result["mean"]["abs_rel"])

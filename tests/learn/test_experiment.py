@@ -171,3 +171,33 @@ def test_more_config_errors_are_one_line(tmp_path, bad, needle):
     with pytest.raises(ExperimentError, match=needle) as info:
         load_experiment(path)
     assert str(path) in str(info.value) and len(str(info.value).splitlines()) == 1
+
+
+def test_report_shows_each_models_depth_on_real_frames(tmp_path):
+    import cv2
+    import numpy as np
+
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    rng = np.random.default_rng(0)
+    for name in ("pillcam_colon2_1.png", "highcam_exvivo_1.png"):  # stand-ins with the real files' names
+        cv2.imwrite(str(frames / name), rng.integers(0, 255, (96, 96, 3), dtype=np.uint8))
+    cfg = {
+        "name": "tiny_real",
+        "render": {"train": [{"seed": 5, "frames": 12, "set": SMALL}],
+                   "test": {"held_out": [{"seed": 6, "frames": 4, "set": SMALL}]}},
+        "train": {"epochs": 1, "max_steps_per_epoch": 1, "size": [64, 64], "batch_size": 2},
+        "variants": ["sc-sfmlearner", "monodepth2"],
+        "real_frames": "frames",  # relative to the experiment file's folder
+    }
+    out = tmp_path / "report"
+    assert learn_main(["experiment", str(write(tmp_path, cfg)), "--out", str(out), "--no-progress"]) == 0
+    results = json.loads((out / "results.json").read_text())
+    assert results["real_frames"]["frames"] == ["pillcam_colon2_1.png", "highcam_exvivo_1.png"]
+    figure = cv2.imread(str(out / "real_frames.png"))
+    assert figure.shape[:2] == (2 * 160, 3 * 160)  # two frames; the frame, then one column per model
+    report = (out / "report.md").read_text()
+    assert "![real frames](real_frames.png)" in report and "not a measurement" in report
+    cfg["real_frames"] = "nope"
+    assert learn_main(["experiment", str(write(tmp_path, cfg)), "--out", str(out), "--no-progress"]) == 0
+    assert "is not there: no picture" in (out / "report.md").read_text()
