@@ -277,6 +277,17 @@ def _non_finite_message(exc: Exception, out: str) -> str:
             "--warmup-steps or another --seed")
 
 
+def report_error(line: str) -> None:
+    """Print the one error line; a rank of `learn train --nproc` leaves it in the launcher's
+    error folder instead (the launcher prints one line for the whole run)."""
+    folder = os.environ.get("LEARN_DDP_ERROR_DIR")
+    if folder:
+        with contextlib.suppress(OSError):
+            Path(folder, f"rank{os.environ.get('RANK', '0')}.txt").write_text(line)
+            return
+    print(line, file=sys.stderr)
+
+
 def _without_nproc(argv: list[str]) -> list[str]:
     """argv without its --nproc option (the launched processes are the ranks)."""
     out, skip = [], False
@@ -322,7 +333,7 @@ def _run(args: argparse.Namespace, argv: list[str]) -> int:
         try:
             train(cfg, resume=args.resume, progress=not args.no_progress)
         except NonFiniteLossError as exc:
-            print(f"learn: error: {_non_finite_message(exc, args.out)}", file=sys.stderr)
+            report_error(f"learn: error: {_non_finite_message(exc, args.out)}")
             return 1
     elif args.command == "experiment":
         from learn.experiment import run_experiment
@@ -355,7 +366,7 @@ def main(argv: list[str] | None = None) -> int:
             return _run(args, argv)
         except UserError as exc:
             message = " ".join(str(exc).split())
-            print(f"learn: error: {message}", file=sys.stderr)
+            report_error(f"learn: error: {message}")
             return 2
         except KeyboardInterrupt:
             if os.environ.get("LEARN_DDP_LAUNCHED"):  # a rank of `learn train --nproc`: the launcher says it
