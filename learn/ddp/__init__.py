@@ -9,6 +9,6 @@ statistics span the global batch, gradients are averaged by DDP, and validation 
 batches and summed over ranks.
 """
 
-from learn.ddp.world import World, current_world, world_from_env
+from learn.ddp.world import SINGLE_PROCESS, World, world_from_env
 
-__all__ = ["World", "current_world", "world_from_env"]
+__all__ = ["SINGLE_PROCESS", "World", "world_from_env"]

@@ -84,12 +84,6 @@ def world_from_env(environ: dict[str, str] | None = None) -> World:
 
 
 SINGLE_PROCESS = World()
-_CURRENT = SINGLE_PROCESS
-
-
-def current_world() -> World:
-    """The World of the running training (a single process outside `joined`)."""
-    return _CURRENT
 
 
 def dist_device() -> torch.device:
@@ -123,7 +117,6 @@ def joined(world: World, device: str) -> Iterator[World]:
     """Join the process group of `world` (gloo on the CPU, NCCL on CUDA) for the duration, with
     a second group for the global-batch statistics (see learn.ddp.batch); a single process
     joins nothing."""
-    global _CURRENT
     if not world.distributed:
         yield world
         return
@@ -138,9 +131,7 @@ def joined(world: World, device: str) -> Iterator[World]:
         # Statistics of the global batch run in their own group, so that they never interleave
         # with DDP's gradient buckets, which are reduced asynchronously during backward.
         group = dist.new_group(backend=backend, timeout=COLLECTIVE_TIMEOUT)
-        _CURRENT = world
         with batch.statistics_over(group):
             yield world
     finally:
-        _CURRENT = SINGLE_PROCESS
         dist.destroy_process_group()
