@@ -49,9 +49,18 @@ def stored_train_config(run_dir: Path, current: TrainConfig) -> TrainConfig | No
         stored = json.loads((run_dir / "config.json").read_text())
         stored.pop("resolved_size", None)
         stored.update(data=current.data, out=current.out)
+        if stored.get("init") and current.init and _same_file(stored["init"], current.init):
+            stored["init"] = current.init
         return TrainConfig.from_dict(stored)
     except (OSError, ValueError, TypeError):
         return None
+
+
+def _same_file(a: str, b: str) -> bool:
+    try:
+        return Path(a).samefile(b)
+    except OSError:
+        return False
 
 
 def last_epoch_metrics(run_dir: Path) -> dict:

@@ -12,7 +12,8 @@ def report_markdown(results: dict) -> str:
     lines = [f"# Experiment: {results['name']}\n"]
     cols = ["rmse", "abs_rel", "a1", "ate_rmse", "rpe_trans_mean", "rpe_rot_mean_deg"]
     for test, base in results["baselines"].items():
-        rows = {v: r[test] for v, r in results["variants"].items()}
+        evaluated = {v: r[test] for v, r in results["variants"].items() if test in r}
+        rows = dict(evaluated)
         rows["baseline: best constant depth"] = {"rmse": base["constant_depth_rmse"],
                                                  "abs_rel": base["constant_depth_abs_rel"]}
         if "prior_depth_rmse" in base:
@@ -22,13 +23,19 @@ def report_markdown(results: dict) -> str:
         rows["baseline: constant velocity"] = {"ate_rmse": base["constant_velocity_ate"]}
         lines.append(f"## Test set `{test}`\n")
         lines.append(markdown_table(rows, cols))
-        for v, r in results["variants"].items():
-            gain = 1 - r[test]["rmse"] / base["constant_depth_rmse"]
+        for v, r in evaluated.items():
+            gain = 1 - r["rmse"] / base["constant_depth_rmse"]
             line = f"- {v}: depth RMSE {100 * gain:+.1f}% vs the constant baseline"
             if "prior_depth_rmse" in base:
-                line += f", {100 * (1 - r[test]['rmse'] / base['prior_depth_rmse']):+.1f}% vs the fixed depth map"
+                line += f", {100 * (1 - r['rmse'] / base['prior_depth_rmse']):+.1f}% vs the fixed depth map"
+            if r.get("ate_rmse") is not None:
+                line += f"; ATE {100 * (1 - r['ate_rmse'] / base['constant_velocity_ate']):+.1f}% vs constant velocity"
             lines.append(line + " (positive = better)")
         lines.append("")
+    inits = {v: h["init"] for v, h in results.get("training", {}).items() if h.get("init")}
+    if inits:
+        lines.append("Initialisation: " + "; ".join(f"{v} started from {i}'s last weights" for v, i in inits.items())
+                     + " (weights only; its own optimiser and schedule).\n")
     for v, health in results.get("training", {}).items():
         if health.get("restarts"):
             lines.append(f"Note: {v}'s depth network collapsed to a constant depth {health['restarts']} time(s) "

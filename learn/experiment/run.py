@@ -13,7 +13,7 @@ from learn.baselines import sequence_baselines, training_depth_prior
 from learn.config import TrainConfig
 from learn.experiment.cache import render_cached, train_cached
 from learn.experiment.report import report_markdown
-from learn.experiment.spec import load_spec
+from learn.experiment.spec import RunSpec, load_spec
 from learn.health import depth_collapsed, restart_seed
 
 
@@ -44,6 +44,15 @@ def _train_task(tcfg: TrainConfig, config: str, threads: int | None) -> dict:
 
         torch.set_num_threads(threads)
     return train_cached(tcfg, config, False)
+
+
+def _waves(runs: tuple[RunSpec, ...]) -> list[list[RunSpec]]:
+    """The runs in waves: the first wave starts from no other run, each later wave only from
+    runs of the waves before it (the spec lists each init before the run that uses it)."""
+    level: dict[str, int] = {}
+    for run in runs:
+        level[run.name] = level[run.init] + 1 if run.init else 0
+    return [[r for r in runs if level[r.name] == k] for k in range(max(level.values()) + 1)]
 
 
 def _real_frames(folder: Path, checkpoints: dict[str, str], out: Path) -> dict:
@@ -81,31 +90,39 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True, r
     tests = {name: [next(roots) for _ in specs] for name, specs in spec.test_sets.items()}
     max_depth = spec.max_depth_m
     results: dict = {"name": spec.name, "config": spec.raw, "variants": {}, "baselines": {}, "training": {}}
-    prior = training_depth_prior([r for roots in train_roots.values() for r in roots])
+    priors: dict[tuple[str, ...], object] = {}
     for name, roots in tests.items():
-        per = [sequence_baselines(r, max_depth, prior) for r in roots]
+        sets = spec.fixed_depth_from.get(name, tuple(train_roots))
+        if sets not in priors:
+            priors[sets] = training_depth_prior([r for ts in sets for r in train_roots[ts]])
+        per = [sequence_baselines(r, max_depth, priors[sets]) for r in roots]
         results["baselines"][name] = {k: float(np.mean([p[k] for p in per])) for k in per[0]}
-    runs = []
-    for ts, variant in [(ts, variant) for ts in train_roots for variant in spec.variants]:
-        key = f"{variant} [train: {ts}]" if ts else variant
-        run_dir = out / "runs" / (f"{ts}_{variant}" if ts else variant)
-        tcfg = TrainConfig(data=[str(r) for r in train_roots[ts]], out=str(run_dir), variant=variant,
-                           **spec.train_settings(variant))
-        runs.append((key, run_dir, tcfg))
-    if ray is None:
-        lasts = [train_cached(tcfg, config, progress) for _, _, tcfg in runs]
-    else:
-        lasts = _map(_train_task, [(tcfg, str(config), threads) for _, _, tcfg in runs], ray, threads)
-    for (key, run_dir, tcfg), last in zip(runs, lasts, strict=True):
-        results["training"][key] = run_health(last, tcfg)
-        results["variants"][key] = {}
-        for name, roots in tests.items():
-            ev = evaluate(str(run_dir / "last.pt"), [str(r) for r in roots], str(out / "eval" / run_dir.name / name),
-                          max_depth=max_depth, progress=progress)
-            results["variants"][key][name] = ev["mean"]
+    runs = {}
+    for run in spec.runs:
+        run_dir = out / "runs" / run.folder
+        init = str(out / "runs" / runs[run.init][0].name / "last.pt") if run.init else None
+        runs[run.name] = (run_dir, TrainConfig(data=[str(r) for r in train_roots[run.train_set]], out=str(run_dir),
+                                               variant=run.variant, init=init, **run.train))
+    lasts: dict[str, dict] = {}
+    # here: in the file's order (each init before its user); Ray: in waves, each wave's runs
+    # starting from weights of earlier waves only
+    for wave in [list(spec.runs)] if ray is None else _waves(spec.runs):
+        if ray is None:
+            done = [train_cached(runs[r.name][1], config, progress) for r in wave]
+        else:
+            done = _map(_train_task, [(runs[r.name][1], str(config), threads) for r in wave], ray, threads)
+        lasts |= {r.name: last for r, last in zip(wave, done, strict=True)}
+    for run in spec.runs:
+        run_dir, tcfg = runs[run.name]
+        results["training"][run.name] = run_health(lasts[run.name], tcfg) | ({"init": run.init} if run.init else {})
+        results["variants"][run.name] = {}
+        for name in run.tests:
+            ev = evaluate(str(run_dir / "last.pt"), [str(r) for r in tests[name]],
+                          str(out / "eval" / run_dir.name / name), max_depth=max_depth, progress=progress)
+            results["variants"][run.name][name] = ev["mean"]
     if spec.real_frames is not None:
         results["real_frames"] = _real_frames(spec.real_frames, {key: str(run_dir / "last.pt")
-                                                                  for key, run_dir, _ in runs}, out)
+                                                                  for key, (run_dir, _) in runs.items()}, out)
     (out / "results.json").write_text(json.dumps(results, indent=2, default=str) + "\n")
     (out / "report.md").write_text(report_markdown(results))
     return results

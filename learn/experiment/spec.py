@@ -10,6 +10,14 @@ variant_train: optional {variant: TrainConfig fields} overriding `train` for tha
 folder of real reference frames (relative to the file's folder): each model's depth on them
 appears in the report as a picture, and its depth error on the MiroCam checkerboards.
 
+Instead of `variants` (every variant on every training set), `runs` lists the trainings by
+name, for experiments where one run starts from another's weights (domain adaptation):
+{run name: {variant, train_set (a render.train name), train: {overrides of `train`}, init: the
+name of another run whose last.pt starts this one (`learn train --init`), test: [test-set
+names] (default: all)}}. fixed_depth_from: optional {test-set name: [training-set names]}: the
+training sets whose ground-truth median depth map is that test set's fixed-depth-map baseline
+(default: all training sets).
+
 Every problem is an ExperimentError with a one-line message naming the file.
 """
 
@@ -24,7 +32,9 @@ from synth.errors import ConfigError, ExperimentError
 from synth.resources import load_yaml, read_config_text
 
 SPEC_KEYS = {"organ", "domain", "camera", "seed", "frames", "set"}
-TOP_KEYS = {"name", "render", "train", "variants", "variant_train", "max_depth_m", "description", "real_frames"}
+TOP_KEYS = {"name", "render", "train", "variants", "variant_train", "runs", "fixed_depth_from", "max_depth_m",
+            "description", "real_frames"}
+RUN_KEYS = {"variant", "train_set", "train", "init", "test"}
 # TrainConfig fields an experiment may set (data, out and variant are the experiment's own).
 TRAIN_KEYS = {f.name for f in fields(TrainConfig)} - {"data", "out", "variant"}
 
@@ -60,6 +70,22 @@ class SequenceSpec:
 
 
 @dataclass(frozen=True)
+class RunSpec:
+    """One training of an experiment and the test sets it is evaluated on.
+
+    name: the report's row name; folder: its folder under runs/; init: the name of the run whose
+    last.pt starts this one (None: the seed's random / ImageNet initialisation)."""
+
+    name: str
+    folder: str
+    variant: str
+    train_set: str  # a key of ExperimentSpec.train_sets ("" names the one unnamed set)
+    train: dict[str, Any]  # TrainConfig keyword arguments (the shared block with this run's overrides)
+    tests: tuple[str, ...]
+    init: str | None = None
+
+
+@dataclass(frozen=True)
 class ExperimentSpec:
     """A validated experiment file. `raw` is the YAML mapping as read (written to results.json)."""
 
@@ -72,6 +98,8 @@ class ExperimentSpec:
     max_depth_m: float | None
     raw: dict
     real_frames: Path | None = None  # folder of real reference frames (relative paths: to the file's folder)
+    runs: tuple[RunSpec, ...] = ()  # every training, in the file's order but each init before its user
+    fixed_depth_from: dict[str, tuple[str, ...]] = field(default_factory=dict)  # test set -> training sets
 
     def train_settings(self, variant: str) -> dict[str, Any]:
         """TrainConfig keyword arguments of `variant`: `train`, updated by `variant_train[variant]`."""
@@ -120,6 +148,8 @@ def parse_experiment(cfg: dict, path: str | Path) -> ExperimentSpec:
     unknown = set(cfg) - TOP_KEYS
     if unknown:
         raise ExperimentError(f"{path}: unknown keys {sorted(unknown)}; allowed: {', '.join(sorted(TOP_KEYS))}")
+    if "variants" in cfg and "runs" in cfg:
+        raise ExperimentError(f"{path}: give either variants (each on every training set) or runs, not both")
     variants = cfg.get("variants") or []
     if not isinstance(variants, list):
         raise ExperimentError(f"{path}: variants must be a list of variant names")
@@ -151,23 +181,107 @@ def parse_experiment(cfg: dict, path: str | Path) -> ExperimentSpec:
         if not isinstance(group, list):
             raise ExperimentError(f"{path}: {where} must be a list of sequences")
     parsed = {where: [SequenceSpec.parse(s, f"{path}: {where}") for s in group] for where, group in groups.items()}
-    if not variants or not train_raw or not all(train_raw.values()) or not test_raw:
-        raise ExperimentError(f"{path}: needs variants, render.train and render.test")
+    if not (variants or "runs" in cfg) or not train_raw or not all(train_raw.values()) or not test_raw:
+        raise ExperimentError(f"{path}: needs variants (or runs), render.train and render.test")
     max_depth = cfg.get("max_depth_m")
     if max_depth is not None and (isinstance(max_depth, bool) or not isinstance(max_depth, (int, float))
                                   or max_depth <= 0):
         raise ExperimentError(f"{path}: max_depth_m must be a positive number of metres, got {max_depth!r}")
-    for v in variants:
+    if variants:
+        runs = tuple(RunSpec(name=f"{v} [train: {ts}]" if ts else v, folder=f"{ts}_{v}" if ts else v, variant=v,
+                             train_set=ts, train=_train_settings(train, variant_train.get(v)), tests=tuple(test_raw))
+                     for ts in train_raw for v in variants)
+    else:
+        runs = _parse_runs(path, cfg.get("runs"), train, set(train_raw), list(test_raw))
+    for run in runs:
         try:
-            TrainConfig(variant=v, **_train_settings(train, variant_train.get(v)))
+            TrainConfig(variant=run.variant, **run.train)
         except (ConfigError, TypeError) as exc:
-            raise ExperimentError(f"{path}: train settings of {v}: {exc}") from None
+            raise ExperimentError(f"{path}: train settings of {run.name}: {exc}") from None
     return ExperimentSpec(
         name=str(cfg.get("name", path.stem)),
         train_sets={k: parsed[f"render.train.{k}" if k else "render.train"] for k in train_raw},
         test_sets={k: parsed[f"render.test.{k}"] for k in test_raw},
         variants=list(variants), train=train, variant_train=variant_train, max_depth_m=max_depth, raw=cfg,
-        real_frames=_real_frames(path, cfg.get("real_frames")))
+        real_frames=_real_frames(path, cfg.get("real_frames")), runs=runs,
+        fixed_depth_from=_fixed_depth_from(path, cfg.get("fixed_depth_from"), set(train_raw), set(test_raw)))
+
+
+def _names(path: Path, where: str, value: object, allowed: set[str], what: str) -> tuple[str, ...]:
+    """A list of names, each one of `allowed` (an ExperimentError naming `where` otherwise)."""
+    if not isinstance(value, list) or not value or not all(isinstance(v, str) for v in value):
+        raise ExperimentError(f"{path}: {where} must be a non-empty list of {what} names")
+    for v in value:
+        if v not in allowed:
+            raise ExperimentError(f"{path}: {where} names {v!r}, which is not a {what}; allowed: "
+                                  f"{', '.join(sorted(allowed))}")
+    return tuple(value)
+
+
+def _parse_runs(path: Path, raw: object, shared: dict, train_sets: set[str], tests: list[str]) -> tuple[RunSpec, ...]:
+    """The `runs` mapping: each run's variant, training set, settings, init (an earlier run) and tests."""
+    if not isinstance(raw, dict) or not raw:
+        raise ExperimentError(f"{path}: runs must map run names to {{variant, train_set, train, init, test}}")
+    runs: dict[str, RunSpec] = {}
+    for name, run in raw.items():
+        where = f"runs.{name}"
+        if not isinstance(run, dict):
+            raise ExperimentError(f"{path}: {where} must be a mapping of {', '.join(sorted(RUN_KEYS))}")
+        if set(run) - RUN_KEYS:
+            raise ExperimentError(f"{path}: unknown {where} keys {sorted(set(run) - RUN_KEYS)}; allowed: "
+                                  f"{', '.join(sorted(RUN_KEYS))}")
+        variant = run.get("variant")
+        if variant not in VARIANTS:
+            raise ExperimentError(f"{path}: {where}.variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
+        train_set = run.get("train_set", "" if train_sets == {""} else None)
+        if train_set not in train_sets:
+            names = ", ".join(sorted(t for t in train_sets if t)) or "(render.train is one unnamed list: leave it out)"
+            raise ExperimentError(f"{path}: {where}.train_set must name a render.train set: {names}; "
+                                  f"got {train_set!r}")
+        init = run.get("init")
+        if init is not None and (init not in raw or init == name):
+            raise ExperimentError(f"{path}: {where}.init must name another run ({', '.join(map(str, raw))}), "
+                                  f"got {init!r}")
+        settings = _check_train_keys(path, f"{where}.train", run.get("train"))
+        if "init" in settings:
+            raise ExperimentError(f"{path}: {where}: give init as the run's init (a run name), not in train")
+        folder = str(name)
+        if not folder or folder in {".", ".."} or any(c in folder for c in "/\\\0"):
+            raise ExperimentError(f"{path}: run name {name!r} cannot be a folder name")
+        runs[folder] = RunSpec(name=folder, folder=folder, variant=variant, train_set=train_set,
+                               train=_train_settings(shared, settings), init=init,
+                               tests=_names(path, f"{where}.test", run["test"], set(tests), "render.test set")
+                               if "test" in run else tuple(tests))
+    return _initialised_first(path, runs)
+
+
+def _initialised_first(path: Path, runs: dict[str, RunSpec]) -> tuple[RunSpec, ...]:
+    """The runs in the file's order, except that each run comes after the run it starts from;
+    an ExperimentError for a cycle of inits."""
+    ordered: dict[str, RunSpec] = {}
+    for run in runs.values():
+        chain = [run]
+        while chain[-1].init is not None and chain[-1].init not in ordered:
+            chain.append(runs[chain[-1].init])
+            if chain[-1] is run or len(chain) > len(runs):
+                cycle = " -> ".join(r.name for r in chain)
+                raise ExperimentError(f"{path}: runs start from each other in a cycle: {cycle}")
+        for r in reversed(chain):
+            ordered.setdefault(r.name, r)
+    return tuple(ordered.values())
+
+
+def _fixed_depth_from(path: Path, raw: object, train_sets: set[str], tests: set[str]) -> dict[str, tuple[str, ...]]:
+    """fixed_depth_from: {test set: [training sets]} (validated)."""
+    if raw is None:
+        return {}
+    if not isinstance(raw, dict):
+        raise ExperimentError(f"{path}: fixed_depth_from must map test-set names to lists of training-set names")
+    for test in raw:
+        if test not in tests:
+            raise ExperimentError(f"{path}: fixed_depth_from names {test!r}, which is not a render.test set; "
+                                  f"allowed: {', '.join(sorted(tests))}")
+    return {t: _names(path, f"fixed_depth_from.{t}", v, train_sets, "render.train set") for t, v in raw.items()}
 
 
 def _real_frames(path: Path, value: object) -> Path | None:

@@ -1,6 +1,7 @@
 """`learn experiment` end to end on a tiny config, and its config validation."""
 
 import json
+from pathlib import Path
 
 import pytest
 import yaml
@@ -108,17 +109,16 @@ def test_shipped_experiment_configs_are_valid(config):
     """Every shipped config loads, each variant's train settings build a TrainConfig, and each sequence
     spec (organ, camera, per-sequence `set`) builds a render config."""
     from learn.config import TrainConfig
-    from learn.experiment import training_sets, variant_train_settings
+    from learn.experiment import load_spec
     from synth.config import load_config, parse_assignment
 
-    cfg = load_experiment(config)
-    for variant in cfg["variants"]:
-        TrainConfig(variant=variant, **variant_train_settings(cfg, variant))
-    specs = [s for group in training_sets(cfg).values() for s in group]
-    specs += [s for test in cfg["render"]["test"].values() for s in test]
-    for spec in specs:
-        overrides = [parse_assignment(f"{k}={v}") for k, v in spec.get("set", {}).items()]
-        overrides.append({k: spec[k] for k in ("organ", "camera", "seed", "frames") if k in spec})
+    spec = load_spec(config)
+    assert spec.runs
+    for run in spec.runs:
+        TrainConfig(variant=run.variant, **run.train)
+    for seq in [s for group in [*spec.train_sets.values(), *spec.test_sets.values()] for s in group]:
+        overrides = [parse_assignment(f"{k}={v}") for k, v in seq.overrides.items()]
+        overrides.append(seq.settings())
         load_config(None, overrides)
 
 
@@ -201,3 +201,85 @@ def test_report_shows_each_models_depth_on_real_frames(tmp_path):
     cfg["real_frames"] = "nope"
     assert learn_main(["experiment", str(write(tmp_path, cfg)), "--out", str(out), "--no-progress"]) == 0
     assert "is not there: no picture" in (out / "report.md").read_text()
+
+
+@pytest.mark.gl
+def test_runs_start_from_another_runs_weights(tmp_path, monkeypatch):
+    """`runs` with init (the adaptation experiment's form): the fine-tuned run starts from the
+    source run's last weights, is evaluated only on its test set, and the fixed depth map comes
+    from the training set named for that test set."""
+    import torch
+
+    cfg = {
+        "name": "adapt",
+        "render": {"train": {"source": [{"seed": 5, "frames": 12, "set": SMALL}],
+                             "target": [{"seed": 7, "frames": 12, "domain": "ex-vivo", "camera": "pillcam",
+                                         "set": SMALL}]},
+                   "test": {"target_test": [{"seed": 6, "frames": 4, "domain": "ex-vivo", "camera": "pillcam",
+                                             "set": SMALL}],
+                            "source_test": [{"seed": 8, "frames": 4, "set": SMALL}]}},
+        "train": {"epochs": 1, "max_steps_per_epoch": 1, "size": [64, 64], "batch_size": 2},
+        "runs": {"source_only": {"variant": "supervised", "train_set": "source"},
+                 "pretrained": {"variant": "endosfm", "train_set": "target", "init": "source_only",
+                                "train": {"lr": 1e-4}, "test": ["target_test"]}},
+        "fixed_depth_from": {"target_test": ["target"]},
+    }
+    out = tmp_path / "report"
+    assert learn_main(["experiment", str(write(tmp_path, cfg)), "--out", str(out), "--no-progress"]) == 0
+    results = json.loads((out / "results.json").read_text())
+    assert set(results["variants"]["source_only"]) == {"target_test", "source_test"}
+    assert set(results["variants"]["pretrained"]) == {"target_test"}
+    assert results["training"]["pretrained"]["init"] == "source_only"
+    stored = json.loads((out / "runs" / "pretrained" / "config.json").read_text())
+    assert Path(stored["init"]).samefile(out / "runs" / "source_only" / "last.pt") and stored["lr"] == 1e-4
+    # the fine-tuned run's first step started from the source weights: one Adam step of lr 1e-4
+    # moves no weight by more than ~1e-4 (random initialisations differ by O(0.1))
+    src = torch.load(out / "runs" / "source_only" / "last.pt", weights_only=False)["disp_net"]
+    tuned = torch.load(out / "runs" / "pretrained" / "last.pt", weights_only=False)["disp_net"]
+    moved = max((tuned[k].float() - src[k].float()).abs().max().item() for k in src if src[k].is_floating_point()
+                and "running" not in k)
+    assert moved < 5e-4
+    # each test set's fixed depth map: target_test from the target set only, source_test from both
+    from learn.baselines import sequence_baselines, training_depth_prior
+
+    target_root = next((out / "data" / "train" / "target").iterdir())
+    test_root = next((out / "data" / "test" / "target_test").iterdir())
+    expected = sequence_baselines(test_root, None, training_depth_prior([target_root]))["prior_depth_rmse"]
+    assert results["baselines"]["target_test"]["prior_depth_rmse"] == pytest.approx(expected)
+    report = (out / "report.md").read_text()
+    assert "pretrained started from source_only's last weights" in report
+    assert "vs constant velocity" in report
+    # cached: the same experiment with the folder spelled differently trains nothing again
+    monkeypatch.chdir(tmp_path)
+    before = (out / "runs" / "pretrained" / "last.pt").stat().st_mtime_ns
+    assert learn_main(["experiment", str(write(tmp_path, cfg)), "--out", "report", "--no-progress"]) == 0
+    assert (out / "runs" / "pretrained" / "last.pt").stat().st_mtime_ns == before
+
+
+RUNS = {"src": {"variant": "supervised"}}
+
+
+@pytest.mark.parametrize("bad, needle", [
+    ({"variants": ["endosfm"], "runs": RUNS}, "either variants"),
+    ({"runs": []}, "runs must map run names"),
+    ({"runs": {"a": {"variant": "nope"}}}, "runs.a.variant must be one of"),
+    ({"runs": {"a": {"variant": "endosfm", "colour": 1}}}, "unknown runs.a keys"),
+    ({"runs": {"a": {"variant": "endosfm", "train_set": "x"}}}, "runs.a.train_set must name a render.train set"),
+    ({"runs": {"a": {"variant": "endosfm", "init": "c"}, "b": {"variant": "endosfm"}}},
+     "runs.a.init must name another run"),
+    ({"runs": {"a": {"variant": "endosfm", "init": "b"}, "b": {"variant": "endosfm", "init": "a"}}},
+     "in a cycle: a -> b -> a"),
+    ({"runs": {"a": {"variant": "endosfm", "test": ["nope"]}}}, "runs.a.test names 'nope'"),
+    ({"runs": {"a": {"variant": "endosfm", "train": {"init": "x.pt"}}}}, "give init as the run's init"),
+    ({"runs": {"a": {"variant": "endosfm", "train": {"epochs": 0}}}}, "train settings of a"),
+    ({"runs": {"a/b": {"variant": "endosfm"}}}, "cannot be a folder name"),
+    ({"runs": RUNS, "fixed_depth_from": {"nope": ["x"]}}, "fixed_depth_from names 'nope'"),
+    ({"runs": RUNS, "fixed_depth_from": {"t": "x"}}, "fixed_depth_from.t must be a non-empty list"),
+    ({"runs": RUNS, "fixed_depth_from": {"t": ["x"]}}, "fixed_depth_from.t names 'x'"),
+])
+def test_runs_config_errors_are_one_line(tmp_path, bad, needle):
+    cfg = {"render": {"train": [{"frames": 3}], "test": {"t": [{"frames": 3}]}}, **bad}
+    path = write(tmp_path, cfg)
+    with pytest.raises(ExperimentError, match=needle) as info:
+        load_experiment(path)
+    assert str(path) in str(info.value) and len(str(info.value).splitlines()) == 1

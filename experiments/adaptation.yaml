@@ -1,0 +1,64 @@
+# Sim-to-real adaptation at smoke scale: does a depth / pose model learned with ground truth on
+# randomized synthetic colons help self-supervised learning on another domain seen through
+# another camera? Source: in-vivo colon, MiroCam, randomized textures (three families),
+# lighting, intrinsics and lens / sensor effects, with ground truth. Target: the ex-vivo bench
+# (`synth render --domain ex-vivo`: opened colon on a foam scaffold, robot-arm motion) seen by
+# the PillCam COLON2 camera (wider field of view); its ground truth is used only to evaluate
+# (and by the supervised upper bound). Rows per pair:
+#   source_only        supervised on the source, tested on the target as it is
+#   target_scratch     Endo-SfMLearner self-supervised on the target from random weights
+#   target_pretrained  the same, started from source_only's weights (`learn train --init`),
+#                      fine-tuned at lr 1e-4 (a third of the from-scratch lr, declared here
+#                      before any run)
+#   target_supervised  supervised on the target: the upper bound
+# Three source / target-train / target-test seed triples declared before any run (2026-12-17):
+# a (21, 22, 77), b (31, 32, 87), c (41, 42, 67); read each run against its own pair's test set.
+# The fixed-depth-map baseline of each target test set is the median depth map of its pair's
+# target training colon (ground truth no self-supervised row sees).
+name: adaptation
+description: synthetic (randomized, source camera) -> ex-vivo (other camera) depth and pose adaptation
+render:
+  train:
+    source_a:
+      - {organ: colon, camera: mirocam, seed: 21, frames: 480, set: &randomized {
+          randomize.enabled: true, randomize.texture_families: [colon, small-intestine, stomach],
+          effects.vignetting.enabled: true, effects.noise.enabled: true, effects.exposure.enabled: true,
+          effects.motion_blur.enabled: true, effects.chromatic_aberration.enabled: true}}
+    target_a:
+      - {organ: colon, domain: ex-vivo, camera: pillcam, seed: 22, frames: 480}
+    source_b:
+      - {organ: colon, camera: mirocam, seed: 31, frames: 480, set: *randomized}
+    target_b:
+      - {organ: colon, domain: ex-vivo, camera: pillcam, seed: 32, frames: 480}
+    source_c:
+      - {organ: colon, camera: mirocam, seed: 41, frames: 480, set: *randomized}
+    target_c:
+      - {organ: colon, domain: ex-vivo, camera: pillcam, seed: 42, frames: 480}
+  test:
+    target_test_a:
+      - {organ: colon, domain: ex-vivo, camera: pillcam, seed: 77, frames: 60}
+    target_test_b:
+      - {organ: colon, domain: ex-vivo, camera: pillcam, seed: 87, frames: 60}
+    target_test_c:
+      - {organ: colon, domain: ex-vivo, camera: pillcam, seed: 67, frames: 60}
+fixed_depth_from: {target_test_a: [target_a], target_test_b: [target_b], target_test_c: [target_c]}
+train: {epochs: 12, max_steps_per_epoch: 95, size: [64, 64], batch_size: 4, lr: 3.0e-4}
+runs:
+  source_only_a: {variant: supervised, train_set: source_a, train: {epochs: 4}, test: [target_test_a]}
+  target_scratch_a: {variant: endosfm, train_set: target_a, test: [target_test_a]}
+  target_pretrained_a: {variant: endosfm, train_set: target_a, init: source_only_a, train: {lr: 1.0e-4},
+                        test: [target_test_a]}
+  target_supervised_a: {variant: supervised, train_set: target_a, train: {epochs: 4}, test: [target_test_a]}
+  source_only_b: {variant: supervised, train_set: source_b, train: {epochs: 4}, test: [target_test_b]}
+  target_scratch_b: {variant: endosfm, train_set: target_b, test: [target_test_b]}
+  target_pretrained_b: {variant: endosfm, train_set: target_b, init: source_only_b, train: {lr: 1.0e-4},
+                        test: [target_test_b]}
+  target_supervised_b: {variant: supervised, train_set: target_b, train: {epochs: 4}, test: [target_test_b]}
+  source_only_c: {variant: supervised, train_set: source_c, train: {epochs: 4}, test: [target_test_c]}
+  target_scratch_c: {variant: endosfm, train_set: target_c, test: [target_test_c]}
+  target_pretrained_c: {variant: endosfm, train_set: target_c, init: source_only_c, train: {lr: 1.0e-4},
+                        test: [target_test_c]}
+  target_supervised_c: {variant: supervised, train_set: target_c, train: {epochs: 4}, test: [target_test_c]}
+max_depth_m: 0.2
+# Each model's depth on the real reference frames (a picture) and on the real checkerboards (numbers).
+real_frames: ../../shared/reference_frames
