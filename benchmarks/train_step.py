@@ -4,6 +4,12 @@ data at 320x320 and 128x128. The last line of output is JSON.
 
     python benchmarks/train_step.py [--device cpu] [--steps 5] [--sizes 320 128] [--threads 2]
     python benchmarks/train_step.py --sizes 128 --profile     # also: where a step's time goes
+    python benchmarks/train_step.py --sizes 128 --plain       # the plain path (nn.Conv2d attention projections)
+
+Each run also reports the step's floating-point work (torch's FlopCounterMode: convolutions and
+matrix products, forward and backward) and the rate achieved: at 128 x 128, batch 4, a step is
+136 GFLOP, so 0.63 s per step needs 216 GFLOP/s, more than the 157 GFLOP/s peak of two AVX2
+cores at 2.45 GHz (2 cores x 2 FMA units x 8 lanes x 2 flops x 2.45e9).
 
 `--profile` prints, per size, torch.profiler's table of the operators with the most CPU time
 in one step (self time, so the rows add up), then the share of the step by part: the depth
@@ -35,9 +41,25 @@ def profile_step(step, parts: dict) -> None:
     print("step by part: " + ", ".join(f"{k} {100 * v / total:.0f}% ({1000 * v:.0f} ms)" for k, v in parts.items()))
 
 
-def bench(size: int, steps: int, device: str, batch: int, show_profile: bool = False) -> dict:
+def step_flops(step) -> float:
+    """Floating-point operations of one call of `step` (torch's FlopCounterMode)."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    counter = FlopCounterMode(display=False)
+    with counter:
+        step()
+    return float(counter.get_total_flops())
+
+
+def bench(size: int, steps: int, device: str, batch: int, show_profile: bool = False, plain: bool = False) -> dict:
     cfg = TrainConfig(device=device, batch_size=batch, size=(size, size))
     disp_net, pose_net = build_models(cfg)
+    if plain:  # the attention's 1x1 projections as nn.Conv2d (the fast path: one matrix product)
+        from learn.models.attention import SpatialAttention
+
+        for module in pose_net.modules():
+            if isinstance(module, SpatialAttention):
+                module.projection = "conv"
     opt = build_optimizer(disp_net, pose_net, cfg)
     K = torch.tensor([[0.5 * size, 0, size / 2 - 0.5], [0, 0.5 * size, size / 2 - 0.5], [0, 0, 1.0]])
     data = {
@@ -72,7 +94,9 @@ def bench(size: int, steps: int, device: str, batch: int, show_profile: bool = F
         parts["backward"] += t2 - t1
         parts["optimiser"] += t3 - t2
 
-    step()  # warm-up
+    flops = step_flops(step)  # also the warm-up
+    for k in parts:
+        parts[k] = 0.0
     if device.startswith("cuda"):
         torch.cuda.synchronize()
     start = time.perf_counter()
@@ -83,10 +107,11 @@ def bench(size: int, steps: int, device: str, batch: int, show_profile: bool = F
     sec = (time.perf_counter() - start) / steps
     if show_profile:
         for k in parts:
-            parts[k] /= steps + 1
+            parts[k] /= steps
         parts["losses"] -= parts["depth network"] + parts["pose network"]  # the networks ran inside
         profile_step(step, dict(parts))
     out = {"size": size, "batch": batch, "seconds_per_step": round(sec, 3), "images_per_s": round(batch / sec, 2),
+           "gflop_per_step": round(flops / 1e9, 1), "gflop_per_s": round(flops / 1e9 / sec, 1), "plain": plain,
            "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
     if device.startswith("cuda"):
         out["peak_gpu_mb"] = round(torch.cuda.max_memory_allocated() / 2**20, 1)
@@ -101,11 +126,12 @@ def main() -> None:
     parser.add_argument("--sizes", type=int, nargs="+", default=[128, 320])
     parser.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
     parser.add_argument("--profile", action="store_true", help="print where one step's time goes")
+    parser.add_argument("--plain", action="store_true", help="the plain path: nn.Conv2d attention projections")
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
     results = {"device": args.device, "torch_threads": torch.get_num_threads(),
-               "runs": [bench(s, args.steps, args.device, args.batch, args.profile) for s in args.sizes]}
+               "runs": [bench(s, args.steps, args.device, args.batch, args.profile, args.plain) for s in args.sizes]}
     print(json.dumps(results))
 
 

@@ -6,9 +6,22 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-__all__ = ["SpatialAttention"]
+__all__ = ["SpatialAttention", "pointwise"]
 
 VARIANTS = ("paper", "reference")
+
+
+def pointwise(x: Tensor, weight: Tensor, bias: Tensor | None = None) -> Tensor:
+    """A 1x1 convolution as one matrix product: x (B, C_in, H, W), weight (C_out, C_in, 1, 1),
+    bias (C_out,) or None -> (B, C_out, H, W); equals F.conv2d(x, weight, bias) to float32
+    rounding. On the CPU, oneDNN's backward pass of a 1x1 convolution with few output channels
+    (64 -> 4 at 64 x 64, batch 16) ran at 2 GFLOP/s, the matrix product's at the speed of the
+    other convolutions (benchmarks/train_step.py --profile)."""
+    b, _, h, w = x.shape
+    y = torch.matmul(weight.flatten(1), x.flatten(2))  # (B, C_out, H W)
+    if bias is not None:
+        y = y + bias[:, None]
+    return y.view(b, -1, h, w)
 
 
 class SpatialAttention(nn.Module):
@@ -32,8 +45,12 @@ class SpatialAttention(nn.Module):
     ``u = nearest-upsample x4 of conv3(o)`` (B, channels, 4w, 4h) reshaped (memory order) to X's shape; X + u.
     """
 
-    def __init__(self, channels: int = 64, inner_channels: int = 4, variant: str = "paper") -> None:
+    def __init__(self, channels: int = 64, inner_channels: int = 4, variant: str = "paper",
+                 projection: str = "matmul") -> None:
         super().__init__()
+        if projection not in ("matmul", "conv"):
+            raise ValueError(f"projection must be matmul or conv, got {projection!r}")
+        self.projection = projection  # how the paper variant's 1x1 projections of X run ("conv": nn.Conv2d)
         if variant not in VARIANTS:
             raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
         if channels < 1 or inner_channels < 1:
@@ -58,12 +75,16 @@ class SpatialAttention(nn.Module):
         nn.init.zeros_(self.out.bias)
 
     def _paper(self, x: Tensor) -> Tensor:
-        theta = self.pool(self.theta(x))
+        if self.projection == "conv":
+            projected = [self.theta(x), self.phi(x), self.g(x)]
+        else:  # theta, phi and g in one matrix product
+            weight = torch.cat([self.theta.weight, self.phi.weight, self.g.weight])
+            bias = torch.cat([self.theta.bias, self.phi.bias, self.g.bias])
+            projected = pointwise(x, weight, bias).split(self.inner_channels, dim=1)
+        theta, phi, g = (self.pool(t) for t in projected)
         b, c, h, w = theta.shape
         n = h * w
-        theta = theta.flatten(2)  # (B, C, N)
-        phi = self.pool(self.phi(x)).flatten(2)  # (B, C, N)
-        g = self.pool(self.g(x)).flatten(2)  # (B, C, N)
+        theta, phi, g = theta.flatten(2), phi.flatten(2), g.flatten(2)  # (B, C, N) each
         p = F.relu(torch.bmm(theta, phi.transpose(1, 2)) / n)  # (B, C, C)
         a = torch.softmax(self.psi(p), dim=-1)  # (B, C, C)
         return torch.bmm(a, g).view(b, c, h, w)  # (B, C, h, w)
@@ -72,7 +93,7 @@ class SpatialAttention(nn.Module):
         b, _, height, width = x.shape
         if height % 4 or width % 4:
             raise ValueError(f"the reference attention needs H and W divisible by 4, got {height}x{width}")
-        q = self.pool(self.conv1(x))  # (B, C, h, w)
+        q = self.pool(self.conv1(x))  # (B, C, h, w); nn.Conv2d as the public code (bit-exact to it)
         _, c, h, w = q.shape
         r = q.reshape(b, c, w, h)  # memory order, as the public code
         y = F.relu(torch.matmul(r, q))  # (B, C, w, w)

@@ -423,3 +423,35 @@ def test_every_variant_trains_and_evaluates(two_sequences, tmp_path, variant):
     code = learn_main(["eval", "--checkpoint", str(tmp_path / "r" / "last.pt"), "--data", str(two_sequences / "a"),
                        "--out", str(tmp_path / "ev"), "--no-progress"])
     assert code == 0 and (tmp_path / "ev" / "metrics.json").is_file()
+
+
+def test_fast_step_equals_the_plain_step():
+    """A training step with the attention's 1x1 projections as one matrix product (the default)
+    gives the plain nn.Conv2d path's losses and gradients to float32 rounding."""
+    from learn.models.attention import SpatialAttention
+    from learn.objective import snippet_losses
+
+    size, b = 64, 2
+    config = TrainConfig(batch_size=b, size=(size, size))
+    g = torch.Generator().manual_seed(3)
+    K = torch.tensor([[0.5 * size, 0, size / 2 - 0.5], [0, 0.5 * size, size / 2 - 0.5], [0, 0, 1.0]])
+    batch = {"tgt": torch.rand(b, 3, size, size, generator=g), "refs": torch.rand(b, 2, 3, size, size, generator=g),
+             "mask": torch.ones(b, 1, size, size), "ref_masks": torch.ones(b, 2, 1, size, size),
+             "K": K.repeat(b, 1, 1)}
+    results = {}
+    for projection in ("conv", "matmul"):
+        disp_net, pose_net = train_mod.build_models(config)
+        attention = [m for m in pose_net.modules() if isinstance(m, SpatialAttention)]
+        assert len(attention) == 1
+        attention[0].projection = projection
+        torch.nn.init.normal_(attention[0].out.weight, std=0.05)  # the block in use, not the identity
+        losses = snippet_losses(disp_net, pose_net, batch, config)
+        losses["total"].backward()
+        grads = {f"{n}.{k}": p.grad.clone() for n, net in (("disp", disp_net), ("pose", pose_net))
+                 for k, p in net.named_parameters() if p.grad is not None}
+        results[projection] = ({k: v.item() for k, v in losses.items()}, grads)
+    (plain_losses, plain_grads), (fast_losses, fast_grads) = results["conv"], results["matmul"]
+    assert fast_losses == pytest.approx(plain_losses, rel=1e-5)
+    assert fast_grads.keys() == plain_grads.keys()
+    for k, v in plain_grads.items():
+        torch.testing.assert_close(fast_grads[k], v, rtol=2e-3, atol=1e-6, msg=k)

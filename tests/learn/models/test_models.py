@@ -203,6 +203,35 @@ def test_parameter_totals_match_the_reference_networks() -> None:
     assert sum(p.numel() for p in DispNet().parameters()) == 14_842_236 - 513_000
 
 
+def test_attention_projection_as_matmul_equals_the_convolutions() -> None:
+    """The fast path (1x1 projections as one matrix product) against nn.Conv2d: same output and
+    gradients (input and every parameter) to float32 rounding."""
+    from learn.models.attention import pointwise
+
+    torch.manual_seed(0)
+    att = SpatialAttention(64, variant="paper")
+    torch.nn.init.normal_(att.out.weight, std=0.1)  # non-zero, else the gradients are trivially equal
+    x = torch.randn(3, 64, 32, 32, requires_grad=True)
+    grads = {}
+    for mode in ("conv", "matmul"):
+        att.projection = mode
+        att.zero_grad()
+        x.grad = None
+        y = att(x)
+        (y * torch.linspace(-1, 1, y.numel()).view_as(y)).sum().backward()
+        grads[mode] = (y.detach(), x.grad.clone(), {k: v.grad.clone() for k, v in att.named_parameters()})
+    (y0, gx0, gp0), (y1, gx1, gp1) = grads["conv"], grads["matmul"]
+    torch.testing.assert_close(y1, y0, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(gx1, gx0, rtol=1e-4, atol=1e-5)
+    for k in gp0:
+        torch.testing.assert_close(gp1[k], gp0[k], rtol=1e-4, atol=1e-5, msg=k)
+    w, b = torch.randn(5, 7, 1, 1), torch.randn(5)
+    z = torch.randn(2, 7, 3, 4)
+    torch.testing.assert_close(pointwise(z, w, b), torch.nn.functional.conv2d(z, w, b), rtol=1e-5, atol=1e-6)
+    with pytest.raises(ValueError, match="projection must be matmul or conv"):
+        SpatialAttention(64, projection="fft")
+
+
 def test_attention_rejects_unknown_variant() -> None:
     with pytest.raises(ValueError, match="variant"):
         SpatialAttention(variant="nonlocal")
