@@ -100,7 +100,7 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True, r
     runs = {}
     for run in spec.runs:
         run_dir = out / "runs" / run.folder
-        init = str(out / "runs" / runs[run.init][0].name / "last.pt") if run.init else None
+        init = str((runs[run.init][0] / "last.pt").resolve()) if run.init else None
         runs[run.name] = (run_dir, TrainConfig(data=[str(r) for r in train_roots[run.train_set]], out=str(run_dir),
                                                variant=run.variant, init=init, **run.train))
     lasts: dict[str, dict] = {}

@@ -283,3 +283,20 @@ def test_runs_config_errors_are_one_line(tmp_path, bad, needle):
     with pytest.raises(ExperimentError, match=needle) as info:
         load_experiment(path)
     assert str(path) in str(info.value) and len(str(info.value).splitlines()) == 1
+
+
+def test_runs_are_ordered_so_that_each_init_comes_first(tmp_path):
+    """A run may be listed before the run it starts from: the spec orders them, and Ray's waves
+    start a run only after the run it starts from has finished."""
+    from learn.experiment import load_spec
+    from learn.experiment.run import _waves
+
+    runs = {"tuned": {"variant": "endosfm", "init": "mid"}, "mid": {"variant": "endosfm", "init": "base"},
+            "base": {"variant": "supervised"}, "other": {"variant": "endosfm"}}
+    cfg = {"render": {"train": [{"frames": 3}], "test": {"t": [{"frames": 3}]}}, "runs": runs}
+    path = tmp_path / "exp.yaml"
+    path.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    spec = load_spec(path)
+    assert [r.name for r in spec.runs] == ["base", "mid", "tuned", "other"]
+    assert [[r.name for r in wave] for wave in _waves(spec.runs)] == [["base", "other"], ["mid"], ["tuned"]]
+    assert all(r.tests == ("t",) and r.train_set == "" for r in spec.runs)
