@@ -9,7 +9,9 @@ data at 320x320 and 128x128. The last line of output is JSON.
 Each run also reports the step's floating-point work (torch's FlopCounterMode: convolutions and
 matrix products, forward and backward) and the rate achieved: at 128 x 128, batch 4, a step is
 136 GFLOP, so 0.63 s per step needs 216 GFLOP/s, more than the 157 GFLOP/s peak of two AVX2
-cores at 2.45 GHz (2 cores x 2 FMA units x 8 lanes x 2 flops x 2.45e9).
+cores at 2.45 GHz (2 cores x 2 FMA units x 8 lanes x 2 flops x 2.45e9). `matmul_gflop_per_s`
+is the best rate of a 2048 x 2048 float32 matrix product on the same threads: the practical
+ceiling of a step that is almost all convolutions.
 
 `--profile` prints, per size, torch.profiler's table of the operators with the most CPU time
 in one step (self time, so the rows add up), then the share of the step by part: the depth
@@ -39,6 +41,22 @@ def profile_step(step, parts: dict) -> None:
     print(events.table(sort_by="self_cpu_time_total", row_limit=15))
     total = sum(parts.values())
     print("step by part: " + ", ".join(f"{k} {100 * v / total:.0f}% ({1000 * v:.0f} ms)" for k, v in parts.items()))
+
+
+def matmul_rate(device: str, n: int = 2048, repeats: int = 5) -> float:
+    """The best GFLOP/s of an n x n float32 matrix product on `device` (of `repeats`): what
+    this machine's BLAS reaches, the practical ceiling of a convolution-bound step."""
+    a, b = torch.rand(n, n, device=device), torch.rand(n, n, device=device)
+    best = float("inf")
+    for _ in range(repeats + 1):
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
+        t0 = time.perf_counter()
+        torch.mm(a, b)
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
+        best = min(best, time.perf_counter() - t0)
+    return 2 * n**3 / best / 1e9
 
 
 def step_flops(step) -> float:
@@ -131,6 +149,7 @@ def main() -> None:
     if args.threads:
         torch.set_num_threads(args.threads)
     results = {"device": args.device, "torch_threads": torch.get_num_threads(),
+               "matmul_gflop_per_s": round(matmul_rate(args.device), 1),
                "runs": [bench(s, args.steps, args.device, args.batch, args.profile, args.plain) for s in args.sizes]}
     print(json.dumps(results))
 

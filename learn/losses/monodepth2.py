@@ -6,7 +6,10 @@ each source frame warped into the target; the per-pixel minimum over the source 
 occluded in one source take the other); auto-masking: a pixel where an unwarped source already
 matches the target better than any warp (a static scene, a camera at rest, an object moving
 with the camera) joins the minimum through the identity errors, so it costs only that error
-(ties broken by noise of 1e-5, as the published code). The smoothness term is the edge-aware
+(ties broken by noise of 1e-5 as in the published code, but a fixed per-pixel pattern rather than
+fresh noise every step: it draws nothing from torch's random generator, and every sample (so
+every rank of a distributed run) gets the same pattern, so N processes compute what one
+process computes for the same global batch). The smoothness term is the edge-aware
 first-order smoothness of the mean-normalised disparity at scale s against the image at that
 scale, weighted 1 / 2^s. The losses are means over the image content (masks) of the global
 batch; images in [0, 1] (Monodepth2 normalises only the network inputs).
@@ -24,6 +27,15 @@ from learn.losses.ssim import ssim_dissimilarity
 
 SSIM_WEIGHT, L1_WEIGHT = 0.85, 0.15
 IDENTITY_NOISE = 1e-5
+NOISE_SEED = 20190
+
+
+def tie_breaking_noise(like: torch.Tensor) -> torch.Tensor:
+    """(1, 1, H, W): a fixed pattern of standard normal values for images like `like`
+    ((B, C, H, W)), from its own generator (seed NOISE_SEED); the same for every call."""
+    gen = torch.Generator().manual_seed(NOISE_SEED)
+    noise = torch.randn(1, 1, *like.shape[-2:], generator=gen)
+    return noise.to(device=like.device, dtype=like.dtype)
 
 
 def reprojection_error(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -38,12 +50,14 @@ def min_reprojection_loss(target: torch.Tensor, sources: list[torch.Tensor], war
                           automask: bool = True) -> torch.Tensor:
     """Mean over the target's content pixels (`mask`, (B, 1, H, W); all when None) of the
     per-pixel minimum reprojection error over the warped sources (each (B, C, H, W), with its
-    valid-projection mask) and, with `automask`, over the unwarped sources plus 1e-5 noise.
+    valid-projection mask) and, with `automask`, over the unwarped sources plus 1e-5 times
+    `tie_breaking_noise`.
     A warp that leaves the source image counts as an infinite error there."""
     errors = [torch.where(v > 0.5, reprojection_error(w, target), torch.full_like(v, float("inf")))
               for w, v in zip(warped, valid, strict=True)]
     if automask:
-        errors += [reprojection_error(s, target) + IDENTITY_NOISE * torch.randn_like(s[:, :1]) for s in sources]
+        noise = IDENTITY_NOISE * tie_breaking_noise(target)
+        errors += [reprojection_error(s, target) + noise for s in sources]
     best = torch.cat(errors, 1).min(1, keepdim=True).values
     content = torch.isfinite(best).to(best.dtype)
     if mask is not None:

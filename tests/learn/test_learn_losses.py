@@ -295,6 +295,26 @@ def test_monodepth2_min_reprojection_auto_masking_and_validity():
     assert warped.grad is not None and torch.isfinite(warped.grad).all()
 
 
+def test_monodepth2_tie_breaking_noise_is_a_fixed_pattern_that_draws_nothing():
+    """The auto-mask noise is one fixed per-pixel pattern: the same every call and for every
+    sample (so a batch split over ranks gets what one process gets), and torch's random state
+    is left as it was."""
+    from learn.losses.monodepth2 import min_reprojection_loss, tie_breaking_noise
+
+    x = torch.zeros(4, 3, 8, 10)
+    state = torch.random.get_rng_state()
+    noise = tie_breaking_noise(x)
+    assert torch.equal(torch.random.get_rng_state(), state)
+    assert noise.shape == (1, 1, 8, 10) and torch.equal(noise, tie_breaking_noise(x[:1]))
+    assert 0.5 < float(noise.std()) < 1.5 and len(noise.unique()) == 80  # distinct values: ties broken
+    g = torch.Generator().manual_seed(2)
+    tgt, src, warped = (torch.rand(4, 3, 16, 16, generator=g) for _ in range(3))
+    ones = torch.ones(4, 1, 16, 16)
+    whole = min_reprojection_loss(tgt, [src], [warped], [ones])
+    halves = [min_reprojection_loss(tgt[i:i + 2], [src[i:i + 2]], [warped[i:i + 2]], [ones[:2]]) for i in (0, 2)]
+    assert float(whole) == pytest.approx(float(sum(halves)) / 2, rel=1e-6)
+
+
 def test_monodepth2_objective_terms():
     from learn.config import TrainConfig
     from learn.objective import MONODEPTH2_SMOOTH_WEIGHT, objective_terms, snippet_losses
