@@ -1,5 +1,6 @@
 """`learn experiment --ray`: the renders and trainings as Ray tasks (a local 2-CPU Ray) give
-the same results as the sequential run."""
+the same results as the sequential run, a run started from another run's weights included
+(it waits for that run: a later wave)."""
 
 from __future__ import annotations
 
@@ -21,7 +22,8 @@ def test_ray_experiment_matches_the_sequential_one(tmp_path):
         "render": {"train": [{"seed": 5, "frames": 12, "set": SMALL}],
                    "test": {"held_out": [{"seed": 6, "frames": 4, "set": SMALL}]}},
         "train": {"epochs": 1, "max_steps_per_epoch": 1, "size": [64, 64], "batch_size": 2},
-        "variants": ["sc-sfmlearner", "endosfm"],
+        "runs": {"tuned": {"variant": "endosfm", "init": "base", "train": {"lr": 1e-4}},
+                 "base": {"variant": "no-brightness"}, "other": {"variant": "sc-sfmlearner"}},
         "max_depth_m": 0.2,
     }
     path = write(tmp_path, cfg)
@@ -36,4 +38,5 @@ def test_ray_experiment_matches_the_sequential_one(tmp_path):
         torch.set_num_threads(threads)
     assert json.dumps(on_ray["variants"], sort_keys=True) == json.dumps(local["variants"], sort_keys=True)
     assert on_ray["training"] == local["training"] and on_ray["baselines"] == local["baselines"]
+    assert on_ray["training"]["tuned"]["init"] == "base" and set(on_ray["variants"]) == {"base", "tuned", "other"}
     assert (tmp_path / "ray" / "report.md").read_text() == (tmp_path / "local" / "report.md").read_text()
