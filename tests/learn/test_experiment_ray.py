@@ -13,7 +13,8 @@ from tests.learn.test_experiment import SMALL, write
 
 ray = pytest.importorskip("ray")
 torch = pytest.importorskip("torch")
-pytestmark = [pytest.mark.gl, pytest.mark.slow]
+# xdist_group: with `pytest -n 2 --dist loadgroup` the tests that start a local Ray run on one worker.
+pytestmark = [pytest.mark.gl, pytest.mark.slow, pytest.mark.xdist_group("ray")]
 
 
 def test_ray_experiment_matches_the_sequential_one(tmp_path):

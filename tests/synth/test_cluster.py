@@ -16,7 +16,8 @@ from tests.fakes import dying_fake_renderer, fake_renderer
 from tests.paths import REPO
 
 ray = pytest.importorskip("ray")
-pytestmark = pytest.mark.slow
+# xdist_group: with `pytest -n 2 --dist loadgroup` the tests that start a local Ray run on one worker.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("ray")]
 
 SMALL = {"texture": {"height_px": 64, "width_px": 128, "texel_size_m": 0.00256}, "frames": 8}
 
