@@ -15,6 +15,13 @@
 # a (21, 22, 77), b (31, 32, 87), c (41, 42, 67); read each run against its own pair's test set.
 # The fixed-depth-map baseline of each target test set is the median depth map of its pair's
 # target training colon (ground truth no self-supervised row sees).
+# Changed after pair a's first run (2026-12-17; smoothness weight 0.1 as everywhere else): both
+# target rows collapsed to flat depth. benchmarks/objective_check.py on target_a's training
+# sequence (64 x 64, ground-truth poses; about half of each PillCam frame sees no surface)
+# scored the far-clamped depth below the true one at weight 0.1 and the true depth lowest at
+# 0.01, so the target self-supervised rows use smooth_weight 0.01. That choice used pair a's
+# target ground truth: pairs b and c test it, pair a does not. Also since that run: the
+# undistortion mask leaves out the PillCam frame's fold band (learn.data.snippets.Undistorter).
 name: adaptation
 description: synthetic (randomized, source camera) -> ex-vivo (other camera) depth and pose adaptation
 render:
@@ -45,18 +52,18 @@ fixed_depth_from: {target_test_a: [target_a], target_test_b: [target_b], target_
 train: {epochs: 12, max_steps_per_epoch: 95, size: [64, 64], batch_size: 4, lr: 3.0e-4}
 runs:
   source_only_a: {variant: supervised, train_set: source_a, train: {epochs: 4}, test: [target_test_a]}
-  target_scratch_a: {variant: endosfm, train_set: target_a, test: [target_test_a]}
-  target_pretrained_a: {variant: endosfm, train_set: target_a, init: source_only_a, train: {lr: 1.0e-4},
+  target_scratch_a: {variant: endosfm, train_set: target_a, train: {smooth_weight: 0.01}, test: [target_test_a]}
+  target_pretrained_a: {variant: endosfm, train_set: target_a, init: source_only_a, train: {lr: 1.0e-4, smooth_weight: 0.01},
                         test: [target_test_a]}
   target_supervised_a: {variant: supervised, train_set: target_a, train: {epochs: 4}, test: [target_test_a]}
   source_only_b: {variant: supervised, train_set: source_b, train: {epochs: 4}, test: [target_test_b]}
-  target_scratch_b: {variant: endosfm, train_set: target_b, test: [target_test_b]}
-  target_pretrained_b: {variant: endosfm, train_set: target_b, init: source_only_b, train: {lr: 1.0e-4},
+  target_scratch_b: {variant: endosfm, train_set: target_b, train: {smooth_weight: 0.01}, test: [target_test_b]}
+  target_pretrained_b: {variant: endosfm, train_set: target_b, init: source_only_b, train: {lr: 1.0e-4, smooth_weight: 0.01},
                         test: [target_test_b]}
   target_supervised_b: {variant: supervised, train_set: target_b, train: {epochs: 4}, test: [target_test_b]}
   source_only_c: {variant: supervised, train_set: source_c, train: {epochs: 4}, test: [target_test_c]}
-  target_scratch_c: {variant: endosfm, train_set: target_c, test: [target_test_c]}
-  target_pretrained_c: {variant: endosfm, train_set: target_c, init: source_only_c, train: {lr: 1.0e-4},
+  target_scratch_c: {variant: endosfm, train_set: target_c, train: {smooth_weight: 0.01}, test: [target_test_c]}
+  target_pretrained_c: {variant: endosfm, train_set: target_c, init: source_only_c, train: {lr: 1.0e-4, smooth_weight: 0.01},
                         test: [target_test_c]}
   target_supervised_c: {variant: supervised, train_set: target_c, train: {epochs: 4}, test: [target_test_c]}
 max_depth_m: 0.2

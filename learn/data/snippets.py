@@ -50,6 +50,14 @@ class Undistorter:
         circle = getattr(camera, "image_circle", None)
         if circle is not None:  # black outside the lens's image circle: no content there
             inside &= np.hypot(u - circle.cx, v - circle.cy) <= circle.radius - 1.0
+        valid_pixels = getattr(camera, "valid_pixels", None)
+        if valid_pixels is not None:
+            # Only where every frame pixel the bilinear sample reads has content: near the
+            # fold of a radial model (the PillCam fit folds at r = 1.34 inside its image
+            # circle) the renderer leaves pixels black that the circle test lets through.
+            footprint = cv2.remap(valid_pixels().astype(np.float32), uv[..., 0], uv[..., 1], cv2.INTER_LINEAR,
+                                  borderMode=cv2.BORDER_CONSTANT)
+            inside &= footprint >= 0.999
         return cls(uv[..., 0], uv[..., 1], inside.astype(np.float32))
 
     def image(self, img: np.ndarray) -> np.ndarray:

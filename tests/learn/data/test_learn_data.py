@@ -105,3 +105,20 @@ def test_losses_minimal_on_ground_truth_warp_of_a_rendered_pair(small_sequence):
     assert geo_true < 0.02
     assert photo_true < 0.6 * photo_wrong and photo_true < 0.6 * photo_none
     assert geo_true < geo_wrong
+
+
+@pytest.mark.parametrize("preset", ["pillcam", "mirocam", "pillcam-fisheye", "highcam"])
+def test_undistortion_mask_reads_only_frame_pixels_with_content(preset):
+    """Every masked pinhole pixel samples (bilinearly) only frame pixels the renderer fills.
+    The PillCam fit folds (r = 1.34) inside its image circle: there the circle test alone let
+    about 9% of the mask read black pixels, a dotted arc in every training image."""
+    import cv2
+
+    from synth.resources import load_camera
+
+    camera = load_camera(preset)
+    und = Undistorter.for_camera(camera)
+    footprint = cv2.remap(camera.valid_pixels().astype(np.float32), und.map_x, und.map_y, cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_CONSTANT)
+    inside = und.mask > 0
+    assert inside.mean() > 0.3 and footprint[inside].min() >= 0.999
