@@ -212,17 +212,31 @@ def view_synthesis(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: Train
     return ViewSynthesis(frames, depths, pairs, smoothness)
 
 
+# The supervised networks' length unit, metres: depth 1 / disp and pose translations are in
+# centimetres, so DispNet's range (1 / (alpha + beta), 1 / beta) = (0.1, 100) covers 1 mm to 1 m.
+# In metres the floor was 0.1 m, above most capsule depths (ex-vivo median 18 mm): the loss's
+# (1 - lam) mean(d)^2 term drove every disparity to alpha + beta (sigmoid 1, no gradient), and a
+# depth / pose scale mismatch would have been handed to a self-supervised run started from it.
+SUPERVISED_UNIT_M = 0.01
+
+
+def network_translation_in_metres(pose_vec: torch.Tensor) -> torch.Tensor:
+    """(B, 6) pose vectors with translations in SUPERVISED_UNIT_M -> the same in metres."""
+    return torch.cat([pose_vec[:, :3] * SUPERVISED_UNIT_M, pose_vec[:, 3:]], dim=1)
+
+
 def supervision(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: TrainConfig) -> Supervision:
     """Depth and pose losses against the batch's ground truth (depth (B, 1, H, W) metres,
-    rel_poses (B, n_ref, 4, 4) target -> reference)."""
+    rel_poses (B, n_ref, 4, 4) target -> reference), the networks' lengths in SUPERVISED_UNIT_M."""
     dev = cfg.device
     tgt, refs, mask = batch["tgt"].to(dev), batch["refs"].to(dev), batch["mask"].to(dev)
-    depth = scale_invariant_log_loss(1.0 / disp_net(tgt)[0], batch["depth"].to(dev), mask)
+    depth = scale_invariant_log_loss(SUPERVISED_UNIT_M / disp_net(tgt)[0], batch["depth"].to(dev), mask)
     rel = batch["rel_poses"].to(dev)
     poses = []
     for j in range(refs.shape[1]):
-        poses.append(relative_pose_loss(pose_net(tgt, refs[:, j]), rel[:, j]))
-        poses.append(relative_pose_loss(pose_net(refs[:, j], tgt), torch.linalg.inv(rel[:, j])))
+        poses.append(relative_pose_loss(network_translation_in_metres(pose_net(tgt, refs[:, j])), rel[:, j]))
+        poses.append(relative_pose_loss(network_translation_in_metres(pose_net(refs[:, j], tgt)),
+                                        torch.linalg.inv(rel[:, j])))
     return Supervision(depth, poses)
 
 

@@ -367,3 +367,19 @@ def test_sfmlearner_objective_terms_and_explainability_masks():
     torch.testing.assert_close(losses["total"], losses["photo"] + 0.5 * losses["smooth"] + 0.2 * losses["explain"])
     losses["total"].backward()
     assert all(p.grad is not None for p in pose.explainability.parameters())
+
+
+def test_supervised_networks_represent_capsule_depths_inside_the_disparity_range():
+    """The supervised objective reads the networks' lengths in SUPERVISED_UNIT_M: DispNet's
+    disparity range must cover 1 mm to 1 m there (in metres its floor, 0.1 m, lay above most
+    capsule depths and the depth network saturated at the floor on ex-vivo data)."""
+    from learn.models.dispnet import DispNet
+    from learn.objective import SUPERVISED_UNIT_M, network_translation_in_metres
+
+    net = DispNet()
+    nearest, farthest = SUPERVISED_UNIT_M / (net.alpha + net.beta), SUPERVISED_UNIT_M / net.beta
+    assert nearest <= 0.001 and farthest >= 1.0
+    vec = torch.tensor([[0.3, -0.2, 0.5, 0.1, -0.05, 0.2]])  # translation in the network's unit
+    metres = network_translation_in_metres(vec)
+    torch.testing.assert_close(metres[:, :3], vec[:, :3] * SUPERVISED_UNIT_M)
+    torch.testing.assert_close(metres[:, 3:], vec[:, 3:])
