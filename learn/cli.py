@@ -229,6 +229,9 @@ def _parser() -> argparse.ArgumentParser:
     x.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
                    help="render the sequences and run the trainings as Ray tasks, each with --threads CPUs: on "
                         "the cluster at ADDRESS, or a local Ray without ADDRESS (cluster extra; default: no Ray)")
+    x.add_argument("--runs", nargs="+", metavar="RUN",
+                   help="only these runs (rows), with the runs their weights start from and the sequences they "
+                        "need, e.g. one seed pair of experiments/adaptation.yaml (default: all)")
     _add_common(x)
     from learn.metrics.cli import add_arguments
 
@@ -338,7 +341,8 @@ def _run(args: argparse.Namespace, argv: list[str]) -> int:
     elif args.command == "experiment":
         from learn.experiment import run_experiment
 
-        run_experiment(args.config, args.out, progress=not args.no_progress, ray=args.ray, threads=args.threads)
+        run_experiment(args.config, args.out, progress=not args.no_progress, ray=args.ray, threads=args.threads,
+                       only=args.runs)
         print(f"{args.out}/report.md")
     elif args.command == "eval":
         from learn.evaluate import evaluate

@@ -13,7 +13,7 @@ from learn.baselines import sequence_baselines, training_depth_prior
 from learn.config import TrainConfig
 from learn.experiment.cache import render_cached, train_cached
 from learn.experiment.report import report_markdown
-from learn.experiment.spec import RunSpec, load_spec
+from learn.experiment.spec import RunSpec, load_spec, select_runs
 from learn.health import depth_collapsed, restart_seed
 
 
@@ -72,8 +72,11 @@ def _real_frames(folder: Path, checkpoints: dict[str, str], out: Path) -> dict:
 
 
 def run_experiment(config: str | Path, out: str | Path, progress: bool = True, ray: str | None = None,
-                   threads: int | None = None) -> dict:
+                   threads: int | None = None, only: list[str] | None = None) -> dict:
     """Run the experiment file `config` into the report folder `out`; returns results.json's content.
+
+    only: the names of the runs to do (with the runs their weights start from and the sequences
+    they need; see spec.select_runs); None: all.
 
     ray: None (here, one thing after another) or a Ray address ("local": a Ray on this machine)
     to render the sequences and run the trainings as Ray tasks (each with `threads` CPUs); the
@@ -81,6 +84,8 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True, r
     from learn.evaluate import evaluate
 
     spec = load_spec(config)
+    if only is not None:
+        spec = select_runs(spec, only)
     out = Path(out)
     data = out / "data"
     jobs = [(s, data / "train" / ts if ts else data / "train") for ts, specs in spec.train_sets.items() for s in specs]

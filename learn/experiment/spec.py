@@ -23,7 +23,7 @@ Every problem is an ExperimentError with a one-line message naming the file.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -309,6 +309,31 @@ def load_spec(path: str | Path) -> ExperimentSpec:
     """Read and validate an experiment file."""
     path, cfg = _read(path)
     return parse_experiment(cfg, path)
+
+
+def select_runs(spec: ExperimentSpec, names: list[str]) -> ExperimentSpec:
+    """The part of `spec` that the runs `names` need: those runs, the runs their weights start
+    from (transitively), their training and test sets and the training sets behind those test
+    sets' fixed-depth-map baselines. An unknown name is an ExperimentError naming the allowed ones."""
+    by_name = {r.name: r for r in spec.runs}
+    unknown = [n for n in names if n not in by_name]
+    if unknown or not names:
+        raise ExperimentError(f"--runs names {', '.join(map(repr, unknown)) or 'no run'}; "
+                              f"allowed: {', '.join(by_name)}")
+    keep: set[str] = set()
+    todo = list(names)
+    while todo:
+        name = todo.pop()
+        if name not in keep:
+            keep.add(name)
+            todo += [by_name[name].init] if by_name[name].init else []
+    runs = tuple(r for r in spec.runs if r.name in keep)
+    tests = {t for r in runs for t in r.tests}
+    fixed = {t: sets for t, sets in spec.fixed_depth_from.items() if t in tests}
+    train_sets = {r.train_set for r in runs} | {ts for sets in fixed.values() for ts in sets}
+    return replace(spec, runs=runs, fixed_depth_from=fixed,
+                   train_sets={k: v for k, v in spec.train_sets.items() if k in train_sets},
+                   test_sets={k: v for k, v in spec.test_sets.items() if k in tests})
 
 
 def load_experiment(path: str | Path) -> dict:

@@ -300,3 +300,21 @@ def test_runs_are_ordered_so_that_each_init_comes_first(tmp_path):
     assert [r.name for r in spec.runs] == ["base", "mid", "tuned", "other"]
     assert [[r.name for r in wave] for wave in _waves(spec.runs)] == [["base", "other"], ["mid"], ["tuned"]]
     assert all(r.tests == ("t",) and r.train_set == "" for r in spec.runs)
+
+
+def test_select_runs_keeps_the_named_runs_their_inits_and_their_sequences(tmp_path):
+    """`learn experiment --runs`: one seed pair of a file of several, e.g. adaptation.yaml."""
+    from learn.experiment.spec import load_spec, select_runs
+
+    spec = load_spec(REPO / "experiments" / "adaptation.yaml")
+    part = select_runs(spec, ["target_pretrained_b", "target_supervised_b"])
+    assert [r.name for r in part.runs] == ["source_only_b", "target_pretrained_b", "target_supervised_b"]
+    assert set(part.train_sets) == {"source_b", "target_b"} and set(part.test_sets) == {"target_test_b"}
+    assert part.fixed_depth_from == {"target_test_b": ("target_b",)} and part.real_frames == spec.real_frames
+    with pytest.raises(ExperimentError, match="--runs names 'nope'; allowed: source_only_a, ") as info:
+        select_runs(spec, ["nope"])
+    assert len(str(info.value).splitlines()) == 1
+    out = tmp_path / "report"
+    assert learn_main(["experiment", str(REPO / "experiments" / "adaptation.yaml"), "--out", str(out),
+                       "--runs", "nope"]) == 2
+    assert not out.exists()
