@@ -22,12 +22,13 @@ import json
 import numpy as np
 import torch
 
-from learn.config import LOSS_IMAGE_MEAN, LOSS_IMAGE_STD, LOSS_IMAGES
+from learn.config import LOSS_IMAGES
 from learn.data.sequence import find_sequences
 from learn.data.snippets import SnippetDataset
 from learn.geometry import matrix_to_pose_vec
 from learn.losses.photometric import photo_geometric_loss
 from learn.losses.smoothness import edge_aware_smoothness
+from learn.objective import loss_images
 
 
 def main() -> None:
@@ -57,9 +58,7 @@ def main() -> None:
     raw_ref = raw_depth if args.augment else torch.stack([ds[min(i + 1, len(ds) - 1)]["depth"] for i in idx])
     depth, ref_depth = (torch.where(d > 0, d, args.no_surface_depth) for d in (raw_depth, raw_ref))
     surface, ref_surface = mask * (raw_depth > 0), ref_mask * (raw_ref > 0)
-    if args.loss_images == "normalised":  # as learn.objective.loss_images
-        tgt = (tgt - LOSS_IMAGE_MEAN) / LOSS_IMAGE_STD * mask
-        ref = (ref - LOSS_IMAGE_MEAN) / LOSS_IMAGE_STD * ref_mask
+    tgt, ref = loss_images([tgt, ref], [mask, ref_mask], args.loss_images)
     median = float(raw_depth[raw_depth > 0].median())
     far = 0.04
     variants = {
