@@ -87,6 +87,7 @@ trajectory:
   yaw_pitch_tau_s: 2.0
   roll_std_deg: 25.0
   roll_tau_s: 6.0
+  view_tilt_deg: 0.0  # 0..80: mean tilt of the view from the path toward the path normal (ex-vivo: down)
   clearance_m: 0.004  # >= 0 and small enough that the camera keeps half of it from the wall
   end_margin_m: 0.07
   turn_time_s: 4.0
@@ -262,8 +263,12 @@ domain_defaults:
       translucency: 0.5
     # a robot arm: slower, steadier motion and little roll; the channel is open above, so the
     # camera may come closer to the tissue (the small intestine's channel is 12-20 mm wide)
+    # The view tilts 45 degrees down at the tissue: looking along the channel, a third of the
+    # PillCam's image circle saw the dark room through the open top (seed 32, 40 frames: 34%
+    # no surface at 0 degrees, 7.3% at 30, 0.6% at 45, 0% at 60), where the real bench frames
+    # (shared reference_frames, highcam/lowcam_exvivo_*) are tissue from edge to edge.
     trajectory: {speed_median_mm_s: 8.0, roll_std_deg: 10.0, jitter_mm: 0.2, clearance_m: 0.002,
-      end_margin_m: 0.03, lateral_fraction: 0.4}
+      end_margin_m: 0.03, lateral_fraction: 0.4, view_tilt_deg: 45.0}
 # Per-organ defaults merged over the top-level sections when that organ is chosen (CLI flags and
 # --set still win): each organ's texture family colours and its motion.
 organ_defaults:

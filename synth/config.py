@@ -132,7 +132,8 @@ MAX_TEXTURE_PIXELS = 4096 * 4096
 _MAXIMUM = {"frames": MAX_FRAMES, "texture.height_px": MAX_TEXTURE_PX, "texture.width_px": MAX_TEXTURE_PX,
             "trajectory.sim_rate_hz": 1000}
 # Closed ranges [lo, hi] by dotted key.
-_RANGE = {"render.oversample": (0.25, 4.0), "render.density_quantile": (0.01, 1.0)}
+_RANGE = {"render.oversample": (0.25, 4.0), "render.density_quantile": (0.01, 1.0),
+          "trajectory.view_tilt_deg": (0.0, 80.0)}
 # The sequence folder name is one path component under `out`: no separators, no control characters.
 _NAME_FORBIDDEN = re.compile(r"[/\\\x00-\x1f\x7f]")
 MAX_NAME_LENGTH = 200

@@ -40,6 +40,7 @@ class TrajectoryParams:
     yaw_pitch_tau_s: float = 2.0
     roll_std_deg: float = 25.0
     roll_tau_s: float = 6.0
+    view_tilt_deg: float = 0.0  # mean tilt of the view from the path tangent toward the path normal
     clearance_m: float = 0.004
     end_margin_m: float = 0.07
     turn_time_s: float = 4.0
@@ -149,8 +150,13 @@ def sample_trajectory(
     position += jit_f * np.minimum(1.0, allowed / (3 * params.jitter_mm * 1e-3 + 1e-12))[:, None]
 
     base = np.stack([-bin_, nrm, tan], axis=2)  # columns: camera x, y (down), z (forward)
-    # Intrinsic rotations in the camera frame: pitch (view turn + wander), yaw, roll.
-    local = Rotation.from_euler("XYZ", np.stack([eta_f + ang_f[:, 0], ang_f[:, 1], roll_f], -1))
+    # Intrinsic rotations in the camera frame: pitch (view turn + wander + tilt), yaw, roll.
+    # The tilt turns the view toward the normal (camera +y) whichever way the camera looks;
+    # with a tilt the reversal turn passes through the tilted side (for the bench: down at
+    # the tissue, not up out of the open channel).
+    tilt = math.radians(params.view_tilt_deg)
+    pitch = (-1.0 if tilt > 0 else 1.0) * eta_f - tilt * np.cos(eta_f) + ang_f[:, 0]
+    local = Rotation.from_euler("XYZ", np.stack([pitch, ang_f[:, 1], roll_f], -1))
     rot = base @ local.as_matrix()
     poses = np.tile(np.eye(4), (n_frames, 1, 1))
     poses[:, :3, :3] = rot

@@ -64,3 +64,23 @@ def test_seeded(colon):
     a, b, c = sample(colon, 30, 3.0, 7), sample(colon, 30, 3.0, 7), sample(colon, 30, 3.0, 8)
     np.testing.assert_array_equal(a.poses, b.poses)
     assert not np.allclose(a.poses, c.poses)
+
+
+@pytest.mark.parametrize("tilt", [30.0, 45.0])
+def test_view_tilt_turns_the_view_toward_the_normal_both_ways(colon, tilt):
+    """With view_tilt_deg the mean angle between the view and the path normal is 90 - tilt,
+    forward and after a reversal (the turn goes through the normal's side); 0 = unchanged."""
+    from scipy.spatial import cKDTree
+    line = colon.mesh.centerline
+    kw = dict(yaw_pitch_std_deg=0.0, lateral_fraction=0.0, jitter_mm=0.0, end_margin_m=0.6, turn_time_s=0.5)
+    base = sample(colon, 900, 3.0, seed=2, **kw)
+    tilted = sample(colon, 900, 3.0, seed=2, view_tilt_deg=tilt, **kw)
+    np.testing.assert_allclose(tilted.poses[:, :3, 3], base.poses[:, :3, 3])
+    _, idx = cKDTree(line.points).query(tilted.poses[:, :3, 3])
+    view, normal, tangent = tilted.poses[:, :3, 2], line.normal[idx], line.tangent[idx]
+    along = np.sum(view * tangent, axis=1)
+    assert (along > 0.5).sum() > 100 and (along < -0.5).sum() > 100  # both headings occur
+    toward_normal = np.degrees(np.arcsin(np.clip(np.sum(view * normal, axis=1), -1, 1)))
+    on_tilt = np.abs(toward_normal - tilt) < 2.0
+    assert on_tilt[along > 0.5].mean() > 0.97 and on_tilt[along < -0.5].mean() > 0.97  # all but the turns
+    assert toward_normal.min() > -2.0  # the reversal turn never looks away from the normal side
