@@ -263,12 +263,13 @@ domain_defaults:
       translucency: 0.5
     # a robot arm: slower, steadier motion and little roll; the channel is open above, so the
     # camera may come closer to the tissue (the small intestine's channel is 12-20 mm wide)
-    # The view tilts 45 degrees down at the tissue: looking along the channel, a third of the
-    # PillCam's image circle saw the dark room through the open top (seed 32, 40 frames: 34%
-    # no surface at 0 degrees, 7.3% at 30, 0.6% at 45, 0% at 60), where the real bench frames
-    # (shared reference_frames, highcam/lowcam_exvivo_*) are tissue from edge to edge.
+    # The view tilts 25 degrees down at the tissue. Dark pixels (gray < 10 / < 25) inside the
+    # image circle, seed 32, 40 frames, against the real bench frames (shared reference_frames):
+    # PillCam 0.34 / 0.36 at 0 degrees, 0.16 / 0.18 at 25 (real 0.10 / 0.26-0.29: the dim room
+    # shows above the tissue); HighCam 0.25 / 0.25 at 0, 0.003 / 0.006 at 25 (real 0.003-0.005 /
+    # 0.02-0.05; LowCam 0 / 0). Looking straight along the open channel, too much dark room.
     trajectory: {speed_median_mm_s: 8.0, roll_std_deg: 10.0, jitter_mm: 0.2, clearance_m: 0.002,
-      end_margin_m: 0.03, lateral_fraction: 0.4, view_tilt_deg: 45.0}
+      end_margin_m: 0.03, lateral_fraction: 0.4, view_tilt_deg: 25.0}
 # Per-organ defaults merged over the top-level sections when that organ is chosen (CLI flags and
 # --set still win): each organ's texture family colours and its motion.
 organ_defaults:

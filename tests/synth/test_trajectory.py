@@ -66,7 +66,7 @@ def test_seeded(colon):
     assert not np.allclose(a.poses, c.poses)
 
 
-@pytest.mark.parametrize("tilt", [30.0, 45.0])
+@pytest.mark.parametrize("tilt", [25.0, 45.0])
 def test_view_tilt_turns_the_view_toward_the_normal_both_ways(colon, tilt):
     """With view_tilt_deg the mean angle between the view and the path normal is 90 - tilt,
     forward and after a reversal (the turn goes through the normal's side); 0 = unchanged."""
