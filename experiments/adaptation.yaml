@@ -22,6 +22,11 @@
 # 0.01, so the target self-supervised rows use smooth_weight 0.01. That choice used pair a's
 # target ground truth: pairs b and c test it, pair a does not. Also since that run: the
 # undistortion mask leaves out the PillCam frame's fold band (learn.data.snippets.Undistorter).
+# Since pair b's first run (2026-12-17, commit 1b85de9): the supervised networks' lengths are in
+# centimetres (learn.objective.SUPERVISED_UNIT_M; in metres the depth floor of 0.1 m saturated
+# every disparity on this domain) and the ex-vivo view tilts 25 degrees down at the tissue
+# (scenes.yaml domain_defaults; about a third of the PillCam circle had seen the dark room, the
+# real PillCam bench frames a tenth). Every pair is re-run under these.
 name: adaptation
 description: synthetic (randomized, source camera) -> ex-vivo (other camera) depth and pose adaptation
 render:
