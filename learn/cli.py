@@ -117,6 +117,8 @@ TRAIN_FLAGS: dict[str, tuple[str, dict[str, Any]]] = {
                                      "continue a finished run)")),
     "batch_size": ("--batch-size", dict(help="snippets per optimiser step")),
     "lr": ("--lr", dict(help="peak learning rate (Adam)")),
+    "depth_lr_scale": ("--depth-lr-scale", dict(help="the depth network's learning rate as a fraction of --lr, "
+                                                     "0-1 (0: its weights stay as they start, e.g. from --init)")),
     "lr_schedule": ("--lr-schedule", dict(choices=list(LR_SCHEDULES),
                                           help="after the warm-up: constant, or cosine decay to 0 at the last step")),
     "warmup_steps": ("--warmup-steps", dict(help="linear learning-rate warm-up steps")),

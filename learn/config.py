@@ -60,6 +60,10 @@ class TrainConfig:
     epochs: int = 200
     batch_size: int = 4
     lr: float = 1e-4
+    # The depth network's learning rate as a fraction of lr (the pose network's): below 1 a
+    # fine-tuned run (--init) keeps more of the depth it starts from; 0 leaves the depth
+    # network's weights as they start (its batch-norm statistics still follow the data).
+    depth_lr_scale: float = 1.0
     lr_schedule: str = "constant"  # constant | cosine (decay to 0 over all epochs' steps)
     warmup_steps: int = 0  # linear learning-rate ramp from lr / warmup_steps over the first steps
     size: tuple[int, int] | None = None  # (H, W) pixels; default: the frames' size rounded down to /32
@@ -89,6 +93,8 @@ class TrainConfig:
                 raise ConfigError(f"unknown {name} {value!r}; allowed: {', '.join(a for a in allowed if a)}")
         if not 0 < self.lr < float("inf"):
             raise ConfigError(f"lr must be a finite number > 0, got {self.lr}")
+        if not 0 <= self.depth_lr_scale <= 1:
+            raise ConfigError(f"depth_lr_scale must be in [0, 1], got {self.depth_lr_scale}")
         if not 0 < self.val_fraction < 1:
             raise ConfigError(f"val_fraction must be in (0, 1), got {self.val_fraction}")
         if self.max_steps_per_epoch is not None and self.max_steps_per_epoch < 1:

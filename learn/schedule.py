@@ -32,6 +32,7 @@ def steps_per_epoch(n_batches: int, cfg: TrainConfig) -> int:
 
 
 def set_learning_rate(optimizer, lr: float) -> None:
-    """Set the learning rate of every parameter group of `optimizer`."""
+    """Set the learning rate of every parameter group of `optimizer`: lr times the group's
+    `lr_scale` (1 where it has none)."""
     for group in optimizer.param_groups:
-        group["lr"] = lr
+        group["lr"] = lr * group.get("lr_scale", 1.0)

@@ -61,8 +61,15 @@ def build_models(cfg: TrainConfig, seed: int | None = None) -> tuple[DispNet, Po
 
 def build_optimizer(disp_net: DispNet, pose_net: PoseNet, cfg: TrainConfig) -> torch.optim.Adam:
     """Adam over both networks; the fused implementation (one kernel over all parameters:
-    measured 67 -> 21 ms per step on a 2-core CPU for the two ResNet-18 networks)."""
-    return torch.optim.Adam(list(disp_net.parameters()) + list(pose_net.parameters()), lr=cfg.lr, fused=True)
+    measured 67 -> 21 ms per step on a 2-core CPU for the two ResNet-18 networks). With
+    cfg.depth_lr_scale != 1 the depth network is a second parameter group whose `lr_scale`
+    `set_learning_rate` applies (one group otherwise, as the checkpoints before it)."""
+    if cfg.depth_lr_scale == 1:
+        return torch.optim.Adam(list(disp_net.parameters()) + list(pose_net.parameters()), lr=cfg.lr, fused=True)
+    groups = [{"params": list(disp_net.parameters()), "lr": cfg.lr * cfg.depth_lr_scale,
+               "lr_scale": cfg.depth_lr_scale},
+              {"params": list(pose_net.parameters()), "lr": cfg.lr, "lr_scale": 1.0}]
+    return torch.optim.Adam(groups, lr=cfg.lr, fused=True)
 
 
 def train_epoch(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader, optimizer: torch.optim.Optimizer,

@@ -1,5 +1,6 @@
 """Short CPU training runs: checkpoints, exact resume, NaN guard, inference, CLI errors."""
 
+import dataclasses
 import json
 import shutil
 
@@ -455,3 +456,58 @@ def test_fast_step_equals_the_plain_step():
     assert fast_grads.keys() == plain_grads.keys()
     for k, v in plain_grads.items():
         torch.testing.assert_close(fast_grads[k], v, rtol=2e-3, atol=1e-6, msg=k)
+
+
+def _one_adam_step(depth_lr_scale: float) -> tuple[dict, dict, dict]:
+    """Depth / pose weights before and after one step of the same batch and initialisation."""
+    c = TrainConfig(size=(64, 64), lr=1e-3, depth_lr_scale=depth_lr_scale)
+    disp_net, pose_net = train_mod.build_models(c)
+    before = {k: v.clone() for k, v in (*disp_net.named_parameters(), *pose_net.named_parameters(prefix="pose"))}
+    opt = train_mod.build_optimizer(disp_net, pose_net, c)
+    train_mod.set_learning_rate(opt, c.lr)
+    g = torch.Generator().manual_seed(4)
+    K = torch.tensor([[32.0, 0, 31.5], [0, 32.0, 31.5], [0, 0, 1]]).repeat(2, 1, 1)
+    batch = {"tgt": torch.rand(2, 3, 64, 64, generator=g), "refs": torch.rand(2, 2, 3, 64, 64, generator=g),
+             "mask": torch.ones(2, 1, 64, 64), "ref_masks": torch.ones(2, 2, 1, 64, 64), "K": K}
+    train_mod.snippet_losses(disp_net, pose_net, batch, c)["total"].backward()
+    opt.step()
+    after = dict((*disp_net.named_parameters(), *pose_net.named_parameters(prefix="pose")))
+    delta = {k: (after[k] - before[k]).detach() for k in before}
+    return before, delta, {g.get("lr_scale", 1.0): g["lr"] for g in opt.param_groups}
+
+
+def test_depth_lr_scale_scales_only_the_depth_networks_steps():
+    """Adam's first step moves each weight by about lr (m / sqrt(v) = +-1): with depth_lr_scale
+    s the depth network's moves are s times those of s = 1, the pose network's unchanged, and
+    s = 0 leaves the depth weights exactly as they start. The default is one parameter group
+    (the optimiser state of the checkpoints before the option)."""
+    _, full, groups = _one_adam_step(1.0)
+    assert groups == {1.0: 1e-3}
+    _, half, groups = _one_adam_step(0.5)
+    assert groups == pytest.approx({0.5: 5e-4, 1.0: 1e-3})
+    _, frozen, _ = _one_adam_step(0.0)
+    moved = 0
+    for k in full:
+        if k.startswith("pose"):
+            torch.testing.assert_close(half[k], full[k], rtol=1e-5, atol=2e-7)
+            moved += int(frozen[k].abs().max() > 0)
+        else:
+            torch.testing.assert_close(half[k], 0.5 * full[k], rtol=1e-3, atol=2e-7)  # float32 weights: 1 ulp
+            assert torch.count_nonzero(frozen[k]) == 0, k
+    assert moved > 0
+    for bad in (-0.1, 1.5, float("nan")):
+        with pytest.raises(ValueError, match=r"depth_lr_scale must be in \[0, 1\]"):
+            TrainConfig(depth_lr_scale=bad)
+
+
+def test_a_run_with_a_frozen_depth_network_keeps_its_weights_and_resumes(two_sequences, tmp_path):
+    run = cfg(two_sequences, tmp_path / "r", epochs=1, depth_lr_scale=0.0, collapse_restarts=0)
+    start, _ = train_mod.build_models(run)
+    train_mod.train(run, progress=False)
+    disp, pose = DispNet(), PoseNet(attention=run.attention)
+    load_checkpoint(tmp_path / "r" / "last.pt", disp, pose, None)
+    for (k, v), w in zip(start.named_parameters(), disp.parameters(), strict=True):
+        assert torch.equal(v, w), k
+    metrics = train_mod.train(dataclasses.replace(run, epochs=2), resume=True, progress=False)
+    assert np.isfinite(metrics["train/total"])
+    assert json.loads((tmp_path / "r" / "config.json").read_text())["depth_lr_scale"] == 0.0
