@@ -136,3 +136,17 @@ def fake_cli(argv: list[str]) -> int:
 
     synth.pipeline.render_sequence = functools.partial(synth.pipeline.render_sequence, renderer_factory=fake_renderer)
     return synth.cli.main(argv)
+
+
+def gl_renderer_announced(scene, timer=None, probe: bool = False):
+    """synth's own GL renderer (make_renderer), which first creates the file named by
+    WORKER_READY_FILE (when set): a test's parent process can wait until a spawned worker
+    is up instead of guessing how long spawning takes on a loaded machine."""
+    from synth.render.frames import make_renderer
+
+    renderer = make_renderer(scene, timer, probe)
+    if path := os.environ.get("WORKER_READY_FILE"):
+        with open(path, "a"):
+            pass
+    return renderer
+

@@ -382,16 +382,18 @@ def test_the_lock_is_exclusive_and_released(tmp_path):
 @needs_proc
 def test_a_worker_failing_before_its_first_frame_ends_the_run_at_once(tmp_path):
     out = tmp_path / "o"
-    # uninterrupted, the parent alone would take 200 x 0.1 s = 20 s
+    # uninterrupted, the parent alone would take 200 x 0.3 s = 60 s; it ends in a few seconds
+    # on an idle machine, and the limit leaves room for a loaded one (spawning a worker took
+    # more than 12 s beside a training run on these 2 cores)
     proc = subprocess.Popen(_args(out, 200), cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=_env(FAKE_RENDER_DELAY_S="0.1", FAKE_FAIL_IN_WORKER="1"))
+                            env=_env(FAKE_RENDER_DELAY_S="0.3", FAKE_FAIL_IN_WORKER="1"))
     t0 = time.monotonic()
     kids: set[int] = set()
-    while proc.poll() is None and time.monotonic() - t0 < 60:
+    while proc.poll() is None and time.monotonic() - t0 < 90:
         kids |= set(_children(proc.pid))
         time.sleep(0.05)
     _, stderr = proc.communicate(timeout=30)
-    assert time.monotonic() - t0 < 12, stderr
+    assert time.monotonic() - t0 < 40, stderr
     assert proc.returncode != 0 and "render worker failed: RuntimeError: the fake worker's renderer failed" in stderr
     time.sleep(2.0)
     assert not _alive(sorted(kids))

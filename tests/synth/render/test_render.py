@@ -18,6 +18,7 @@ from synth.io.images import read_depth_exr, read_depth_png16, read_rgb_png
 from synth.io.poses import read_tum, read_vrcaps_csv
 from synth.scene import build_scene
 from tests.conftest import render_small
+from tests.fakes import gl_renderer_announced
 from tests.paths import REPO
 
 
@@ -272,15 +273,21 @@ def test_claimed_frames_hand_out_every_frame_once():
 
 
 class _SlowRenderer:
-    """The parent's renderer, slowed down so that the spawned worker claims frames too."""
+    """The parent's renderer, slowed down so that the spawned worker claims frames too; with
+    `wait_for`, its first render also waits (at most 120 s) until that file exists."""
 
-    def __init__(self, inner, delay_s: float, probe_delay_s: float = 0.0) -> None:
+    def __init__(self, inner, delay_s: float, probe_delay_s: float = 0.0, wait_for: Path | None = None) -> None:
         self.inner, self.delay_s, self.probe_delay_s = inner, delay_s, probe_delay_s
         self.frames = self.probes = 0
+        self.wait_for = wait_for
 
     def render(self, pose_c2w, light_gain=1.0, probe=False):
         import time
 
+        deadline = time.monotonic() + 120
+        while self.wait_for is not None and not self.wait_for.exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        self.wait_for = None
         if probe:  # the light control's coarse probe pass
             time.sleep(self.probe_delay_s)
             self.probes += 1
@@ -294,10 +301,11 @@ class _SlowRenderer:
 
 
 @pytest.mark.gl
-def test_parent_and_spawned_worker_frames_are_byte_identical(small_sequence, tmp_path):
+def test_parent_and_spawned_worker_frames_are_byte_identical(small_sequence, tmp_path, monkeypatch):
     """Frames rendered and light-control probes taken by the spawned worker equal the
     single-process ones (the 4-frame fixture is too short for its worker to get a frame or a
-    probe: the parent renders and probes slowly here)."""
+    probe: the parent renders and probes slowly here, and waits until the worker's renderer
+    is up, however long spawning takes on a loaded machine)."""
     import dataclasses
 
     from synth.pipeline import _write_stream
@@ -310,9 +318,11 @@ def test_parent_and_spawned_worker_frames_are_byte_identical(small_sequence, tmp
     scene = build_scene(cfg)
     layout = SequenceLayout(tmp_path / small_sequence.name, cfg.organ)
     layout.root.mkdir()
-    renderer = _SlowRenderer(make_renderer(scene, probe=True), delay_s=1.0, probe_delay_s=2.0)
+    ready = tmp_path / "worker_ready"
+    monkeypatch.setenv("WORKER_READY_FILE", str(ready))  # the spawned worker inherits it
+    renderer = _SlowRenderer(make_renderer(scene, probe=True), delay_s=1.0, probe_delay_s=2.0, wait_for=ready)
     try:
-        _write_stream(scene, layout, {}, 2, False, StageTimer(), renderer)
+        _write_stream(scene, layout, {}, 2, False, StageTimer(), renderer, factory=gl_renderer_announced)
     finally:
         renderer.close()
     assert 1 <= renderer.frames < cfg.frames, "the spawned worker rendered no frame"
