@@ -12,6 +12,7 @@
 #                      before any run)
 #   target_supervised  supervised on the target: the upper bound
 #   target_pretrained_slow  as target_pretrained, its depth network at a tenth of that lr (below)
+#   target_anchored    as target_pretrained, with the source's supervised loss kept (below)
 # Three source / target-train / target-test seed triples declared before any run (2026-12-17):
 # a (21, 22, 77), b (31, 32, 87), c (41, 42, 67); read each run against its own pair's test set.
 # The fixed-depth-map baseline of each target test set is the median depth map of its pair's
@@ -34,6 +35,11 @@
 # self-supervised fine-tuning undid the source depth (b: validation depth RMSE 0.0196 -> 0.0240;
 # c: flat in epoch 0) while its trajectories were the best. The value 0.1 was set, not tuned;
 # each pair's result is reported as it comes, and pairs b and c motivated the row.
+# Added 2026-12-17 after every row above had run on all three pairs (the slow rows: a passes,
+# b passes in depth only, c fails both), before any run of it: rows target_anchored_X, as
+# target_pretrained_X plus the supervised loss of a source_X batch in every step (anchor_set,
+# learn.anchor; anchor_weight 1.0, set, not tuned), so that the source's depth supervision stays
+# while the self-supervised terms adapt to the target.
 name: adaptation
 description: synthetic (randomized, source camera) -> ex-vivo (other camera) depth and pose adaptation
 render:
@@ -70,6 +76,8 @@ runs:
   target_supervised_a: {variant: supervised, train_set: target_a, train: {epochs: 4}, test: [target_test_a]}
   target_pretrained_slow_a: {variant: endosfm, train_set: target_a, init: source_only_a,
                              train: {lr: 1.0e-4, depth_lr_scale: 0.1, smooth_weight: 0.01}, test: [target_test_a]}
+  target_anchored_a: {variant: endosfm, train_set: target_a, init: source_only_a, anchor_set: source_a,
+                      train: {lr: 1.0e-4, smooth_weight: 0.01, anchor_weight: 1.0}, test: [target_test_a]}
   source_only_b: {variant: supervised, train_set: source_b, train: {epochs: 4}, test: [target_test_b]}
   target_scratch_b: {variant: endosfm, train_set: target_b, train: {smooth_weight: 0.01}, test: [target_test_b]}
   target_pretrained_b: {variant: endosfm, train_set: target_b, init: source_only_b, train: {lr: 1.0e-4, smooth_weight: 0.01},
@@ -77,6 +85,8 @@ runs:
   target_supervised_b: {variant: supervised, train_set: target_b, train: {epochs: 4}, test: [target_test_b]}
   target_pretrained_slow_b: {variant: endosfm, train_set: target_b, init: source_only_b,
                              train: {lr: 1.0e-4, depth_lr_scale: 0.1, smooth_weight: 0.01}, test: [target_test_b]}
+  target_anchored_b: {variant: endosfm, train_set: target_b, init: source_only_b, anchor_set: source_b,
+                      train: {lr: 1.0e-4, smooth_weight: 0.01, anchor_weight: 1.0}, test: [target_test_b]}
   source_only_c: {variant: supervised, train_set: source_c, train: {epochs: 4}, test: [target_test_c]}
   target_scratch_c: {variant: endosfm, train_set: target_c, train: {smooth_weight: 0.01}, test: [target_test_c]}
   target_pretrained_c: {variant: endosfm, train_set: target_c, init: source_only_c, train: {lr: 1.0e-4, smooth_weight: 0.01},
@@ -84,6 +94,8 @@ runs:
   target_supervised_c: {variant: supervised, train_set: target_c, train: {epochs: 4}, test: [target_test_c]}
   target_pretrained_slow_c: {variant: endosfm, train_set: target_c, init: source_only_c,
                              train: {lr: 1.0e-4, depth_lr_scale: 0.1, smooth_weight: 0.01}, test: [target_test_c]}
+  target_anchored_c: {variant: endosfm, train_set: target_c, init: source_only_c, anchor_set: source_c,
+                      train: {lr: 1.0e-4, smooth_weight: 0.01, anchor_weight: 1.0}, test: [target_test_c]}
 max_depth_m: 0.2
 # Each model's depth on the real reference frames (a picture) and on the real checkerboards (numbers).
 real_frames: ../../shared/reference_frames

@@ -134,6 +134,10 @@ TRAIN_FLAGS: dict[str, tuple[str, dict[str, Any]]] = {
     "init": ("--init", dict(metavar="PT", help="start from the weights of a learn checkpoint (last.pt or best.pt of "
                                                "any variant with the same networks, e.g. a supervised run; strict "
                                                "keys; not its optimiser or epoch)")),
+    "anchor_data": ("--anchor-data", dict(action="append", metavar="DIR",
+                                          help="sequences with ground truth (e.g. the synthetic source) whose "
+                                               "supervised loss each self-supervised step adds (repeatable)")),
+    "anchor_weight": ("--anchor-weight", dict(help="weight of that supervised anchor loss")),
     "pretrained": ("--pretrained", dict(metavar="PATH", help="torchvision ResNet-18 ImageNet state dict file for both "
                                                                  "encoders (default: random initialisation)")),
 }
@@ -173,6 +177,7 @@ def train_config(args: argparse.Namespace) -> TrainConfig:
         kw["variant"] = "no-attention"
     if kw["size"] is not None:
         kw["size"] = tuple(kw["size"])
+    kw["anchor_data"] = kw["anchor_data"] or []
     return TrainConfig(**kw)
 
 
@@ -316,6 +321,8 @@ def _launch_training(args: argparse.Namespace, argv: list[str]) -> int:
 
     if world_from_env().distributed:
         raise ConfigError("--nproc inside a torchrun process: start the ranks with one or the other")
+    if train_config(args).anchor_data:
+        raise ConfigError("--anchor-data runs in one process for now; leave out --nproc")
     local_batch_size(train_config(args), World(0, args.nproc, 0))
     if torch.device(args.device).type == "cuda" and args.nproc > torch.cuda.device_count():
         raise ConfigError(f"--nproc {args.nproc} with --device cuda: this machine has {torch.cuda.device_count()} "

@@ -79,6 +79,10 @@ class TrainConfig:
     num_workers: int = 0
     pretrained: str | None = None
     init: str | None = None  # a learn checkpoint (any variant) whose weights start the run (strict)
+    # Supervised anchor (learn.anchor): sequences with ground truth, e.g. a sim-to-real run's
+    # synthetic source, whose supervised loss (weight anchor_weight) each self-supervised step adds.
+    anchor_data: list[str] = field(default_factory=list)
+    anchor_weight: float = 1.0
     # A collapsed depth network (see learn.health) never recovers: start again from epoch 0
     # with a new initialisation (seed `restart_seed(seed, k)`) up to this many times.
     collapse_restarts: int = 2
@@ -93,6 +97,11 @@ class TrainConfig:
                 raise ConfigError(f"unknown {name} {value!r}; allowed: {', '.join(a for a in allowed if a)}")
         if not 0 < self.lr < float("inf"):
             raise ConfigError(f"lr must be a finite number > 0, got {self.lr}")
+        if self.anchor_data and self.objective == "supervised":
+            raise ConfigError("anchor_data adds a supervised term to a self-supervised variant; "
+                              f"the {self.variant!r} variant is supervised already")
+        if not 0 < self.anchor_weight < float("inf"):
+            raise ConfigError(f"anchor_weight must be a finite number > 0, got {self.anchor_weight}")
         if not 0 <= self.depth_lr_scale <= 1:
             raise ConfigError(f"depth_lr_scale must be in [0, 1], got {self.depth_lr_scale}")
         if not 0 < self.val_fraction < 1:

@@ -20,6 +20,7 @@ import torch
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
+from learn.anchor import AnchoredBatches, anchor_dataset, anchored_losses
 from learn.checkpoint import checkpoint_config, load_checkpoint, read_checkpoint, restore, save_checkpoint
 from learn.config import TrainConfig
 from learn.data.sequence import find_sequences
@@ -189,7 +190,8 @@ def check_resumable(stored: TrainConfig, cfg: TrainConfig, epochs_done: int, out
     a finished run continues for more epochs exactly as if it had been started with them."""
     a, b = stored.to_dict(), cfg.to_dict()
     a["out"] = b["out"]
-    a["data"], b["data"] = [str(Path(p).resolve()) for p in a["data"]], [str(Path(p).resolve()) for p in b["data"]]
+    for key in ("data", "anchor_data"):
+        a[key], b[key] = [str(Path(p).resolve()) for p in a[key]], [str(Path(p).resolve()) for p in b[key]]
     differing = [k for k in b if a.get(k) != b[k]]
     if differing == ["epochs"] and cfg.lr_schedule == "constant":
         if cfg.epochs < epochs_done:
@@ -231,9 +233,13 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
     from torch.utils.tensorboard import SummaryWriter
 
     out = Path(cfg.out)
+    if cfg.anchor_data and world.distributed:
+        raise ConfigError("anchor_data (a supervised anchor) runs in one process for now; "
+                          "leave out --nproc / torchrun")
     disp_net, pose_net = build_models(run_cfg)  # first: a bad --init is reported before the data is read
     optimizer = build_optimizer(disp_net, pose_net, cfg)
     train_set, val_set, size = _loaders(cfg)
+    anchor_set = anchor_dataset(cfg, size)
     start_epoch, best, restart = 0, math.inf, 0
     if resume:
         if not (out / "last.pt").exists():
@@ -254,7 +260,7 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
             raise ConfigError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
         (out / "config.json").write_text(json.dumps(dict(cfg.to_dict(), resolved_size=list(size)), indent=2) + "\n")
         writer = SummaryWriter(str(out / "tensorboard"))
-    forward = distributed_forward(disp_net, pose_net, run_cfg, world)
+    forward = _step_losses(disp_net, pose_net, run_cfg, world)
     val_batches = val_loader(val_set, cfg, world)
     metrics: dict = {}
     try:
@@ -262,7 +268,8 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
             seed = restart_seed(cfg.seed, restart)
             for epoch in range(start_epoch, cfg.epochs):
                 metrics = _train_and_validate(disp_net, pose_net, optimizer, train_set, val_batches, run_cfg, epoch,
-                                              seed, writer, restart * cfg.epochs + epoch, progress, forward, world)
+                                              seed, writer, restart * cfg.epochs + epoch, progress, forward, world,
+                                              anchor_set)
                 # Model selection: the photometric validation loss (no ground truth needed), or
                 # the supervised variant's total loss.
                 selection = metrics["val/total" if cfg.supervised else "val/photo"]
@@ -293,7 +300,7 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
             restart += 1
             disp_net, pose_net = build_models(run_cfg, restart_seed(cfg.seed, restart))
             optimizer = build_optimizer(disp_net, pose_net, cfg)
-            forward = distributed_forward(disp_net, pose_net, run_cfg, world)
+            forward = _step_losses(disp_net, pose_net, run_cfg, world)
             start_epoch, best = 0, math.inf
     finally:
         if writer is not None:
@@ -301,14 +308,26 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
     return metrics
 
 
+def _step_losses(disp_net: DispNet, pose_net: PoseNet, cfg: TrainConfig, world: World) -> Callable | None:
+    """The loss function of one training batch: DDP's for several processes, the anchored
+    losses with cfg.anchor_data, else None (train_epoch's default, snippet_losses)."""
+    if cfg.anchor_data:
+        return lambda batch: anchored_losses(disp_net, pose_net, batch, cfg)
+    return distributed_forward(disp_net, pose_net, cfg, world)
+
+
 def _train_and_validate(disp_net: DispNet, pose_net: PoseNet, optimizer: torch.optim.Optimizer,
                         train_set: SnippetDataset, val_batches: DataLoader, cfg: TrainConfig, epoch: int, seed: int,
-                        writer, log_step: int, progress: bool, forward: Callable, world: World) -> dict:
-    """One training epoch (batch order and augmentation noise from `seed` and the epoch) and
-    validation; logs the scalars and a few depth maps to TensorBoard at `log_step` (attempts
-    after a restart follow the earlier ones; `writer` None: not this rank). Returns the metrics."""
+                        writer, log_step: int, progress: bool, forward: Callable | None, world: World,
+                        anchor_set: SnippetDataset | None = None) -> dict:
+    """One training epoch (batch order and augmentation noise from `seed` and the epoch; each
+    batch with an anchor batch when `anchor_set` is given) and validation; logs the scalars and
+    a few depth maps to TensorBoard at `log_step` (attempts after a restart follow the earlier
+    ones; `writer` None: not this rank). Returns the metrics."""
     train_set.set_epoch(epoch)
     loader = train_loader(train_set, cfg, world, seed, epoch)
+    if anchor_set is not None:
+        loader = AnchoredBatches(loader, anchor_set, cfg, world, seed, epoch)
     torch.manual_seed(seed * BATCH_ORDER_SEED_STEP + epoch)
     metrics = train_epoch(disp_net, pose_net, loader, optimizer, cfg, epoch, progress, forward, world)
     val_metrics, sample = validate(disp_net, pose_net, val_batches, cfg, world)

@@ -126,7 +126,8 @@ class SnippetDataset(Dataset):
         if with_depth:
             for s in sequences:
                 if s.depths is None:
-                    raise DataError(f"{s.root}: no depth maps (Pixelwise Depths/depth_*.exr) for evaluation")
+                    raise DataError(f"{s.root}: no depth maps (Pixelwise Depths/depth_*.exr) for depth supervision "
+                                    "or evaluation")
         self.poses = None
         if with_poses:
             from synth.io.poses import read_vrcaps_csv

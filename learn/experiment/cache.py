@@ -49,6 +49,8 @@ def stored_train_config(run_dir: Path, current: TrainConfig) -> TrainConfig | No
         stored = json.loads((run_dir / "config.json").read_text())
         stored.pop("resolved_size", None)
         stored.update(data=current.data, out=current.out)
+        if bool(stored.get("anchor_data")) == bool(current.anchor_data):  # spelled differently, or both none
+            stored["anchor_data"] = current.anchor_data
         if stored.get("init") and current.init and _same_file(stored["init"], current.init):
             stored["init"] = current.init
         return TrainConfig.from_dict(stored)

@@ -106,8 +106,9 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True, r
     for run in spec.runs:
         run_dir = out / "runs" / run.folder
         init = str((runs[run.init][0] / "last.pt").resolve()) if run.init else None
+        anchor = [str(r) for r in train_roots[run.anchor_set]] if run.anchor_set else []
         runs[run.name] = (run_dir, TrainConfig(data=[str(r) for r in train_roots[run.train_set]], out=str(run_dir),
-                                               variant=run.variant, init=init, **run.train))
+                                               variant=run.variant, init=init, anchor_data=anchor, **run.train))
     lasts: dict[str, dict] = {}
     # here: in the file's order (each init before its user); Ray: in waves, each wave's runs
     # starting from weights of earlier waves only

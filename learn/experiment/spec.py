@@ -14,9 +14,11 @@ Instead of `variants` (every variant on every training set), `runs` lists the tr
 name, for experiments where one run starts from another's weights (domain adaptation):
 {run name: {variant, train_set (a render.train name), train: {overrides of `train`}, init: the
 name of another run whose last.pt starts this one (`learn train --init`), test: [test-set
-names] (default: all)}}. fixed_depth_from: optional {test-set name: [training-set names]}: the
-training sets whose ground-truth median depth map is that test set's fixed-depth-map baseline
-(default: all training sets).
+names] (default: all), anchor_set: a render.train set whose supervised loss each step of this
+self-supervised run adds (`learn train --anchor-data`, learn.anchor)}}.
+fixed_depth_from: optional {test-set name: [training-set names]}: the training sets whose
+ground-truth median depth map is that test set's fixed-depth-map baseline (default: all
+training sets).
 
 Every problem is an ExperimentError with a one-line message naming the file.
 """
@@ -34,9 +36,9 @@ from synth.resources import load_yaml, read_config_text
 SPEC_KEYS = {"organ", "domain", "camera", "seed", "frames", "set"}
 TOP_KEYS = {"name", "render", "train", "variants", "variant_train", "runs", "fixed_depth_from", "max_depth_m",
             "description", "real_frames"}
-RUN_KEYS = {"variant", "train_set", "train", "init", "test"}
+RUN_KEYS = {"variant", "train_set", "train", "init", "test", "anchor_set"}
 # TrainConfig fields an experiment may set (data, out and variant are the experiment's own).
-TRAIN_KEYS = {f.name for f in fields(TrainConfig)} - {"data", "out", "variant"}
+TRAIN_KEYS = {f.name for f in fields(TrainConfig)} - {"data", "out", "variant", "anchor_data"}
 
 
 @dataclass(frozen=True)
@@ -83,6 +85,7 @@ class RunSpec:
     train: dict[str, Any]  # TrainConfig keyword arguments (the shared block with this run's overrides)
     tests: tuple[str, ...]
     init: str | None = None
+    anchor_set: str | None = None  # a render.train set whose supervised loss each step adds (learn.anchor)
 
 
 @dataclass(frozen=True)
@@ -221,7 +224,8 @@ def _names(path: Path, where: str, value: object, allowed: set[str], what: str) 
 def _parse_runs(path: Path, raw: object, shared: dict, train_sets: set[str], tests: list[str]) -> tuple[RunSpec, ...]:
     """The `runs` mapping: each run's variant, training set, settings, init (an earlier run) and tests."""
     if not isinstance(raw, dict) or not raw:
-        raise ExperimentError(f"{path}: runs must map run names to {{variant, train_set, train, init, test}}")
+        raise ExperimentError(f"{path}: runs must map run names to {{variant, train_set, train, init, test, "
+                              "anchor_set}}")
     runs: dict[str, RunSpec] = {}
     for name, run in raw.items():
         where = f"runs.{name}"
@@ -242,6 +246,14 @@ def _parse_runs(path: Path, raw: object, shared: dict, train_sets: set[str], tes
         if init is not None and (init not in raw or init == name):
             raise ExperimentError(f"{path}: {where}.init must name another run ({', '.join(map(str, raw))}), "
                                   f"got {init!r}")
+        anchor_set = run.get("anchor_set")
+        if anchor_set is not None and (anchor_set not in train_sets or not anchor_set):
+            raise ExperimentError(f"{path}: {where}.anchor_set must name a render.train set: "
+                                  f"{', '.join(sorted(t for t in train_sets if t)) or '(none named)'}; "
+                                  f"got {anchor_set!r}")
+        if anchor_set is not None and VARIANTS[variant].objective == "supervised":
+            raise ExperimentError(f"{path}: {where}.anchor_set adds a supervised term to a self-supervised "
+                                  f"variant; {variant!r} is supervised already")
         settings = _check_train_keys(path, f"{where}.train", run.get("train"))
         if "init" in settings:
             raise ExperimentError(f"{path}: {where}: give init as the run's init (a run name), not in train")
@@ -249,7 +261,7 @@ def _parse_runs(path: Path, raw: object, shared: dict, train_sets: set[str], tes
         if not folder or folder in {".", ".."} or any(c in folder for c in "/\\\0"):
             raise ExperimentError(f"{path}: run name {name!r} cannot be a folder name")
         runs[folder] = RunSpec(name=folder, folder=folder, variant=variant, train_set=train_set,
-                               train=_train_settings(shared, settings), init=init,
+                               train=_train_settings(shared, settings), init=init, anchor_set=anchor_set,
                                tests=_names(path, f"{where}.test", run["test"], set(tests), "render.test set")
                                if "test" in run else tuple(tests))
     return _initialised_first(path, runs)
@@ -330,7 +342,8 @@ def select_runs(spec: ExperimentSpec, names: list[str]) -> ExperimentSpec:
     runs = tuple(r for r in spec.runs if r.name in keep)
     tests = {t for r in runs for t in r.tests}
     fixed = {t: sets for t, sets in spec.fixed_depth_from.items() if t in tests}
-    train_sets = {r.train_set for r in runs} | {ts for sets in fixed.values() for ts in sets}
+    train_sets = ({r.train_set for r in runs} | {r.anchor_set for r in runs if r.anchor_set}
+                  | {ts for sets in fixed.values() for ts in sets})
     return replace(spec, runs=runs, fixed_depth_from=fixed,
                    train_sets={k: v for k, v in spec.train_sets.items() if k in train_sets},
                    test_sets={k: v for k, v in spec.test_sets.items() if k in tests})

@@ -221,7 +221,9 @@ def test_runs_start_from_another_runs_weights(tmp_path, monkeypatch):
         "train": {"epochs": 1, "max_steps_per_epoch": 1, "size": [64, 64], "batch_size": 2},
         "runs": {"source_only": {"variant": "supervised", "train_set": "source"},
                  "pretrained": {"variant": "endosfm", "train_set": "target", "init": "source_only",
-                                "train": {"lr": 1e-4}, "test": ["target_test"]}},
+                                "train": {"lr": 1e-4}, "test": ["target_test"]},
+                 "anchored": {"variant": "endosfm", "train_set": "target", "init": "source_only",
+                              "anchor_set": "source", "test": ["target_test"]}},
         "fixed_depth_from": {"target_test": ["target"]},
     }
     out = tmp_path / "report"
@@ -232,6 +234,13 @@ def test_runs_start_from_another_runs_weights(tmp_path, monkeypatch):
     assert results["training"]["pretrained"]["init"] == "source_only"
     stored = json.loads((out / "runs" / "pretrained" / "config.json").read_text())
     assert Path(stored["init"]).samefile(out / "runs" / "source_only" / "last.pt") and stored["lr"] == 1e-4
+    # the anchored run: the source set's sequences are its anchor, and its steps log the anchor's terms
+    anchored = json.loads((out / "runs" / "anchored" / "config.json").read_text())
+    source_root = next((out / "data" / "train" / "source").iterdir())
+    assert [Path(p).resolve() for p in anchored["anchor_data"]] == [source_root.resolve()]
+    assert stored["anchor_data"] == [] and set(results["variants"]["anchored"]) == {"target_test"}
+    last = json.loads((out / "runs" / "anchored" / "metrics.jsonl").read_text().splitlines()[-1])
+    assert last["train/anchor_depth"] > 0
     # the fine-tuned run's first step started from the source weights: one Adam step of lr 1e-4
     # moves no weight by more than ~1e-4 (random initialisations differ by O(0.1))
     src = torch.load(out / "runs" / "source_only" / "last.pt", weights_only=False)["disp_net"]
@@ -251,9 +260,9 @@ def test_runs_start_from_another_runs_weights(tmp_path, monkeypatch):
     assert "vs constant velocity" in report
     # cached: the same experiment with the folder spelled differently trains nothing again
     monkeypatch.chdir(tmp_path)
-    before = (out / "runs" / "pretrained" / "last.pt").stat().st_mtime_ns
+    before = {r: (out / "runs" / r / "last.pt").stat().st_mtime_ns for r in ("pretrained", "anchored")}
     assert learn_main(["experiment", str(write(tmp_path, cfg)), "--out", "report", "--no-progress"]) == 0
-    assert (out / "runs" / "pretrained" / "last.pt").stat().st_mtime_ns == before
+    assert {r: (out / "runs" / r / "last.pt").stat().st_mtime_ns for r in before} == before
 
 
 RUNS = {"src": {"variant": "supervised"}}
@@ -273,6 +282,11 @@ RUNS = {"src": {"variant": "supervised"}}
     ({"runs": {"a": {"variant": "endosfm", "train": {"init": "x.pt"}}}}, "give init as the run's init"),
     ({"runs": {"a": {"variant": "endosfm", "train": {"epochs": 0}}}}, "train settings of a"),
     ({"runs": {"a/b": {"variant": "endosfm"}}}, "cannot be a folder name"),
+    ({"runs": {"a": {"variant": "endosfm", "anchor_set": "x"}}}, r"runs.a.anchor_set must name a render.train set"),
+    ({"runs": {"a": {"variant": "supervised", "anchor_set": ""}}}, r"runs.a.anchor_set must name"),
+    ({"runs": {"a": {"variant": "endosfm", "train": {"anchor_data": ["x"]}}}}, "unknown"),
+    ({"render": {"train": {"s": [{"frames": 3}]}, "test": {"t": [{"frames": 3}]}},
+      "runs": {"a": {"variant": "supervised", "train_set": "s", "anchor_set": "s"}}}, "is supervised already"),
     ({"runs": RUNS, "fixed_depth_from": {"nope": ["x"]}}, "fixed_depth_from names 'nope'"),
     ({"runs": RUNS, "fixed_depth_from": {"t": "x"}}, "fixed_depth_from.t must be a non-empty list"),
     ({"runs": RUNS, "fixed_depth_from": {"t": ["x"]}}, "fixed_depth_from.t names 'x'"),
@@ -307,6 +321,9 @@ def test_select_runs_keeps_the_named_runs_their_inits_and_their_sequences(tmp_pa
     from learn.experiment.spec import load_spec, select_runs
 
     spec = load_spec(REPO / "experiments" / "adaptation.yaml")
+    mixed = select_runs(spec, ["target_anchored_c"])
+    assert [r.name for r in mixed.runs] == ["source_only_c", "target_anchored_c"]
+    assert mixed.runs[1].anchor_set == "source_c" and set(mixed.train_sets) == {"source_c", "target_c"}
     part = select_runs(spec, ["target_pretrained_b", "target_supervised_b"])
     assert [r.name for r in part.runs] == ["source_only_b", "target_pretrained_b", "target_supervised_b"]
     assert set(part.train_sets) == {"source_b", "target_b"} and set(part.test_sets) == {"target_test_b"}

@@ -407,9 +407,16 @@ def test_bad_device_and_values_are_one_line(data, tmp_path, capsys):
     for extra, words in ((["--device", "banana"], "not a torch device"),
                          (["--lr", "nan"], "lr must be a finite number > 0"),
                          (["--workers", "-1"], "num_workers must be >= 0"),
-                         (["--steps-per-epoch", "0"], "steps per epoch must be >= 1")):
+                         (["--steps-per-epoch", "0"], "steps per epoch must be >= 1"),
+                         (["--depth-lr-scale", "1.5"], "depth_lr_scale must be in [0, 1], got 1.5"),
+                         (["--anchor-weight", "0"], "anchor_weight must be a finite number > 0")):
         assert learn_main(["train", "--data", str(data), "--out", str(out), *TINY, *extra]) == 2
         one_line(capsys, words)
+    no_depth = tmp_path / "no_depth"
+    shutil.copytree(data / "a", no_depth)
+    shutil.rmtree(no_depth / "Pixelwise Depths")
+    assert learn_main(["train", "--data", str(data), "--out", str(out), *TINY, "--anchor-data", str(no_depth)]) == 2
+    one_line(capsys, "no depth maps")
     if not torch.cuda.is_available():
         assert learn_main(["train", "--data", str(data), "--out", str(out), *TINY, "--device", "cuda"]) == 2
         one_line(capsys, "no cuda device")

@@ -352,7 +352,7 @@ def test_cli_train_flags_come_from_train_config():
     args = _parser().parse_args(["train", "--data", "d"])
     assert train_config(args) == TrainConfig(data=["d"])
     for name in TRAIN_FLAGS:
-        if name != "data":
+        if name not in ("data", "anchor_data"):  # lists: argparse's None becomes the field's []
             assert getattr(args, name) == fields[name].default, name
     args = _parser().parse_args(["train", "--data", "d", "--data", "e", "--no-attention", "--size", "64", "96",
                                  "--steps-per-epoch", "3", "--workers", "2", "--attention", "reference"])
@@ -511,3 +511,90 @@ def test_a_run_with_a_frozen_depth_network_keeps_its_weights_and_resumes(two_seq
     metrics = train_mod.train(dataclasses.replace(run, epochs=2), resume=True, progress=False)
     assert np.isfinite(metrics["train/total"])
     assert json.loads((tmp_path / "r" / "config.json").read_text())["depth_lr_scale"] == 0.0
+
+
+def _snippet_batch(g: torch.Generator, b: int = 2, with_truth: bool = False) -> dict:
+    K = torch.tensor([[32.0, 0, 31.5], [0, 32.0, 31.5], [0, 0, 1]]).repeat(b, 1, 1)
+    batch = {"tgt": torch.rand(b, 3, 64, 64, generator=g), "refs": torch.rand(b, 2, 3, 64, 64, generator=g),
+             "mask": torch.ones(b, 1, 64, 64), "ref_masks": torch.ones(b, 2, 1, 64, 64), "K": K}
+    if with_truth:
+        rel = torch.eye(4).repeat(b, 2, 1, 1)
+        rel[..., :3, 3] = 0.002 * torch.randn(b, 2, 3, generator=g)
+        batch |= {"depth": 0.01 + 0.03 * torch.rand(b, 1, 64, 64, generator=g), "rel_poses": rel}
+    return batch
+
+
+def test_anchored_losses_add_the_weighted_supervised_loss_of_the_anchor_batch():
+    from learn.anchor import anchored_losses
+
+    c = TrainConfig(size=(64, 64), anchor_data=["src"], anchor_weight=0.3)
+    disp_net, pose_net = train_mod.build_models(c)
+    disp_net.eval()
+    pose_net.eval()
+    g = torch.Generator().manual_seed(5)
+    batch = _snippet_batch(g) | {"anchor": _snippet_batch(g, with_truth=True)}
+    with torch.no_grad():
+        got = anchored_losses(disp_net, pose_net, batch, c)
+        own = train_mod.snippet_losses(disp_net, pose_net, batch, c)
+        sup = train_mod.snippet_losses(disp_net, pose_net, batch["anchor"], TrainConfig(variant="supervised"))
+    torch.testing.assert_close(got["total"], own["total"] + 0.3 * sup["total"])
+    for k in ("photo", "smooth", "geometry"):
+        torch.testing.assert_close(got[k], own[k])
+    torch.testing.assert_close(got["anchor_depth"], sup["depth"])
+    torch.testing.assert_close(got["anchor_pose"], sup["pose"])
+    assert sup["total"] > 0
+    with pytest.raises(ValueError, match="supervised already"):
+        TrainConfig(variant="supervised", anchor_data=["src"])
+    for bad in (0.0, -1.0, float("inf")):
+        with pytest.raises(ValueError, match="anchor_weight must be"):
+            TrainConfig(anchor_weight=bad)
+
+
+def test_anchored_batches_pair_every_batch_and_reshuffle_the_anchor_set_deterministically():
+    from torch.utils.data import DataLoader, Dataset
+
+    from learn.anchor import AnchoredBatches
+    from learn.ddp.world import SINGLE_PROCESS
+
+    class Items(Dataset):
+        def __init__(self, n):
+            self.n = n
+
+        def __len__(self):
+            return self.n
+
+        def __getitem__(self, i):
+            return {"tgt": torch.full((1,), float(i))}
+
+        def set_epoch(self, epoch):
+            pass
+
+    c = TrainConfig(batch_size=2, seed=3)
+    target = DataLoader(Items(14), batch_size=2)
+
+    def anchors(epoch):
+        return [b["anchor"]["tgt"].flatten().tolist()
+                for b in AnchoredBatches(target, Items(4), c, SINGLE_PROCESS, 3, epoch)]
+
+    first = anchors(0)
+    assert len(first) == len(AnchoredBatches(target, Items(4), c, SINGLE_PROCESS, 3, 0)) == 7
+    passes = [sorted(x for b in first[k:k + 2] for x in b) for k in (0, 2, 4)]  # 2 batches per pass over 4 items
+    assert passes == [[0.0, 1.0, 2.0, 3.0]] * 3
+    assert anchors(0) == first and anchors(1) != first
+    assert len({tuple(map(tuple, first[k:k + 2])) for k in (0, 2, 4)}) > 1  # each pass its own order
+
+
+def test_a_run_with_a_supervised_anchor_trains_logs_it_and_resumes_exactly(two_sequences, tmp_path):
+    run = cfg(two_sequences, tmp_path / "r", epochs=1, anchor_data=[str(two_sequences / "a")], anchor_weight=0.5)
+    metrics = train_mod.train(run, progress=False)
+    assert np.isfinite(metrics["train/anchor_depth"]) and np.isfinite(metrics["train/anchor_pose"])
+    assert "val/anchor_depth" not in metrics  # validation stays the target's
+    more = train_mod.train(dataclasses.replace(run, epochs=2), resume=True, progress=False)
+    full = train_mod.train(dataclasses.replace(run, epochs=2, out=str(tmp_path / "full")), progress=False)
+    assert more["train/total"] == pytest.approx(full["train/total"], rel=1e-6)
+    code = learn_main(["train", "--data", str(two_sequences), "--out", str(tmp_path / "s"), "--variant", "supervised",
+                       "--anchor-data", str(two_sequences / "a")])
+    assert code == 2 and not (tmp_path / "s").exists()
+    code = learn_main(["train", "--data", str(two_sequences), "--out", str(tmp_path / "n"), "--nproc", "2",
+                       "--anchor-data", str(two_sequences / "a")])
+    assert code == 2 and not (tmp_path / "n").exists()
