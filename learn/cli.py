@@ -321,9 +321,10 @@ def _launch_training(args: argparse.Namespace, argv: list[str]) -> int:
 
     if world_from_env().distributed:
         raise ConfigError("--nproc inside a torchrun process: start the ranks with one or the other")
-    if train_config(args).anchor_data:
+    cfg = train_config(args)
+    if cfg.anchor_data:
         raise ConfigError("--anchor-data runs in one process for now; leave out --nproc")
-    local_batch_size(train_config(args), World(0, args.nproc, 0))
+    local_batch_size(cfg, World(0, args.nproc, 0))
     if torch.device(args.device).type == "cuda" and args.nproc > torch.cuda.device_count():
         raise ConfigError(f"--nproc {args.nproc} with --device cuda: this machine has {torch.cuda.device_count()} "
                           "GPU(s), one per process")
