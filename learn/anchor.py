@@ -76,11 +76,12 @@ def anchor_objective(cfg: TrainConfig) -> TrainConfig:
 
 
 def anchored_losses(disp_net: torch.nn.Module, pose_net: torch.nn.Module, batch: dict,
-                    cfg: TrainConfig) -> dict[str, torch.Tensor]:
+                    cfg: TrainConfig, anchor_cfg: TrainConfig | None = None) -> dict[str, torch.Tensor]:
     """snippet_losses of the batch under cfg's objective, with "total" raised by
     cfg.anchor_weight x the supervised total of batch["anchor"], whose terms are logged as
-    "anchor_depth" and "anchor_pose"."""
+    "anchor_depth" and "anchor_pose". `anchor_cfg`: anchor_objective(cfg), computed once by a caller
+    that steps many times."""
     own = snippet_losses(disp_net, pose_net, batch, cfg)
-    anchor = snippet_losses(disp_net, pose_net, batch["anchor"], anchor_objective(cfg))
+    anchor = snippet_losses(disp_net, pose_net, batch["anchor"], anchor_cfg or anchor_objective(cfg))
     return {**own, "total": own["total"] + cfg.anchor_weight * anchor["total"],
             "anchor_depth": anchor["depth"], "anchor_pose": anchor["pose"]}

@@ -20,7 +20,7 @@ import torch
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
-from learn.anchor import AnchoredBatches, anchor_dataset, anchored_losses
+from learn.anchor import AnchoredBatches, anchor_dataset, anchor_objective, anchored_losses
 from learn.checkpoint import checkpoint_config, load_checkpoint, read_checkpoint, restore, save_checkpoint
 from learn.config import TrainConfig
 from learn.data.sequence import find_sequences
@@ -312,7 +312,8 @@ def _step_losses(disp_net: DispNet, pose_net: PoseNet, cfg: TrainConfig, world: 
     """The loss function of one training batch: DDP's for several processes, the anchored
     losses with cfg.anchor_data, else None (train_epoch's default, snippet_losses)."""
     if cfg.anchor_data:
-        return lambda batch: anchored_losses(disp_net, pose_net, batch, cfg)
+        anchor_cfg = anchor_objective(cfg)
+        return lambda batch: anchored_losses(disp_net, pose_net, batch, cfg, anchor_cfg)
     return distributed_forward(disp_net, pose_net, cfg, world)
 
 
