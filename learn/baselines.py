@@ -14,7 +14,7 @@ import numpy as np
 
 from learn.data.sequence import SequenceInfo, find_sequences
 from learn.data.snippets import Undistorter
-from learn.metrics import ate, depth_metrics
+from learn.metrics import ate, depth_metrics, rpe
 from learn.metrics.trajectory import check_poses
 from synth.geometry.transforms import invert_pose
 from synth.io.images import read_depth_exr
@@ -43,6 +43,19 @@ def constant_velocity_baseline(gt_poses: np.ndarray) -> np.ndarray:
     out[0] = gt[0]
     for k in range(1, len(gt)):
         out[k] = out[k - 1] @ step
+    return out
+
+
+def trajectory_rpe_baselines(gt_poses: np.ndarray) -> dict[str, float]:
+    """RPE (delta = 1 frame, metric: no scale alignment) of the zero-motion and constant-velocity
+    trajectories: zero motion's is the ground truth's own mean per-frame motion (metres, degrees),
+    the rate a pose network must beat to have learned any motion at all."""
+    out = {}
+    for name, est in (("zero_motion", zero_motion_baseline(gt_poses)),
+                      ("constant_velocity", constant_velocity_baseline(gt_poses))):
+        r = rpe(gt_poses, est, delta=1, align_scale=False)
+        out[f"{name}_rpe_trans_mean"] = r["trans_mean"]
+        out[f"{name}_rpe_rot_mean_deg"] = r["rot_mean_deg"]
     return out
 
 
@@ -95,11 +108,13 @@ def sequence_baselines(seq_root: Path, max_depth: float | None, prior: np.ndarra
     gts = _gt_depths(seq)
     const = depth_metrics(np.ones_like(gts), gts, max_depth=max_depth, scaling="median")
     _, gt_poses = read_vrcaps_csv(seq.poses_csv)
+    zero, const_vel = zero_motion_baseline(gt_poses), constant_velocity_baseline(gt_poses)
     out = {
         "constant_depth_rmse": const["rmse"], "constant_depth_abs_rel": const["abs_rel"],
-        "zero_motion_ate": ate(gt_poses, zero_motion_baseline(gt_poses))["rmse"],
-        "constant_velocity_ate": ate(gt_poses, constant_velocity_baseline(gt_poses))["rmse"],
+        "zero_motion_ate": ate(gt_poses, zero)["rmse"],
+        "constant_velocity_ate": ate(gt_poses, const_vel)["rmse"],
     }
+    out.update(trajectory_rpe_baselines(gt_poses))
     if prior is not None:
         h, w = gts.shape[1:]
         fixed = prior if prior.shape == (h, w) else cv2.resize(prior.astype(np.float32), (w, h),

@@ -19,8 +19,10 @@ def report_markdown(results: dict) -> str:
         if "prior_depth_rmse" in base:
             rows["baseline: fixed depth map (training median)"] = {"rmse": base["prior_depth_rmse"],
                                                                    "abs_rel": base["prior_depth_abs_rel"]}
-        rows["baseline: zero motion"] = {"ate_rmse": base["zero_motion_ate"]}
-        rows["baseline: constant velocity"] = {"ate_rmse": base["constant_velocity_ate"]}
+        for label, key in (("zero motion", "zero_motion"), ("constant velocity", "constant_velocity")):
+            row = {"ate_rmse": base[f"{key}_ate"]}
+            row.update({c: base[f"{key}_{c}"] for c in ("rpe_trans_mean", "rpe_rot_mean_deg") if f"{key}_{c}" in base})
+            rows[f"baseline: {label}"] = row
         lines.append(f"## Test set `{test}`\n")
         lines.append(markdown_table(rows, cols))
         for v, r in evaluated.items():
@@ -30,6 +32,9 @@ def report_markdown(results: dict) -> str:
                 line += f", {100 * (1 - r['rmse'] / base['prior_depth_rmse']):+.1f}% vs the fixed depth map"
             if r.get("ate_rmse") is not None:
                 line += f"; ATE {100 * (1 - r['ate_rmse'] / base['constant_velocity_ate']):+.1f}% vs constant velocity"
+            zero_rot = base.get("zero_motion_rpe_rot_mean_deg")
+            if r.get("rpe_rot_mean_deg") is not None and zero_rot:
+                line += f"; rotation RPE {100 * (1 - r['rpe_rot_mean_deg'] / zero_rot):+.1f}% vs zero motion"
             lines.append(line + " (positive = better)")
         lines.append("")
     inits = {v: h["init"] for v, h in results.get("training", {}).items() if h.get("init")}

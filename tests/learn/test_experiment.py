@@ -34,6 +34,7 @@ def test_tiny_experiment_writes_one_report(tmp_path, monkeypatch):
     results = json.loads((out / "results.json").read_text())
     base = results["baselines"]["held_out"]
     assert base["constant_depth_rmse"] > 0 and base["zero_motion_ate"] > 0
+    assert base["zero_motion_rpe_rot_mean_deg"] > 0 and base["constant_velocity_rpe_trans_mean"] >= 0
     assert 0 < base["prior_depth_rmse"] and 0 < base["prior_depth_abs_rel"]
     assert "rmse" in results["variants"]["sc-sfmlearner"]["held_out"]
     health = results["training"]["sc-sfmlearner"]
@@ -138,6 +139,27 @@ def test_report_warns_about_a_collapsed_depth_network():
     assert "supervised's depth network collapsed" not in report
     assert "sc-sfmlearner's depth network collapsed to a constant depth 1 time(s)" in report
     assert "seed 1000003" in report and "endosfm's depth network collapsed to a constant depth 1" not in report
+
+
+
+def test_report_scores_rotation_against_zero_motion():
+    from learn.experiment import report_markdown
+
+    base = {"constant_depth_rmse": 0.02, "constant_depth_abs_rel": 0.3, "zero_motion_ate": 0.1,
+            "constant_velocity_ate": 0.03, "zero_motion_rpe_trans_mean": 0.003, "zero_motion_rpe_rot_mean_deg": 2.5,
+            "constant_velocity_rpe_trans_mean": 0.002, "constant_velocity_rpe_rot_mean_deg": 3.0}
+    rows = {"better": {"rmse": 0.02, "ate_rmse": 0.02, "rpe_trans_mean": 0.001, "rpe_rot_mean_deg": 2.0},
+            "worse": {"rmse": 0.02, "ate_rmse": 0.02, "rpe_trans_mean": 0.001, "rpe_rot_mean_deg": 3.0}}
+    variants = {k: {"t": v} for k, v in rows.items()}
+    report = report_markdown({"name": "x", "baselines": {"t": base}, "variants": variants})
+    assert "| baseline: zero motion | - | - | - | 0.1 | 0.003 | 2.5 |" in report
+    assert "| baseline: constant velocity | - | - | - | 0.03 | 0.002 | 3 |" in report
+    assert "better: depth RMSE" in report and "rotation RPE +20.0% vs zero motion" in report
+    assert "rotation RPE -20.0% vs zero motion" in report
+    # Results written before the RPE baselines existed still make a report.
+    old = {k: v for k, v in base.items() if "rpe" not in k}
+    report = report_markdown({"name": "x", "baselines": {"t": old}, "variants": variants})
+    assert "| baseline: zero motion | - | - | - | 0.1 | - | - |" in report and "vs zero motion" not in report
 
 
 def test_the_spec_is_typed(tmp_path):

@@ -10,7 +10,7 @@ from evo.core import sync as evo_sync
 from evo.tools import file_interface as evo_files
 from scipy.spatial.transform import Rotation
 
-from learn.baselines import constant_velocity_baseline, zero_motion_baseline
+from learn.baselines import constant_velocity_baseline, trajectory_rpe_baselines, zero_motion_baseline
 from learn.metrics import (
     align_trajectory,
     associate,
@@ -238,6 +238,27 @@ def test_baselines():
     assert np.isfinite(ate(gt, zero)["rmse"]) and np.isfinite(rpe(gt, zero)["trans_mean"])
     with pytest.raises(ValueError, match="at least 2"):
         constant_velocity_baseline(gt[:1])
+
+
+
+def test_rpe_baselines_are_the_trajectorys_own_motion_and_zero_on_constant_motion():
+    gt = random_walk(20, 9)
+    base = trajectory_rpe_baselines(gt)
+    rel = np.stack([np.linalg.inv(gt[i]) @ gt[i + 1] for i in range(19)])
+    # Zero motion misses each frame's whole motion: the mean step length and the mean step angle.
+    np.testing.assert_allclose(base["zero_motion_rpe_trans_mean"], np.linalg.norm(rel[:, :3, 3], axis=1).mean(),
+                               rtol=1e-12)
+    angles = Rotation.from_matrix(rel[:, :3, :3]).magnitude()
+    np.testing.assert_allclose(base["zero_motion_rpe_rot_mean_deg"], np.degrees(angles).mean(), rtol=1e-9)
+    assert base["constant_velocity_rpe_rot_mean_deg"] > 0
+    step = make_pose(Rotation.from_euler("xz", [2, 3], degrees=True).as_matrix(), np.array([0.001, 0, 0.002]))
+    straight = [gt[0]]
+    for _ in range(19):
+        straight.append(straight[-1] @ step)
+    exact = trajectory_rpe_baselines(np.stack(straight))
+    assert exact["constant_velocity_rpe_trans_mean"] < 1e-12 and exact["constant_velocity_rpe_rot_mean_deg"] < 1e-5
+    np.testing.assert_allclose(exact["zero_motion_rpe_rot_mean_deg"],
+                               np.degrees(Rotation.from_euler("xz", [2, 3], degrees=True).magnitude()), rtol=1e-9)
 
 
 # --- agreement with evo -------------------------------------------------------------------------

@@ -1,0 +1,106 @@
+"""Can the pose network fit the motion of its own training snippets? A diagnostic for the
+supervised pose loss (learn.objective.supervision).
+
+Trains a fresh PoseNet alone, with the supervised relative-pose loss of `learn train --variant
+supervised` (both directions of every (target, reference) pair, translations in the network's
+length unit), on the first `--snippets` snippets of SEQ (no augmentation), and prints every
+`--every` steps the mean rotation error (degrees) and translation error (mm) on those same
+snippets, next to zero motion's (the snippets' own mean motion). A network that cannot beat zero
+motion on the data it is trained on has not learned the motion. `--unit-m` sets the network's
+length unit (default learn.objective.SUPERVISED_UNIT_M, 0.01 m): the PoseNet's outputs are
+0.01 x a 1x1 convolution, so a unit of 0.01 m asks for raw outputs of about 100 per cm of motion.
+The last line is JSON.
+
+    python benchmarks/pose_fit.py SEQ [--size 64] [--snippets 32] [--steps 400] [--every 50]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import torch
+
+from learn.data.sequence import find_sequences
+from learn.data.snippets import SnippetDataset
+from learn.geometry import pose_vec_to_matrix
+from learn.losses.supervised import relative_pose_loss
+from learn.models import PoseNet
+from learn.objective import SUPERVISED_UNIT_M
+
+
+def to_metres(vec: torch.Tensor, unit_m: float) -> torch.Tensor:
+    """(B, 6) network pose vectors, translations in `unit_m` -> translations in metres."""
+    return torch.cat([vec[:, :3] * unit_m, vec[:, 3:]], dim=1)
+
+
+def pair_inputs(batch: dict) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Both directions of every (target, reference) pair of a batch: img1, img2 (2 n_ref B, 3,
+    H, W) and the ground-truth transforms img1 -> img2 (2 n_ref B, 4, 4)."""
+    tgt, refs, rel = batch["tgt"], batch["refs"], batch["rel_poses"]
+    a, b, t = [], [], []
+    for j in range(refs.shape[1]):
+        a += [tgt, refs[:, j]]
+        b += [refs[:, j], tgt]
+        t += [rel[:, j], torch.linalg.inv(rel[:, j])]
+    return torch.cat(a), torch.cat(b), torch.cat(t)
+
+
+def errors(pred: torch.Tensor, gt: torch.Tensor) -> tuple[float, float]:
+    """Mean rotation error (degrees) and translation error (mm) of (N, 4, 4) transforms."""
+    rel = pred[:, :3, :3].transpose(1, 2) @ gt[:, :3, :3]
+    cos = ((rel.diagonal(dim1=1, dim2=2).sum(-1) - 1) / 2).clamp(-1, 1)
+    rot = torch.rad2deg(torch.arccos(cos)).mean().item()
+    trans = (pred[:, :3, 3] - gt[:, :3, 3]).norm(dim=1).mean().item() * 1000
+    return rot, trans
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("seq")
+    parser.add_argument("--size", type=int, default=64)
+    parser.add_argument("--snippets", type=int, default=32)
+    parser.add_argument("--steps", type=int, default=400)
+    parser.add_argument("--every", type=int, default=50)
+    parser.add_argument("--batch", type=int, default=4)
+    parser.add_argument("--lr", type=float, default=3e-4)
+    parser.add_argument("--unit-m", type=float, default=SUPERVISED_UNIT_M)
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+
+    data = SnippetDataset(find_sequences([args.seq]), (args.size, args.size), 1, augment=False, with_poses=True)
+    n = min(args.snippets, len(data))
+    items = [data[i] for i in range(n)]
+    batches = [{k: torch.stack([it[k] for it in items[i:i + args.batch]]) for k in ("tgt", "refs", "rel_poses")}
+               for i in range(0, n, args.batch)]
+    pairs = [pair_inputs(b) for b in batches]
+    all_gt = torch.cat([t for _, _, t in pairs])
+    zero_rot, zero_trans = errors(torch.eye(4).expand_as(all_gt), all_gt)
+    pose_net = PoseNet(attention="paper")
+    optimizer = torch.optim.Adam(pose_net.parameters(), lr=args.lr)
+    curve, start = [], time.perf_counter()
+    for step in range(1, args.steps + 1):
+        img1, img2, gt = pairs[(step - 1) % len(pairs)]
+        pose_net.train()
+        loss = relative_pose_loss(to_metres(pose_net(img1, img2), args.unit_m), gt)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        if step % args.every == 0 or step == args.steps:
+            pose_net.eval()
+            with torch.no_grad():
+                pred = torch.cat([pose_vec_to_matrix(to_metres(pose_net(a, b), args.unit_m)) for a, b, _ in pairs])
+            rot, trans = errors(pred, all_gt)
+            curve.append({"step": step, "loss": round(loss.item(), 4), "rot_err_deg": round(rot, 3),
+                          "trans_err_mm": round(trans, 3), "seconds": round(time.perf_counter() - start, 1)})
+            print(curve[-1], flush=True)
+    print(json.dumps({"seq": args.seq, "size": args.size, "snippets": n, "lr": args.lr, "unit_m": args.unit_m,
+                      "zero_motion_rot_err_deg": round(zero_rot, 3), "zero_motion_trans_err_mm": round(zero_trans, 3),
+                      "curve": curve}))
+
+
+if __name__ == "__main__":
+    main()
