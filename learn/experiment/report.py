@@ -7,9 +7,43 @@ from learn.health import COLLAPSED_DISP_SPREAD
 from learn.report import markdown_table
 
 
+def _pct(value: float | None, reference: float | None) -> str:
+    """`value`'s gain over `reference` in percent (positive = lower = better), or '-'."""
+    return "-" if value is None or not reference else f"{100 * (1 - value / reference):+.1f}%"
+
+
+def own_pair_summary(results: dict) -> list[str]:
+    """Report lines of the runs trained on each test set's own training set (the one set its
+    `fixed_depth_from` names), one row per run, beside the baselines; none when every test
+    set's table already holds only such runs."""
+    pairs = {test: sets[0] for test, sets in ((results.get("config") or {}).get("fixed_depth_from") or {}).items()
+             if len(sets) == 1 and test in results["baselines"]}
+    training = results.get("training", {})
+    own = {test: [v for v, r in results["variants"].items() if test in r and training.get(v, {}).get("train_set") == ts]
+           for test, ts in pairs.items()}
+    others = any(test in r and training.get(v, {}).get("train_set") != pairs[test]
+                 for v, r in results["variants"].items() for test in pairs)
+    if not others or not any(own.values()):
+        return []
+    lines = ["## Each training set on its own pair's test set\n",
+             "| test set | run | depth RMSE | vs fixed map | ATE | vs const. velocity | rotation RPE vs zero motion |",
+             "|---|---|---|---|---|---|---|"]
+    for test, runs in own.items():
+        base = results["baselines"][test]
+        for v in runs:
+            r = results["variants"][v][test]
+            ate = r.get("ate_rmse")
+            lines.append(f"| {test} | {v} | {r['rmse']:.4g} | {_pct(r['rmse'], base.get('prior_depth_rmse'))} | "
+                         f"{'-' if ate is None else f'{ate:.4g}'} | {_pct(ate, base.get('constant_velocity_ate'))} | "
+                         f"{_pct(r.get('rpe_rot_mean_deg'), base.get('zero_motion_rpe_rot_mean_deg'))} |")
+    lines.append("\nPositive = better than the baseline. The full tables per test set follow.\n")
+    return lines
+
+
 def report_markdown(results: dict) -> str:
     """report.md of an experiment's results (the content of results.json)."""
     lines = [f"# Experiment: {results['name']}\n"]
+    lines += own_pair_summary(results)
     cols = ["rmse", "abs_rel", "a1", "ate_rmse", "rpe_trans_mean", "rpe_rot_mean_deg"]
     for test, base in results["baselines"].items():
         evaluated = {v: r[test] for v, r in results["variants"].items() if test in r}

@@ -120,7 +120,8 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True, r
         lasts |= {r.name: last for r, last in zip(wave, done, strict=True)}
     for run in spec.runs:
         run_dir, tcfg = runs[run.name]
-        results["training"][run.name] = run_health(lasts[run.name], tcfg) | ({"init": run.init} if run.init else {})
+        results["training"][run.name] = (run_health(lasts[run.name], tcfg) | {"train_set": run.train_set}
+                                         | ({"init": run.init} if run.init else {}))
         results["variants"][run.name] = {}
         for name in run.tests:
             ev = evaluate(str(run_dir / "last.pt"), [str(r) for r in tests[name]],

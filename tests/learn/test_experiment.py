@@ -94,11 +94,17 @@ def test_named_training_sets_train_each_variant_on_each(tmp_path):
                    "test": {"held_out": [{"seed": 6, "frames": 4, "set": SMALL}]}},
         "train": {"epochs": 1, "max_steps_per_epoch": 1, "size": [64, 64], "batch_size": 2},
         "variants": ["sc-sfmlearner"],
+        "fixed_depth_from": {"held_out": ["fixed"]},
     }
     out = tmp_path / "report"
     assert learn_main(["experiment", str(write(tmp_path, cfg)), "--out", str(out), "--no-progress"]) == 0
     results = json.loads((out / "results.json").read_text())
     assert set(results["variants"]) == {"sc-sfmlearner [train: fixed]", "sc-sfmlearner [train: randomized]"}
+    assert results["training"]["sc-sfmlearner [train: randomized]"]["train_set"] == "randomized"
+    # The summary reads each test set against its own pair's training set only.
+    summary = (out / "report.md").read_text().split("## Each training set on its own pair's test set")[1]
+    summary = summary.split("## Test set")[0]
+    assert "| held_out | sc-sfmlearner [train: fixed] |" in summary and "randomized" not in summary
     assert len(list((out / "data" / "train" / "fixed").iterdir())) == 1
     meta = json.loads((next((out / "data" / "train" / "randomized").iterdir()) / "meta.json").read_text())
     assert meta["randomization"] and meta["config"]["effects"]["noise"]["enabled"] is True
@@ -160,6 +166,27 @@ def test_report_scores_rotation_against_zero_motion():
     old = {k: v for k, v in base.items() if "rpe" not in k}
     report = report_markdown({"name": "x", "baselines": {"t": old}, "variants": variants})
     assert "| baseline: zero motion | - | - | - | 0.1 | - | - |" in report and "vs zero motion" not in report
+
+
+
+def test_own_pair_summary_only_where_tables_mix_training_sets():
+    from learn.experiment.report import own_pair_summary
+
+    base = {"constant_depth_rmse": 0.02, "prior_depth_rmse": 0.025, "constant_velocity_ate": 0.04,
+            "zero_motion_rpe_rot_mean_deg": 2.0}
+    row = {"rmse": 0.02, "ate_rmse": 0.03, "rpe_rot_mean_deg": 2.5}
+    results = {"config": {"fixed_depth_from": {"t1": ["s1"], "t2": ["s2"]}}, "baselines": {"t1": base, "t2": base},
+               "variants": {"a [s1]": {"t1": row, "t2": row}, "a [s2]": {"t1": row, "t2": row}},
+               "training": {"a [s1]": {"train_set": "s1"}, "a [s2]": {"train_set": "s2"}}}
+    lines = own_pair_summary(results)
+    assert "| t1 | a [s1] | 0.02 | +20.0% | 0.03 | +25.0% | -25.0% |" in lines
+    assert "| t2 | a [s2] | 0.02 | +20.0% | 0.03 | +25.0% | -25.0% |" in lines
+    assert not any("| t1 | a [s2]" in x or "| t2 | a [s1]" in x for x in lines)
+    # Each run tested on its own pair's set only (the adaptation form): the tables say it all.
+    results["variants"] = {"a [s1]": {"t1": row}, "a [s2]": {"t2": row}}
+    assert own_pair_summary(results) == []
+    # Results of before train_set was recorded, or no pairing: no summary.
+    assert own_pair_summary({**results, "config": {}}) == []
 
 
 def test_the_spec_is_typed(tmp_path):
