@@ -14,7 +14,7 @@ import numpy as np
 from learn.data.eval_sequence import EvalSequence
 from learn.data.sequence import DataError, SequenceInfo, find_sequences
 from learn.data.snippets import Undistorter
-from learn.infer import load_models, model_size, predict_sequence
+from learn.infer import length_unit_m, load_models, model_size, predict_sequence
 from learn.metrics import align_trajectory, ate, depth_metrics, rpe
 from learn.outdir import staged_output
 from learn.report import depth_panels, markdown_table, plot_trajectory
@@ -102,13 +102,15 @@ def _ground_truth_errors(name: str) -> Iterator[None]:
 
 
 def evaluate_sequence(disp_net, pose_net, seq: EvalSequence, size, device: str, max_depth: float | None,
-                      figures: Path | None, progress: bool) -> dict[str, float]:
-    """Metrics for one sequence; writes its figures under `figures` when given."""
+                      figures: Path | None, progress: bool, unit_m: float | None = None) -> dict[str, float]:
+    """Metrics for one sequence; writes its figures under `figures` when given. With `unit_m`
+    (a metric model, `length_unit_m`) the scales are those of metric predictions (1 = exact)
+    and the trajectory is also scored without scale alignment (`ate_rmse_metric`)."""
     if seq.depths is None and seq.poses is None:
         raise DataError(f"{seq.name}: no ground truth (no depth maps and no poses)")
     und = Undistorter.needed_for(seq.camera)
     images, preds, poses = [], [], []
-    for _, img, depth, pose in predict_sequence(disp_net, pose_net, seq, size, device, progress):
+    for _, img, depth, pose in predict_sequence(disp_net, pose_net, seq, size, device, progress, unit_m or 1.0):
         images.append(img)
         preds.append(depth)
         poses.append(pose)
@@ -128,6 +130,9 @@ def evaluate_sequence(disp_net, pose_net, seq: EvalSequence, size, device: str, 
             a = ate(gt_poses, est, with_scale=True)
             r = rpe(gt_poses, est, delta=1, align_scale=True)
         metrics.update({"ate_rmse": a["rmse"], "ate_scale": a["scale"]})
+        if unit_m is not None:
+            with _ground_truth_errors(seq.name):
+                metrics["ate_rmse_metric"] = ate(gt_poses, est, with_scale=False)["rmse"]
         metrics.update({f"rpe_{k}": v for k, v in r.items()})
         if figures is not None:
             plot_trajectory(gt_poses, align_trajectory(est, gt_poses, with_scale=True),
@@ -164,11 +169,13 @@ def _evaluate_into(out_dir: Path, checkpoint, disp_net, pose_net, cfg, sequences
     per_seq = {}
     for seq in sequences:
         size = model_size(cfg, seq.camera)
-        per_seq[seq.name] = evaluate_sequence(disp_net, pose_net, seq, size, device, max_depth, figures, progress)
+        per_seq[seq.name] = evaluate_sequence(disp_net, pose_net, seq, size, device, max_depth, figures, progress,
+                                              length_unit_m(cfg))
     keys = sorted({k for m in per_seq.values() for k in m})
     mean = {k: float(np.mean([m[k] for m in per_seq.values() if k in m])) for k in keys}
     result = {"checkpoint": str(checkpoint), "variant": cfg.variant, "layout": layout, "max_depth_m": max_depth,
               "depth_scaling": "per-image median", "trajectory_alignment": "Sim(3) Umeyama",
+              "metric": length_unit_m(cfg) is not None,
               "sequences": per_seq, "mean": mean}
     (out_dir / "metrics.json").write_text(json.dumps(result, indent=2) + "\n")
     table = markdown_table({**per_seq, "**mean**": mean}, TABLE_COLUMNS)

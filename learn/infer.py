@@ -31,6 +31,15 @@ def load_models(checkpoint: str | Path, device: str = "cpu") -> tuple[DispNet, P
     return disp_net.to(device).eval(), pose_net.to(device).eval(), cfg
 
 
+def length_unit_m(cfg: TrainConfig) -> float | None:
+    """Metres per unit of the networks' depths and translations: known for the supervised
+    variant (trained on metric ground truth in learn.objective.SUPERVISED_UNIT_M), None for a
+    self-supervised run (its lengths have an unknown scale)."""
+    from learn.objective import SUPERVISED_UNIT_M
+
+    return SUPERVISED_UNIT_M if cfg.variant == "supervised" else None
+
+
 def colorize_depth(depth: np.ndarray) -> np.ndarray:
     """(H, W) depth -> (H, W, 3) uint8 RGB (near = bright), scaled by the 2nd-98th percentile."""
     lo, hi = np.percentile(depth, [2, 98])
@@ -44,9 +53,11 @@ def model_size(cfg: TrainConfig, camera) -> tuple[int, int]:
 
 
 @torch.no_grad()
-def predict_sequence(disp_net, pose_net, seq, size: tuple[int, int], device: str = "cpu", progress: bool = True):
+def predict_sequence(disp_net, pose_net, seq, size: tuple[int, int], device: str = "cpu", progress: bool = True,
+                     unit_m: float = 1.0):
     """Yield (index, image (h, w, 3) uint8 as fed to the nets, depth (h, w) float32, camera-to-world
-    pose (4, 4) chained from consecutive PoseNet predictions, first pose = identity) per frame."""
+    pose (4, 4) chained from consecutive PoseNet predictions, first pose = identity) per frame;
+    depths and translations are the networks' times `unit_m` (see `length_unit_m`)."""
     cam = seq.camera
     und = Undistorter.needed_for(cam)
     pose = np.eye(4)
@@ -56,17 +67,19 @@ def predict_sequence(disp_net, pose_net, seq, size: tuple[int, int], device: str
         img = und.image(img) if und is not None else img
         img = np.ascontiguousarray(cv2.resize(img, (size[1], size[0]), interpolation=cv2.INTER_AREA))
         cur = torch.from_numpy(img).permute(2, 0, 1).float()[None].to(device) / 255.0
-        depth = (1.0 / disp_net(cur)[0])[0, 0].cpu().numpy().astype(np.float32)
+        depth = (unit_m / disp_net(cur)[0])[0, 0].cpu().numpy().astype(np.float32)
         if prev is not None:
             # PoseNet(prev, cur) maps points of frame i-1 into frame i: T_{i <- i-1}.
             t_cur_prev = pose_vec_to_matrix(pose_net(prev, cur))[0].double().cpu().numpy()
+            t_cur_prev[:3, 3] *= unit_m
             pose = pose @ np.linalg.inv(t_cur_prev)
         prev = cur
         yield i, img, depth, pose.copy()
 
 
 def infer_sequence(checkpoint: str, data: str, out: str, device: str = "cpu", progress: bool = True) -> Path:
-    """Write depth/depth_NNNNNN.exr (network depth, metres up to an unknown scale),
+    """Write depth/depth_NNNNNN.exr (network depth: metres for a supervised run, up to an
+    unknown scale for a self-supervised one),
     depth/depth_NNNNNN.png (colour), trajectory_tum.txt (poses chained from consecutive
     frames, the sequence's timestamps, '# sequence: <name>') and cam.txt (K of the network
     input) under `out`; the files appear only when all of them were written."""
@@ -81,7 +94,8 @@ def infer_sequence(checkpoint: str, data: str, out: str, device: str = "cpu", pr
     with staged_output(out) as stage:
         (stage / "depth").mkdir()
         poses = []
-        for i, _, depth, pose in predict_sequence(disp_net, pose_net, seq, size, device, progress):
+        for i, _, depth, pose in predict_sequence(disp_net, pose_net, seq, size, device, progress,
+                                                  length_unit_m(cfg) or 1.0):
             stem = f"depth_{i:06d}"
             atomic_write_bytes(stage / "depth" / f"{stem}.exr", encode_depth_exr(depth))
             atomic_write_bytes(stage / "depth" / f"{stem}.png", encode_rgb_png(colorize_depth(depth)))

@@ -65,3 +65,31 @@ def test_eval_on_public_layouts(trained, tmp_path, layout):
     result = json.loads((out / "metrics.json").read_text())
     (metrics,) = result["sequences"].values()
     assert result["layout"] == layout and np.isfinite(metrics["ate_rmse"]) and np.isfinite(metrics["abs_rel"])
+
+
+def test_a_supervised_model_is_scored_in_metres(trained, tmp_path):
+    """The supervised variant's lengths are SUPERVISED_UNIT_M: its predictions come out in metres
+    (depth and translation scaled, rotation unchanged), and eval adds the unaligned-scale ATE."""
+    from learn.data.sequence import load_sequence
+    from learn.infer import length_unit_m, load_models, predict_sequence
+    from learn.objective import SUPERVISED_UNIT_M
+
+    root, ckpt = trained
+    disp_net, pose_net, cfg = load_models(ckpt)
+    assert length_unit_m(cfg) is None  # self-supervised: unknown scale
+    seq = load_sequence(str(root / "a"))
+    plain = list(predict_sequence(disp_net, pose_net, seq, (64, 64), progress=False))
+    metric = list(predict_sequence(disp_net, pose_net, seq, (64, 64), progress=False, unit_m=0.01))
+    for (_, _, d1, p1), (_, _, d2, p2) in zip(plain, metric, strict=True):
+        np.testing.assert_allclose(d2, 0.01 * d1, rtol=1e-6)
+        np.testing.assert_allclose(p2[:3, :3], p1[:3, :3], atol=1e-9)
+    assert np.abs(plain[-1][3][:3, 3]).max() > 0
+    run = tmp_path / "sup"
+    train_mod.train(TrainConfig(data=[str(root / "a"), str(root / "b")], out=str(run), epochs=1, batch_size=2,
+                                size=(64, 64), max_steps_per_epoch=1, variant="supervised"), progress=False)
+    assert length_unit_m(load_models(run / "last.pt")[2]) == SUPERVISED_UNIT_M
+    out = tmp_path / "eval"
+    assert learn_main(["eval", "--checkpoint", str(run / "last.pt"), "--data", str(root / "a"), "--out", str(out),
+                       "--no-progress"]) == 0
+    result = json.loads((out / "metrics.json").read_text())
+    assert result["metric"] is True and result["mean"]["ate_rmse_metric"] >= result["mean"]["ate_rmse"] * 0.999
