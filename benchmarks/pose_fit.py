@@ -5,7 +5,7 @@ Trains a fresh PoseNet alone, with the supervised relative-pose loss of `learn t
 supervised` (both directions of every (target, reference) pair, translations in the network's
 length unit), on the first `--snippets` snippets of SEQ (no augmentation), and prints every
 `--every` steps the mean rotation error (degrees) and translation error (mm) on those same
-snippets, next to zero motion's (the snippets' own mean motion). A network that cannot beat zero
+snippets; the last line (JSON) adds zero motion's (the snippets' own mean motion). A network that cannot beat zero
 motion on the data it is trained on has not learned the motion. `--unit-m` sets the network's
 length unit (default learn.objective.SUPERVISED_UNIT_M, 0.01 m): the PoseNet's outputs are
 0.01 x a 1x1 convolution, so a unit of 0.01 m asks for raw outputs of about 100 per cm of motion.

@@ -46,14 +46,18 @@ def constant_velocity_baseline(gt_poses: np.ndarray) -> np.ndarray:
     return out
 
 
-def trajectory_rpe_baselines(gt_poses: np.ndarray) -> dict[str, float]:
-    """RPE (delta = 1 frame, metric: no scale alignment) of the zero-motion and constant-velocity
-    trajectories: zero motion's is the ground truth's own mean per-frame motion (metres, degrees),
-    the rate a pose network must beat to have learned any motion at all."""
+def trajectory_rpe_baselines(gt_poses: np.ndarray, zero: np.ndarray | None = None,
+                             const_vel: np.ndarray | None = None) -> dict[str, float]:
+    """RPE (delta = 1 frame; metres, degrees) of the zero-motion and constant-velocity
+    trajectories (built from `gt_poses` unless given). Zero motion's is the ground truth's own
+    mean per-frame motion, the rate a pose network must beat to have learned any motion at all;
+    constant velocity's is scale-aligned as the networks' rows are (`learn eval`), zero motion
+    has no length to scale."""
+    zero = zero_motion_baseline(gt_poses) if zero is None else zero
+    const_vel = constant_velocity_baseline(gt_poses) if const_vel is None else const_vel
     out = {}
-    for name, est in (("zero_motion", zero_motion_baseline(gt_poses)),
-                      ("constant_velocity", constant_velocity_baseline(gt_poses))):
-        r = rpe(gt_poses, est, delta=1, align_scale=False)
+    for name, est, align in (("zero_motion", zero, False), ("constant_velocity", const_vel, True)):
+        r = rpe(gt_poses, est, delta=1, align_scale=align)
         out[f"{name}_rpe_trans_mean"] = r["trans_mean"]
         out[f"{name}_rpe_rot_mean_deg"] = r["rot_mean_deg"]
     return out
@@ -114,7 +118,7 @@ def sequence_baselines(seq_root: Path, max_depth: float | None, prior: np.ndarra
         "zero_motion_ate": ate(gt_poses, zero)["rmse"],
         "constant_velocity_ate": ate(gt_poses, const_vel)["rmse"],
     }
-    out.update(trajectory_rpe_baselines(gt_poses))
+    out.update(trajectory_rpe_baselines(gt_poses, zero, const_vel))
     if prior is not None:
         h, w = gts.shape[1:]
         fixed = prior if prior.shape == (h, w) else cv2.resize(prior.astype(np.float32), (w, h),

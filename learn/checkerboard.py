@@ -98,7 +98,8 @@ def evaluate_checkerboard(checkpoint: str, folder: str, out: str, device: str = 
                           camera_name: str = CAMERA) -> dict:
     """Score `checkpoint`'s depth on the board of every checkerboard frame in `folder`; writes
     metrics.json, report.md and figures/checkerboard_depth.png under `out`. Returns the metrics."""
-    disp_net, _, cfg = load_models(checkpoint, device)
+    models = load_models(checkpoint, device)
+    disp_net, cfg = models.disp_net, models.cfg
     frames = load_board_frames(folder, camera_name)
     camera = load_camera(camera_name)
     size = model_size(cfg, camera)

@@ -29,14 +29,16 @@ class CheckpointError(DataError, RuntimeError):
 
 
 def save_checkpoint(path: str | Path, disp_net: nn.Module, pose_net: nn.Module, optimizer, epoch: int,
-                    config: dict, metrics: dict) -> None:
-    """Write {disp_net, pose_net, optimizer (or {}), epoch, config, metrics} to `path` atomically."""
+                    config: dict, metrics: dict, length_unit_m: float | None = None) -> None:
+    """Write {disp_net, pose_net, optimizer (or {}), epoch, config, metrics} to `path` atomically,
+    and `length_unit_m` (metres per unit of the networks' lengths) where the lengths are metric."""
     path = Path(path)
     tmp = path.with_name(f".tmp-{path.name}")
     torch.save({
         "disp_net": disp_net.state_dict(), "pose_net": pose_net.state_dict(),
         "optimizer": optimizer.state_dict() if optimizer is not None else {},
         "epoch": epoch, "config": config, "metrics": metrics,
+        **({"length_unit_m": float(length_unit_m)} if length_unit_m is not None else {}),
     }, tmp)
     os.replace(tmp, path)
 

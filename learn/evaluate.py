@@ -14,7 +14,7 @@ import numpy as np
 from learn.data.eval_sequence import EvalSequence
 from learn.data.sequence import DataError, SequenceInfo, find_sequences
 from learn.data.snippets import Undistorter
-from learn.infer import length_unit_m, load_models, model_size, predict_sequence
+from learn.infer import TrainedModels, load_models, model_size, predict_sequence
 from learn.metrics import align_trajectory, ate, depth_metrics, rpe
 from learn.outdir import staged_output
 from learn.report import depth_panels, markdown_table, plot_trajectory
@@ -104,13 +104,14 @@ def _ground_truth_errors(name: str) -> Iterator[None]:
 def evaluate_sequence(disp_net, pose_net, seq: EvalSequence, size, device: str, max_depth: float | None,
                       figures: Path | None, progress: bool, unit_m: float | None = None) -> dict[str, float]:
     """Metrics for one sequence; writes its figures under `figures` when given. With `unit_m`
-    (a metric model, `length_unit_m`) the scales are those of metric predictions (1 = exact)
-    and the trajectory is also scored without scale alignment (`ate_rmse_metric`)."""
+    (a metric model, `TrainedModels.length_unit_m`) the scales are those of metric predictions (1 = exact)
+    and the trajectory is also scored without scale alignment (`ate_rmse_metric`, metres)."""
     if seq.depths is None and seq.poses is None:
         raise DataError(f"{seq.name}: no ground truth (no depth maps and no poses)")
     und = Undistorter.needed_for(seq.camera)
     images, preds, poses = [], [], []
-    for _, img, depth, pose in predict_sequence(disp_net, pose_net, seq, size, device, progress, unit_m or 1.0):
+    for _, img, depth, pose in predict_sequence(disp_net, pose_net, seq, size, device, progress,
+                                                 1.0 if unit_m is None else unit_m):
         images.append(img)
         preds.append(depth)
         poses.append(pose)
@@ -152,35 +153,37 @@ def evaluate(checkpoint: str, data: list[str], out: str, device: str = "cpu", ma
         if len(data) != 1:
             raise ConfigError("--layout checkerboard takes one --data folder of checkerboard frames")
         return evaluate_checkerboard(checkpoint, data[0], out, device)
-    disp_net, pose_net, cfg = load_models(checkpoint, device)
+    models = load_models(checkpoint, device)
     sequences = load_eval_sequences(data, layout, depth_scale_m)
     for seq in sequences:
         if seq.depths is None and seq.poses is None:
             raise DataError(f"{seq.name}: no ground truth (no depth maps and no poses)")
     with staged_output(out) as out_dir:
-        return _evaluate_into(out_dir, checkpoint, disp_net, pose_net, cfg, sequences, device, max_depth, progress,
-                              layout)
+        return _evaluate_into(out_dir, checkpoint, models, sequences, device, max_depth, progress, layout)
 
 
-def _evaluate_into(out_dir: Path, checkpoint, disp_net, pose_net, cfg, sequences, device, max_depth, progress,
+def _evaluate_into(out_dir: Path, checkpoint, models: TrainedModels, sequences, device, max_depth, progress,
                    layout) -> dict:
+    cfg, unit = models.cfg, models.length_unit_m
     figures = out_dir / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     per_seq = {}
     for seq in sequences:
         size = model_size(cfg, seq.camera)
-        per_seq[seq.name] = evaluate_sequence(disp_net, pose_net, seq, size, device, max_depth, figures, progress,
-                                              length_unit_m(cfg))
+        per_seq[seq.name] = evaluate_sequence(models.disp_net, models.pose_net, seq, size, device, max_depth, figures,
+                                              progress, unit)
     keys = sorted({k for m in per_seq.values() for k in m})
     mean = {k: float(np.mean([m[k] for m in per_seq.values() if k in m])) for k in keys}
     result = {"checkpoint": str(checkpoint), "variant": cfg.variant, "layout": layout, "max_depth_m": max_depth,
               "depth_scaling": "per-image median", "trajectory_alignment": "Sim(3) Umeyama",
-              "metric": length_unit_m(cfg) is not None,
+              "metric": unit is not None,
               "sequences": per_seq, "mean": mean}
     (out_dir / "metrics.json").write_text(json.dumps(result, indent=2) + "\n")
-    table = markdown_table({**per_seq, "**mean**": mean}, TABLE_COLUMNS)
+    table = markdown_table({**per_seq, "**mean**": mean}, TABLE_COLUMNS + (["ate_rmse_metric"] if unit else []))
+    metric = (" The model's lengths are metric: `ate_rmse_metric` is the ATE without scale alignment (metres)."
+              if unit else "")
     (out_dir / "report.md").write_text(
         f"# Evaluation of `{checkpoint}` ({cfg.variant})\n\nDepth: per-image median scaling"
         f"{f', capped at {max_depth} m' if max_depth else ''}; trajectory: Sim(3) alignment, RPE at delta = 1 "
-        f"with the alignment scale.\n\n{table}\nFigures: `figures/`.\n")
+        f"with the alignment scale.{metric}\n\n{table}\nFigures: `figures/`.\n")
     return result

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -22,22 +24,29 @@ from synth.io.poses import read_vrcaps_csv, write_tum
 from synth.progress import progress_bar
 
 
-def load_models(checkpoint: str | Path, device: str = "cpu") -> tuple[DispNet, PoseNet, TrainConfig]:
-    """The networks of a checkpoint (eval mode, on `device`) and the run's TrainConfig."""
+@dataclass(frozen=True)
+class TrainedModels:
+    """A checkpoint's networks (eval mode), its run's TrainConfig, and the metres per unit of the
+    networks' depths and translations where the checkpoint records them (runs of the supervised
+    variant, trained on metric ground truth); None: an unknown scale (self-supervised runs, also
+    those started from or anchored to a supervised one, and checkpoints written before the unit
+    was recorded)."""
+
+    disp_net: DispNet
+    pose_net: PoseNet
+    cfg: TrainConfig
+    length_unit_m: float | None
+
+
+def load_models(checkpoint: str | Path, device: str = "cpu") -> TrainedModels:
+    """The networks of a checkpoint (eval mode, on `device`), the run's TrainConfig and length unit."""
     ckpt = read_checkpoint(checkpoint)
     cfg = TrainConfig.from_dict(ckpt["config"])
     disp_net, pose_net = DispNet(), PoseNet(attention=cfg.attention, explainability=cfg.objective == "sfmlearner")
     restore(ckpt, disp_net, pose_net, path=checkpoint)
-    return disp_net.to(device).eval(), pose_net.to(device).eval(), cfg
-
-
-def length_unit_m(cfg: TrainConfig) -> float | None:
-    """Metres per unit of the networks' depths and translations: known for the supervised
-    variant (trained on metric ground truth in learn.objective.SUPERVISED_UNIT_M), None for a
-    self-supervised run (its lengths have an unknown scale)."""
-    from learn.objective import SUPERVISED_UNIT_M
-
-    return SUPERVISED_UNIT_M if cfg.variant == "supervised" else None
+    unit = ckpt.get("length_unit_m")
+    return TrainedModels(disp_net.to(device).eval(), pose_net.to(device).eval(), cfg,
+                         float(unit) if unit is not None else None)
 
 
 def colorize_depth(depth: np.ndarray) -> np.ndarray:
@@ -53,11 +62,12 @@ def model_size(cfg: TrainConfig, camera) -> tuple[int, int]:
 
 
 @torch.no_grad()
-def predict_sequence(disp_net, pose_net, seq, size: tuple[int, int], device: str = "cpu", progress: bool = True,
-                     unit_m: float = 1.0):
+def predict_sequence(disp_net: DispNet, pose_net: PoseNet, seq, size: tuple[int, int], device: str = "cpu",
+                     progress: bool = True, unit_m: float = 1.0
+                     ) -> Iterator[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
     """Yield (index, image (h, w, 3) uint8 as fed to the nets, depth (h, w) float32, camera-to-world
     pose (4, 4) chained from consecutive PoseNet predictions, first pose = identity) per frame;
-    depths and translations are the networks' times `unit_m` (see `length_unit_m`)."""
+    depths and translations are the networks' times `unit_m` (`TrainedModels.length_unit_m`)."""
     cam = seq.camera
     und = Undistorter.needed_for(cam)
     pose = np.eye(4)
@@ -83,7 +93,8 @@ def infer_sequence(checkpoint: str, data: str, out: str, device: str = "cpu", pr
     depth/depth_NNNNNN.png (colour), trajectory_tum.txt (poses chained from consecutive
     frames, the sequence's timestamps, '# sequence: <name>') and cam.txt (K of the network
     input) under `out`; the files appear only when all of them were written."""
-    disp_net, pose_net, cfg = load_models(checkpoint, device)
+    models = load_models(checkpoint, device)
+    disp_net, pose_net, cfg = models.disp_net, models.pose_net, models.cfg
     seq = load_sequence(data)
     cam = seq.camera
     size = model_size(cfg, cam)
@@ -94,8 +105,8 @@ def infer_sequence(checkpoint: str, data: str, out: str, device: str = "cpu", pr
     with staged_output(out) as stage:
         (stage / "depth").mkdir()
         poses = []
-        for i, _, depth, pose in predict_sequence(disp_net, pose_net, seq, size, device, progress,
-                                                  length_unit_m(cfg) or 1.0):
+        unit = models.length_unit_m if models.length_unit_m is not None else 1.0
+        for i, _, depth, pose in predict_sequence(disp_net, pose_net, seq, size, device, progress, unit):
             stem = f"depth_{i:06d}"
             atomic_write_bytes(stage / "depth" / f"{stem}.exr", encode_depth_exr(depth))
             atomic_write_bytes(stage / "depth" / f"{stem}.png", encode_rgb_png(colorize_depth(depth)))

@@ -43,7 +43,8 @@ def real_frame_figure(checkpoints: dict[str, str], folder: str | Path, path: str
     columns = [[_label(cv2.resize(img, (TILE, TILE), interpolation=cv2.INTER_AREA), name.rsplit(".", 1)[0])
                 for img, name in zip(images, names, strict=True)]]
     for label, ckpt in checkpoints.items():
-        disp_net, _, cfg = load_models(ckpt, device)
+        models = load_models(ckpt, device)
+        disp_net, cfg = models.disp_net, models.cfg
         h, w = cfg.size or (TILE // 32 * 32, TILE // 32 * 32)
         tiles = []
         for img in images:

@@ -32,7 +32,7 @@ from learn.ddp.world import SINGLE_PROCESS, World, joined, rank_device, world_fr
 from learn.health import NonFiniteLossError, check_finite, collapse_warning, disparity_spread, restart_seed
 from learn.metrics.depth import MEDIAN_SCALED_KEYS, median_scaled_errors
 from learn.models import DispNet, PoseNet, load_imagenet_weights
-from learn.objective import objective_terms, snippet_losses
+from learn.objective import SUPERVISED_UNIT_M, objective_terms, snippet_losses
 from learn.schedule import learning_rate, set_learning_rate, steps_per_epoch
 from synth.errors import ConfigError
 from synth.progress import progress_bar
@@ -276,9 +276,11 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
                 best = min(best, selection)
                 metrics["best_val"], metrics["restart"] = best, restart
                 if world.is_main:
-                    save_checkpoint(out / "last.pt", disp_net, pose_net, optimizer, epoch, cfg.to_dict(), metrics)
+                    unit = SUPERVISED_UNIT_M if cfg.supervised else None  # self-supervised: unknown scale
+                    save_checkpoint(out / "last.pt", disp_net, pose_net, optimizer, epoch, cfg.to_dict(), metrics, unit)
                     if selection <= best:
-                        save_checkpoint(out / "best.pt", disp_net, pose_net, None, epoch, cfg.to_dict(), metrics)
+                        save_checkpoint(out / "best.pt", disp_net, pose_net, None, epoch, cfg.to_dict(), metrics,
+                                        unit)
                     with open(out / "metrics.jsonl", "a") as f:
                         f.write(json.dumps(dict(epoch=epoch, **metrics)) + "\n")
                     if progress:

@@ -14,16 +14,16 @@ def _pct(value: float | None, reference: float | None) -> str:
 
 def own_pair_summary(results: dict) -> list[str]:
     """Report lines of the runs trained on each test set's own training set (the one set its
-    `fixed_depth_from` names), one row per run, beside the baselines; none when every test
-    set's table already holds only such runs."""
+    `fixed_depth_from` names), one row per run, beside the baselines. Only for the comparison
+    form, where runs are tested on several paired test sets (the other pairs' sets are extra);
+    none where each run is tested on one (the adaptation form: its tables say it all)."""
     pairs = {test: sets[0] for test, sets in ((results.get("config") or {}).get("fixed_depth_from") or {}).items()
              if len(sets) == 1 and test in results["baselines"]}
     training = results.get("training", {})
     own = {test: [v for v, r in results["variants"].items() if test in r and training.get(v, {}).get("train_set") == ts]
            for test, ts in pairs.items()}
-    others = any(test in r and training.get(v, {}).get("train_set") != pairs[test]
-                 for v, r in results["variants"].items() for test in pairs)
-    if not others or not any(own.values()):
+    crossed = any(sum(test in r for test in pairs) > 1 for r in results["variants"].values())
+    if not crossed or not any(own.values()):
         return []
     lines = ["## Each training set on its own pair's test set\n",
              "| test set | run | depth RMSE | vs fixed map | ATE | vs const. velocity | rotation RPE vs zero motion |",
@@ -60,15 +60,14 @@ def report_markdown(results: dict) -> str:
         lines.append(f"## Test set `{test}`\n")
         lines.append(markdown_table(rows, cols))
         for v, r in evaluated.items():
-            gain = 1 - r["rmse"] / base["constant_depth_rmse"]
-            line = f"- {v}: depth RMSE {100 * gain:+.1f}% vs the constant baseline"
+            line = f"- {v}: depth RMSE {_pct(r['rmse'], base['constant_depth_rmse'])} vs the constant baseline"
             if "prior_depth_rmse" in base:
-                line += f", {100 * (1 - r['rmse'] / base['prior_depth_rmse']):+.1f}% vs the fixed depth map"
+                line += f", {_pct(r['rmse'], base['prior_depth_rmse'])} vs the fixed depth map"
             if r.get("ate_rmse") is not None:
-                line += f"; ATE {100 * (1 - r['ate_rmse'] / base['constant_velocity_ate']):+.1f}% vs constant velocity"
+                line += f"; ATE {_pct(r['ate_rmse'], base['constant_velocity_ate'])} vs constant velocity"
             zero_rot = base.get("zero_motion_rpe_rot_mean_deg")
             if r.get("rpe_rot_mean_deg") is not None and zero_rot:
-                line += f"; rotation RPE {100 * (1 - r['rpe_rot_mean_deg'] / zero_rot):+.1f}% vs zero motion"
+                line += f"; rotation RPE {_pct(r['rpe_rot_mean_deg'], zero_rot)} vs zero motion"
             lines.append(line + " (positive = better)")
         lines.append("")
     inits = {v: h["init"] for v, h in results.get("training", {}).items() if h.get("init")}

@@ -71,25 +71,50 @@ def test_a_supervised_model_is_scored_in_metres(trained, tmp_path):
     """The supervised variant's lengths are SUPERVISED_UNIT_M: its predictions come out in metres
     (depth and translation scaled, rotation unchanged), and eval adds the unaligned-scale ATE."""
     from learn.data.sequence import load_sequence
-    from learn.infer import length_unit_m, load_models, predict_sequence
+    from learn.evaluate import evaluate_sequence, load_eval_sequences
+    from learn.infer import load_models, predict_sequence
     from learn.objective import SUPERVISED_UNIT_M
+    from synth.io.images import read_depth_exr
+    from synth.io.poses import read_tum
 
     root, ckpt = trained
-    disp_net, pose_net, cfg = load_models(ckpt)
-    assert length_unit_m(cfg) is None  # self-supervised: unknown scale
+    models = load_models(ckpt)
+    assert models.length_unit_m is None  # self-supervised: unknown scale
     seq = load_sequence(str(root / "a"))
-    plain = list(predict_sequence(disp_net, pose_net, seq, (64, 64), progress=False))
-    metric = list(predict_sequence(disp_net, pose_net, seq, (64, 64), progress=False, unit_m=0.01))
+    plain = list(predict_sequence(models.disp_net, models.pose_net, seq, (64, 64), progress=False))
+    metric = list(predict_sequence(models.disp_net, models.pose_net, seq, (64, 64), progress=False, unit_m=0.01))
     for (_, _, d1, p1), (_, _, d2, p2) in zip(plain, metric, strict=True):
         np.testing.assert_allclose(d2, 0.01 * d1, rtol=1e-6)
         np.testing.assert_allclose(p2[:3, :3], p1[:3, :3], atol=1e-9)
+        np.testing.assert_allclose(p2[:3, 3], 0.01 * p1[:3, 3], rtol=1e-9, atol=1e-15)
     assert np.abs(plain[-1][3][:3, 3]).max() > 0
+    # The same model scored in metres: scales 100x, scale-free errors unchanged.
+    eval_seq = load_eval_sequences([str(root / "a")])[0]
+    free = evaluate_sequence(models.disp_net, models.pose_net, eval_seq, (64, 64), "cpu", None, None, False)
+    in_m = evaluate_sequence(models.disp_net, models.pose_net, eval_seq, (64, 64), "cpu", None, None, False, 0.01)
+    assert in_m["scale"] == pytest.approx(100 * free["scale"], rel=1e-5)
+    assert in_m["ate_scale"] == pytest.approx(100 * free["ate_scale"], rel=1e-5)
+    for key in ("abs_rel", "rmse", "ate_rmse", "rpe_rot_mean_deg"):
+        assert in_m[key] == pytest.approx(free[key], rel=1e-4, abs=1e-9)
+    assert "ate_rmse_metric" in in_m and "ate_rmse_metric" not in free
+
     run = tmp_path / "sup"
     train_mod.train(TrainConfig(data=[str(root / "a"), str(root / "b")], out=str(run), epochs=1, batch_size=2,
                                 size=(64, 64), max_steps_per_epoch=1, variant="supervised"), progress=False)
-    assert length_unit_m(load_models(run / "last.pt")[2]) == SUPERVISED_UNIT_M
+    sup = load_models(run / "last.pt")
+    assert sup.length_unit_m == SUPERVISED_UNIT_M
     out = tmp_path / "eval"
     assert learn_main(["eval", "--checkpoint", str(run / "last.pt"), "--data", str(root / "a"), "--out", str(out),
                        "--no-progress"]) == 0
     result = json.loads((out / "metrics.json").read_text())
-    assert result["metric"] is True and result["mean"]["ate_rmse_metric"] >= result["mean"]["ate_rmse"] * 0.999
+    assert result["metric"] is True and "ate_rmse_metric" in result["mean"]
+    assert "ate_rmse_metric" in (out / "report.md").read_text()
+    # learn infer writes the supervised model's depth and trajectory in metres.
+    assert learn_main(["infer", "--checkpoint", str(run / "last.pt"), "--data", str(root / "a"), "--out",
+                       str(tmp_path / "inf"), "--no-progress"]) == 0
+    expected = list(predict_sequence(sup.disp_net, sup.pose_net, seq, (64, 64), progress=False,
+                                     unit_m=SUPERVISED_UNIT_M))
+    np.testing.assert_allclose(read_depth_exr(tmp_path / "inf" / "depth" / "depth_000000.exr"), expected[0][2],
+                               rtol=1e-3)
+    _, poses = read_tum(tmp_path / "inf" / "trajectory_tum.txt")
+    np.testing.assert_allclose(poses[-1][:3, 3], expected[-1][3][:3, 3], rtol=1e-4, atol=1e-9)

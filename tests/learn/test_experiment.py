@@ -91,20 +91,24 @@ def test_named_training_sets_train_each_variant_on_each(tmp_path):
         "name": "dr",
         "render": {"train": {"fixed": [{"seed": 5, "frames": 8, "set": SMALL}],
                              "randomized": [{"seed": 5, "frames": 8, "set": randomized}]},
-                   "test": {"held_out": [{"seed": 6, "frames": 4, "set": SMALL}]}},
+                   "test": {"held_out": [{"seed": 6, "frames": 4, "set": SMALL}],
+                            "held_out_2": [{"seed": 7, "frames": 4, "set": SMALL}]}},
         "train": {"epochs": 1, "max_steps_per_epoch": 1, "size": [64, 64], "batch_size": 2},
         "variants": ["sc-sfmlearner"],
-        "fixed_depth_from": {"held_out": ["fixed"]},
+        "fixed_depth_from": {"held_out": ["fixed"], "held_out_2": ["randomized"]},
     }
     out = tmp_path / "report"
     assert learn_main(["experiment", str(write(tmp_path, cfg)), "--out", str(out), "--no-progress"]) == 0
     results = json.loads((out / "results.json").read_text())
     assert set(results["variants"]) == {"sc-sfmlearner [train: fixed]", "sc-sfmlearner [train: randomized]"}
     assert results["training"]["sc-sfmlearner [train: randomized]"]["train_set"] == "randomized"
-    # The summary reads each test set against its own pair's training set only.
+    # Each run is tested on both pairs' test sets; the summary reads each against its own pair's.
     summary = (out / "report.md").read_text().split("## Each training set on its own pair's test set")[1]
     summary = summary.split("## Test set")[0]
-    assert "| held_out | sc-sfmlearner [train: fixed] |" in summary and "randomized" not in summary
+    assert "| held_out | sc-sfmlearner [train: fixed] |" in summary
+    assert "| held_out_2 | sc-sfmlearner [train: randomized] |" in summary
+    assert "| held_out | sc-sfmlearner [train: randomized] |" not in summary
+    assert "| held_out_2 | sc-sfmlearner [train: fixed] |" not in summary
     assert len(list((out / "data" / "train" / "fixed").iterdir())) == 1
     meta = json.loads((next((out / "data" / "train" / "randomized").iterdir()) / "meta.json").read_text())
     assert meta["randomization"] and meta["config"]["effects"]["noise"]["enabled"] is True
@@ -147,7 +151,6 @@ def test_report_warns_about_a_collapsed_depth_network():
     assert "seed 1000003" in report and "endosfm's depth network collapsed to a constant depth 1" not in report
 
 
-
 def test_report_scores_rotation_against_zero_motion():
     from learn.experiment import report_markdown
 
@@ -168,7 +171,6 @@ def test_report_scores_rotation_against_zero_motion():
     assert "| baseline: zero motion | - | - | - | 0.1 | - | - |" in report and "vs zero motion" not in report
 
 
-
 def test_own_pair_summary_only_where_tables_mix_training_sets():
     from learn.experiment.report import own_pair_summary
 
@@ -182,11 +184,16 @@ def test_own_pair_summary_only_where_tables_mix_training_sets():
     assert "| t1 | a [s1] | 0.02 | +20.0% | 0.03 | +25.0% | -25.0% |" in lines
     assert "| t2 | a [s2] | 0.02 | +20.0% | 0.03 | +25.0% | -25.0% |" in lines
     assert not any("| t1 | a [s2]" in x or "| t2 | a [s1]" in x for x in lines)
-    # Each run tested on its own pair's set only (the adaptation form): the tables say it all.
-    results["variants"] = {"a [s1]": {"t1": row}, "a [s2]": {"t2": row}}
-    assert own_pair_summary(results) == []
-    # Results of before train_set was recorded, or no pairing: no summary.
+    # No pairing: no summary; a run without a recorded train_set (older results) is no one's own.
     assert own_pair_summary({**results, "config": {}}) == []
+    older = {**results, "training": {"a [s1]": {"train_set": "s1"}, "a [s2]": {}}}
+    lines = own_pair_summary(older)
+    assert not any("a [s2]" in x for x in lines) and any("a [s1]" in x for x in lines)
+    # The adaptation form: each run tested on one test set, a source-only run among them (trained
+    # on a set no test set is paired with): the tables say it all, and no row is dropped.
+    results["variants"] = {"a [s1]": {"t1": row}, "a [s2]": {"t2": row}, "source": {"t1": row}}
+    results["training"]["source"] = {"train_set": "s0"}
+    assert own_pair_summary(results) == []
 
 
 def test_the_spec_is_typed(tmp_path):

@@ -240,7 +240,6 @@ def test_baselines():
         constant_velocity_baseline(gt[:1])
 
 
-
 def test_rpe_baselines_are_the_trajectorys_own_motion_and_zero_on_constant_motion():
     gt = random_walk(20, 9)
     base = trajectory_rpe_baselines(gt)
