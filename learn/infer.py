@@ -88,8 +88,8 @@ def predict_sequence(disp_net: DispNet, pose_net: PoseNet, seq, size: tuple[int,
 
 
 def infer_sequence(checkpoint: str, data: str, out: str, device: str = "cpu", progress: bool = True) -> Path:
-    """Write depth/depth_NNNNNN.exr (network depth: metres for a supervised run, up to an
-    unknown scale for a self-supervised one),
+    """Write depth/depth_NNNNNN.exr (network depth: metres where the checkpoint records its
+    length unit, i.e. a supervised run; up to an unknown scale otherwise),
     depth/depth_NNNNNN.png (colour), trajectory_tum.txt (poses chained from consecutive
     frames, the sequence's timestamps, '# sequence: <name>') and cam.txt (K of the network
     input) under `out`; the files appear only when all of them were written."""
