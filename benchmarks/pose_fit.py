@@ -27,12 +27,7 @@ from learn.data.snippets import SnippetDataset
 from learn.geometry import pose_vec_to_matrix
 from learn.losses.supervised import relative_pose_loss
 from learn.models import PoseNet
-from learn.objective import SUPERVISED_UNIT_M
-
-
-def to_metres(vec: torch.Tensor, unit_m: float) -> torch.Tensor:
-    """(B, 6) network pose vectors, translations in `unit_m` -> translations in metres."""
-    return torch.cat([vec[:, :3] * unit_m, vec[:, 3:]], dim=1)
+from learn.objective import SUPERVISED_UNIT_M, network_translation_in_metres
 
 
 def pair_inputs(batch: dict) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -85,14 +80,15 @@ def main() -> None:
     for step in range(1, args.steps + 1):
         img1, img2, gt = pairs[(step - 1) % len(pairs)]
         pose_net.train()
-        loss = relative_pose_loss(to_metres(pose_net(img1, img2), args.unit_m), gt)
+        loss = relative_pose_loss(network_translation_in_metres(pose_net(img1, img2), args.unit_m), gt)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
         if step % args.every == 0 or step == args.steps:
             pose_net.eval()
             with torch.no_grad():
-                pred = torch.cat([pose_vec_to_matrix(to_metres(pose_net(a, b), args.unit_m)) for a, b, _ in pairs])
+                pred = torch.cat([pose_vec_to_matrix(network_translation_in_metres(pose_net(a, b), args.unit_m))
+                                  for a, b, _ in pairs])
             rot, trans = errors(pred, all_gt)
             curve.append({"step": step, "loss": round(loss.item(), 4), "rot_err_deg": round(rot, 3),
                           "trans_err_mm": round(trans, 3), "seconds": round(time.perf_counter() - start, 1)})

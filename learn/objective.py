@@ -220,9 +220,9 @@ def view_synthesis(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: Train
 SUPERVISED_UNIT_M = 0.01
 
 
-def network_translation_in_metres(pose_vec: torch.Tensor) -> torch.Tensor:
-    """(B, 6) pose vectors with translations in SUPERVISED_UNIT_M -> the same in metres."""
-    return torch.cat([pose_vec[:, :3] * SUPERVISED_UNIT_M, pose_vec[:, 3:]], dim=1)
+def network_translation_in_metres(pose_vec: torch.Tensor, unit_m: float = SUPERVISED_UNIT_M) -> torch.Tensor:
+    """(B, 6) pose vectors with translations in `unit_m` (default SUPERVISED_UNIT_M) -> the same in metres."""
+    return torch.cat([pose_vec[:, :3] * unit_m, pose_vec[:, 3:]], dim=1)
 
 
 def supervision(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: TrainConfig) -> Supervision:
