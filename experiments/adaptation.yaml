@@ -40,6 +40,13 @@
 # target_pretrained_X plus the supervised loss of a source_X batch in every step (anchor_set,
 # learn.anchor; anchor_weight 1.0, set, not tuned), so that the source's depth supervision stays
 # while the self-supervised terms adapt to the target.
+# Added 2026-12-18, before any run of it: rows target_frozen_depth_X, as target_pretrained_X
+# with the depth network's learning rate 0 (depth_lr_scale 0: its weights stay the source's,
+# only its batch-norm statistics follow the target, as in AdaBN), so that only the pose network
+# adapts. Why: on every pair the target fine-tuning improved the trajectory over source_only's
+# (ATE vs constant velocity a -111% -> +10%, b -18% -> +14%, c +8% -> +34%) and undid the source
+# depth (vs the fixed map a +3.6% -> -9.0%, b +44% -> -11%, c -6.2% -> -19%), and the pose
+# networks learned no rotation, so the depth network may be bending to explain it. Set, not tuned.
 name: adaptation
 description: synthetic (randomized, source camera) -> ex-vivo (other camera) depth and pose adaptation
 render:
@@ -78,6 +85,8 @@ runs:
                              train: {lr: 1.0e-4, depth_lr_scale: 0.1, smooth_weight: 0.01}, test: [target_test_a]}
   target_anchored_a: {variant: endosfm, train_set: target_a, init: source_only_a, anchor_set: source_a,
                       train: {lr: 1.0e-4, smooth_weight: 0.01, anchor_weight: 1.0}, test: [target_test_a]}
+  target_frozen_depth_a: {variant: endosfm, train_set: target_a, init: source_only_a,
+                           train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_a]}
   source_only_b: {variant: supervised, train_set: source_b, train: {epochs: 4}, test: [target_test_b]}
   target_scratch_b: {variant: endosfm, train_set: target_b, train: {smooth_weight: 0.01}, test: [target_test_b]}
   target_pretrained_b: {variant: endosfm, train_set: target_b, init: source_only_b, train: {lr: 1.0e-4, smooth_weight: 0.01},
@@ -87,6 +96,8 @@ runs:
                              train: {lr: 1.0e-4, depth_lr_scale: 0.1, smooth_weight: 0.01}, test: [target_test_b]}
   target_anchored_b: {variant: endosfm, train_set: target_b, init: source_only_b, anchor_set: source_b,
                       train: {lr: 1.0e-4, smooth_weight: 0.01, anchor_weight: 1.0}, test: [target_test_b]}
+  target_frozen_depth_b: {variant: endosfm, train_set: target_b, init: source_only_b,
+                           train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_b]}
   source_only_c: {variant: supervised, train_set: source_c, train: {epochs: 4}, test: [target_test_c]}
   target_scratch_c: {variant: endosfm, train_set: target_c, train: {smooth_weight: 0.01}, test: [target_test_c]}
   target_pretrained_c: {variant: endosfm, train_set: target_c, init: source_only_c, train: {lr: 1.0e-4, smooth_weight: 0.01},
@@ -96,6 +107,8 @@ runs:
                              train: {lr: 1.0e-4, depth_lr_scale: 0.1, smooth_weight: 0.01}, test: [target_test_c]}
   target_anchored_c: {variant: endosfm, train_set: target_c, init: source_only_c, anchor_set: source_c,
                       train: {lr: 1.0e-4, smooth_weight: 0.01, anchor_weight: 1.0}, test: [target_test_c]}
+  target_frozen_depth_c: {variant: endosfm, train_set: target_c, init: source_only_c,
+                           train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_c]}
 max_depth_m: 0.2
 # Each model's depth on the real reference frames (a picture) and on the real checkerboards (numbers).
 real_frames: ../../shared/reference_frames

@@ -508,6 +508,11 @@ def test_a_run_with_a_frozen_depth_network_keeps_its_weights_and_resumes(two_seq
     load_checkpoint(tmp_path / "r" / "last.pt", disp, pose, None)
     for (k, v), w in zip(start.named_parameters(), disp.parameters(), strict=True):
         assert torch.equal(v, w), k
+    # Its batch-norm statistics still follow the training data (AdaBN-like), as the adaptation
+    # experiment's target_frozen_depth rows say.
+    moved = [k for (k, v), w in zip(start.named_buffers(), disp.buffers(), strict=True)
+             if k.endswith("running_mean") and not torch.equal(v, w)]
+    assert moved and len(moved) == sum(k.endswith("running_mean") for k, _ in start.named_buffers())
     metrics = train_mod.train(dataclasses.replace(run, epochs=2), resume=True, progress=False)
     assert np.isfinite(metrics["train/total"])
     assert json.loads((tmp_path / "r" / "config.json").read_text())["depth_lr_scale"] == 0.0
