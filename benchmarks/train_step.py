@@ -69,8 +69,9 @@ def step_flops(step) -> float:
     return float(counter.get_total_flops())
 
 
-def bench(size: int, steps: int, device: str, batch: int, show_profile: bool = False, plain: bool = False) -> dict:
-    cfg = TrainConfig(device=device, batch_size=batch, size=(size, size))
+def bench(size: int, steps: int, device: str, batch: int, show_profile: bool = False, plain: bool = False,
+          depth_lr_scale: float = 1.0) -> dict:
+    cfg = TrainConfig(device=device, batch_size=batch, size=(size, size), depth_lr_scale=depth_lr_scale)
     disp_net, pose_net = build_models(cfg)
     if plain:  # the attention's 1x1 projections as nn.Conv2d (the fast path: one matrix product)
         from learn.models.attention import SpatialAttention
@@ -130,6 +131,7 @@ def bench(size: int, steps: int, device: str, batch: int, show_profile: bool = F
         profile_step(step, dict(parts))
     out = {"size": size, "batch": batch, "seconds_per_step": round(sec, 3), "images_per_s": round(batch / sec, 2),
            "gflop_per_step": round(flops / 1e9, 1), "gflop_per_s": round(flops / 1e9 / sec, 1), "plain": plain,
+           "depth_lr_scale": depth_lr_scale,
            "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
     if device.startswith("cuda"):
         out["peak_gpu_mb"] = round(torch.cuda.max_memory_allocated() / 2**20, 1)
@@ -145,12 +147,15 @@ def main() -> None:
     parser.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
     parser.add_argument("--profile", action="store_true", help="print where one step's time goes")
     parser.add_argument("--plain", action="store_true", help="the plain path: nn.Conv2d attention projections")
+    parser.add_argument("--depth-lr-scale", type=float, default=1.0,
+                        help="as `learn train --depth-lr-scale` (0: the depth network frozen, its backward skipped)")
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
     results = {"device": args.device, "torch_threads": torch.get_num_threads(),
                "matmul_gflop_per_s": round(matmul_rate(args.device), 1),
-               "runs": [bench(s, args.steps, args.device, args.batch, args.profile, args.plain) for s in args.sizes]}
+               "runs": [bench(s, args.steps, args.device, args.batch, args.profile, args.plain, args.depth_lr_scale)
+                        for s in args.sizes]}
     print(json.dumps(results))
 
 

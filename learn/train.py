@@ -49,7 +49,10 @@ class RunExistsError(ConfigError, FileExistsError):
 
 def build_models(cfg: TrainConfig, seed: int | None = None) -> tuple[DispNet, PoseNet]:
     """The two networks, initialised from `seed` (default cfg.seed), then from cfg.pretrained's
-    ImageNet encoder weights and cfg.init's checkpoint weights when given, on cfg.device."""
+    ImageNet encoder weights and cfg.init's checkpoint weights when given, on cfg.device. With
+    cfg.depth_lr_scale == 0 the depth network's parameters do not require gradients: its weights
+    would not move at learning rate 0 anyway, and its backward pass is skipped (the pose
+    gradients are the same; batch-norm statistics still follow the data in train mode)."""
     torch.manual_seed(cfg.seed if seed is None else seed)
     disp_net, pose_net = DispNet(), PoseNet(attention=cfg.attention, explainability=cfg.objective == "sfmlearner")
     if cfg.pretrained:
@@ -57,6 +60,8 @@ def build_models(cfg: TrainConfig, seed: int | None = None) -> tuple[DispNet, Po
         load_imagenet_weights(pose_net.encoder, cfg.pretrained)
     if cfg.init:  # weights only: the run's optimiser, schedule and epochs start afresh
         restore(read_checkpoint(cfg.init), disp_net, pose_net, None, cfg.init)
+    if cfg.depth_lr_scale == 0:
+        disp_net.requires_grad_(False)
     return disp_net.to(cfg.device), pose_net.to(cfg.device)
 
 

@@ -500,6 +500,32 @@ def test_depth_lr_scale_scales_only_the_depth_networks_steps():
             TrainConfig(depth_lr_scale=bad)
 
 
+def test_a_frozen_depth_network_skips_its_backward_and_leaves_the_pose_gradients_as_they_were():
+    """depth_lr_scale 0: no depth parameter gets a gradient (its backward pass is skipped),
+    and the pose network's gradients equal those of the same batch with the depth network
+    trainable."""
+    grads = {}
+    for scale in (1.0, 0.0):
+        c = TrainConfig(size=(64, 64), depth_lr_scale=scale)
+        disp_net, pose_net = train_mod.build_models(c)
+        batch = _snippet_batch(torch.Generator().manual_seed(6))
+        train_mod.snippet_losses(disp_net, pose_net, batch, c)["total"].backward()
+        grads[scale] = {k: p.grad for k, p in pose_net.named_parameters()}
+        depth_grads = [p.grad for p in disp_net.parameters()]
+        if scale == 0.0:
+            assert all(g is None for g in depth_grads)
+            assert not any(p.requires_grad for p in disp_net.parameters())
+        else:
+            assert sum(g is not None for g in depth_grads) > len(depth_grads) // 2
+    assert grads[0.0].keys() == grads[1.0].keys()
+    assert sum(g is not None for g in grads[1.0].values()) > len(grads[1.0]) // 2
+    for k, g in grads[1.0].items():
+        if g is None:
+            assert grads[0.0][k] is None, k
+        else:
+            torch.testing.assert_close(grads[0.0][k], g, rtol=1e-5, atol=1e-8, msg=k)
+
+
 def test_a_run_with_a_frozen_depth_network_keeps_its_weights_and_resumes(two_sequences, tmp_path):
     run = cfg(two_sequences, tmp_path / "r", epochs=1, depth_lr_scale=0.0, collapse_restarts=0)
     start, _ = train_mod.build_models(run)
