@@ -47,6 +47,12 @@
 # (ATE vs constant velocity a -111% -> +10%, b -18% -> +14%, c +8% -> +34%) and undid the source
 # depth (vs the fixed map a +3.6% -> -9.0%, b +44% -> -11%, c -6.2% -> -19%), and the pose
 # networks learned no rotation, so the depth network may be bending to explain it. Set, not tuned.
+# Added 2026-12-18 after target_frozen_depth_a had run (depth RMSE 0.01014 m: +37% vs the fixed
+# map, where source_only_a with the same depth weights has +3.6%), before any run of it: rows
+# target_bn_stats_X, the control that separates the two things target_frozen_depth changes.
+# One epoch from source_only_X's weights at lr 1e-12 (Adam moves a weight by about lr per step:
+# the weights stay the source's to 1e-10), depth_lr_scale 0: only both networks' batch-norm
+# statistics follow the target (AdaBN), nothing is learned from the target's images.
 name: adaptation
 description: synthetic (randomized, source camera) -> ex-vivo (other camera) depth and pose adaptation
 render:
@@ -87,6 +93,8 @@ runs:
                       train: {lr: 1.0e-4, smooth_weight: 0.01, anchor_weight: 1.0}, test: [target_test_a]}
   target_frozen_depth_a: {variant: endosfm, train_set: target_a, init: source_only_a,
                            train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_a]}
+  target_bn_stats_a: {variant: endosfm, train_set: target_a, init: source_only_a,
+                       train: {epochs: 1, lr: 1.0e-12, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_a]}
   source_only_b: {variant: supervised, train_set: source_b, train: {epochs: 4}, test: [target_test_b]}
   target_scratch_b: {variant: endosfm, train_set: target_b, train: {smooth_weight: 0.01}, test: [target_test_b]}
   target_pretrained_b: {variant: endosfm, train_set: target_b, init: source_only_b, train: {lr: 1.0e-4, smooth_weight: 0.01},
@@ -98,6 +106,8 @@ runs:
                       train: {lr: 1.0e-4, smooth_weight: 0.01, anchor_weight: 1.0}, test: [target_test_b]}
   target_frozen_depth_b: {variant: endosfm, train_set: target_b, init: source_only_b,
                            train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_b]}
+  target_bn_stats_b: {variant: endosfm, train_set: target_b, init: source_only_b,
+                       train: {epochs: 1, lr: 1.0e-12, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_b]}
   source_only_c: {variant: supervised, train_set: source_c, train: {epochs: 4}, test: [target_test_c]}
   target_scratch_c: {variant: endosfm, train_set: target_c, train: {smooth_weight: 0.01}, test: [target_test_c]}
   target_pretrained_c: {variant: endosfm, train_set: target_c, init: source_only_c, train: {lr: 1.0e-4, smooth_weight: 0.01},
@@ -109,6 +119,8 @@ runs:
                       train: {lr: 1.0e-4, smooth_weight: 0.01, anchor_weight: 1.0}, test: [target_test_c]}
   target_frozen_depth_c: {variant: endosfm, train_set: target_c, init: source_only_c,
                            train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_c]}
+  target_bn_stats_c: {variant: endosfm, train_set: target_c, init: source_only_c,
+                       train: {epochs: 1, lr: 1.0e-12, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_c]}
 max_depth_m: 0.2
 # Each model's depth on the real reference frames (a picture) and on the real checkerboards (numbers).
 real_frames: ../../shared/reference_frames
