@@ -9,9 +9,13 @@ snippets; the last line (JSON) adds zero motion's (the snippets' own mean motion
 motion on the data it is trained on has not learned the motion. `--unit-m` sets the network's
 length unit (default learn.objective.SUPERVISED_UNIT_M, 0.01 m): the PoseNet's outputs are
 0.01 x a 1x1 convolution, so a unit of 0.01 m asks for raw outputs of about 100 per cm of motion.
-The last line is JSON.
+`--output-scale` replaces that 0.01 (learn.models.posenet.PoseDecoder.output_scale): rotations
+of a few degrees per frame, as a capsule's, ask for raw outputs of about 4 per 2.5 degrees at
+0.01. `--held-out SEQ2` also scores the same number of snippets of another sequence (is the
+motion learned, or the training snippets remembered?). The last line is JSON.
 
     python benchmarks/pose_fit.py SEQ [--size 64] [--snippets 32] [--steps 400] [--every 50]
+        [--output-scale 0.01] [--held-out SEQ2]
 """
 
 from __future__ import annotations
@@ -51,6 +55,15 @@ def errors(pred: torch.Tensor, gt: torch.Tensor) -> tuple[float, float]:
     return rot, trans
 
 
+def snippet_pairs(seq: str, size: int, snippets: int, batch: int) -> tuple[int, list[tuple[torch.Tensor, ...]]]:
+    """How many snippets, and `pair_inputs` of the first `snippets` snippets of one sequence, `batch` snippets each."""
+    data = SnippetDataset(find_sequences([seq]), (size, size), 1, augment=False, with_poses=True)
+    items = [data[i] for i in range(min(snippets, len(data)))]
+    keys = ("tgt", "refs", "rel_poses")
+    return len(items), [pair_inputs({k: torch.stack([it[k] for it in items[i:i + batch]]) for k in keys})
+                        for i in range(0, len(items), batch)]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("seq")
@@ -62,19 +75,18 @@ def main() -> None:
     parser.add_argument("--lr", type=float, default=3e-4)
     parser.add_argument("--unit-m", type=float, default=SUPERVISED_UNIT_M)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--output-scale", type=float, default=0.01, help="the pose decoder's output multiplier")
+    parser.add_argument("--held-out", help="another sequence, scored on as many snippets (not trained on)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
 
-    data = SnippetDataset(find_sequences([args.seq]), (args.size, args.size), 1, augment=False, with_poses=True)
-    n = min(args.snippets, len(data))
-    items = [data[i] for i in range(n)]
-    batches = [{k: torch.stack([it[k] for it in items[i:i + args.batch]]) for k in ("tgt", "refs", "rel_poses")}
-               for i in range(0, n, args.batch)]
-    pairs = [pair_inputs(b) for b in batches]
+    n, pairs = snippet_pairs(args.seq, args.size, args.snippets, args.batch)
+    held = snippet_pairs(args.held_out, args.size, args.snippets, args.batch)[1] if args.held_out else None
     all_gt = torch.cat([t for _, _, t in pairs])
     zero_rot, zero_trans = errors(torch.eye(4).expand_as(all_gt), all_gt)
     pose_net = PoseNet(attention="paper")
+    pose_net.decoder.output_scale = args.output_scale
     optimizer = torch.optim.Adam(pose_net.parameters(), lr=args.lr)
     curve, start = [], time.perf_counter()
     for step in range(1, args.steps + 1):
@@ -92,10 +104,22 @@ def main() -> None:
             rot, trans = errors(pred, all_gt)
             curve.append({"step": step, "loss": round(loss.item(), 4), "rot_err_deg": round(rot, 3),
                           "trans_err_mm": round(trans, 3), "seconds": round(time.perf_counter() - start, 1)})
+            if held is not None:
+                with torch.no_grad():
+                    pred = torch.cat([pose_vec_to_matrix(network_translation_in_metres(pose_net(a, b), args.unit_m))
+                                      for a, b, _ in held])
+                rot, trans = errors(pred, torch.cat([t for _, _, t in held]))
+                curve[-1] |= {"held_out_rot_err_deg": round(rot, 3), "held_out_trans_err_mm": round(trans, 3)}
             print(curve[-1], flush=True)
-    print(json.dumps({"seq": args.seq, "size": args.size, "snippets": n, "lr": args.lr, "unit_m": args.unit_m,
-                      "zero_motion_rot_err_deg": round(zero_rot, 3), "zero_motion_trans_err_mm": round(zero_trans, 3),
-                      "curve": curve}))
+    out = {"seq": args.seq, "size": args.size, "snippets": n, "lr": args.lr, "unit_m": args.unit_m,
+           "output_scale": args.output_scale, "zero_motion_rot_err_deg": round(zero_rot, 3),
+           "zero_motion_trans_err_mm": round(zero_trans, 3)}
+    if held is not None:
+        held_gt = torch.cat([t for _, _, t in held])
+        rot, trans = errors(torch.eye(4).expand_as(held_gt), held_gt)
+        out |= {"held_out": args.held_out, "held_out_zero_motion_rot_err_deg": round(rot, 3),
+                "held_out_zero_motion_trans_err_mm": round(trans, 3)}
+    print(json.dumps(out | {"curve": curve}))
 
 
 if __name__ == "__main__":

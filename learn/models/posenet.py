@@ -15,10 +15,13 @@ STD = 0.225
 
 
 class PoseDecoder(nn.Module):
-    """(B, 512, h, w) encoder feature -> (B, 6) pose (tx, ty, tz, rx, ry, rz), scaled by 0.01."""
+    """(B, 512, h, w) encoder feature -> (B, 6) pose (tx, ty, tz, rx, ry, rz): the last 1x1
+    convolution's spatial mean times `output_scale` (0.01, as the public SfMLearner /
+    SC-SfMLearner / Endo-SfMLearner code; not a parameter, not in the state dict)."""
 
-    def __init__(self, in_channels: int = 512) -> None:
+    def __init__(self, in_channels: int = 512, output_scale: float = 0.01) -> None:
         super().__init__()
+        self.output_scale = output_scale
         self.squeeze = nn.Conv2d(in_channels, 256, kernel_size=1)
         self.pose0 = nn.Conv2d(256, 256, kernel_size=3, padding=1)
         self.pose1 = nn.Conv2d(256, 256, kernel_size=3, padding=1)
@@ -31,7 +34,7 @@ class PoseDecoder(nn.Module):
         out = self.relu(self.pose0(out))
         out = self.relu(self.pose1(out))
         out = self.pose2(out).mean(dim=(2, 3))
-        return 0.01 * out
+        return self.output_scale * out
 
 
 class PoseNet(nn.Module):
