@@ -53,6 +53,11 @@
 # One epoch from source_only_X's weights at lr 1e-12 (Adam moves a weight by about lr per step:
 # the weights stay the source's to 1e-10), depth_lr_scale 0: only both networks' batch-norm
 # statistics follow the target (AdaBN), nothing is learned from the target's images.
+# Changed 2026-12-18 after that form had run on all three pairs (its depth equalled
+# target_frozen_depth's to 0.5%): the rows use `bn_stats_only` (learn train --bn-stats-only),
+# the exact form of the same control: no weight is trained (no optimiser step), the statistics
+# are reset and re-estimated as the plain average over the epoch's target batches (momentum
+# None) instead of lr 1e-12 and the moving average of momentum 0.1. Both forms are reported.
 name: adaptation
 description: synthetic (randomized, source camera) -> ex-vivo (other camera) depth and pose adaptation
 render:
@@ -94,7 +99,7 @@ runs:
   target_frozen_depth_a: {variant: endosfm, train_set: target_a, init: source_only_a,
                            train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_a]}
   target_bn_stats_a: {variant: endosfm, train_set: target_a, init: source_only_a,
-                       train: {epochs: 1, lr: 1.0e-12, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_a]}
+                       train: {epochs: 1, bn_stats_only: true, smooth_weight: 0.01}, test: [target_test_a]}
   source_only_b: {variant: supervised, train_set: source_b, train: {epochs: 4}, test: [target_test_b]}
   target_scratch_b: {variant: endosfm, train_set: target_b, train: {smooth_weight: 0.01}, test: [target_test_b]}
   target_pretrained_b: {variant: endosfm, train_set: target_b, init: source_only_b, train: {lr: 1.0e-4, smooth_weight: 0.01},
@@ -107,7 +112,7 @@ runs:
   target_frozen_depth_b: {variant: endosfm, train_set: target_b, init: source_only_b,
                            train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_b]}
   target_bn_stats_b: {variant: endosfm, train_set: target_b, init: source_only_b,
-                       train: {epochs: 1, lr: 1.0e-12, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_b]}
+                       train: {epochs: 1, bn_stats_only: true, smooth_weight: 0.01}, test: [target_test_b]}
   source_only_c: {variant: supervised, train_set: source_c, train: {epochs: 4}, test: [target_test_c]}
   target_scratch_c: {variant: endosfm, train_set: target_c, train: {smooth_weight: 0.01}, test: [target_test_c]}
   target_pretrained_c: {variant: endosfm, train_set: target_c, init: source_only_c, train: {lr: 1.0e-4, smooth_weight: 0.01},
@@ -120,7 +125,7 @@ runs:
   target_frozen_depth_c: {variant: endosfm, train_set: target_c, init: source_only_c,
                            train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_c]}
   target_bn_stats_c: {variant: endosfm, train_set: target_c, init: source_only_c,
-                       train: {epochs: 1, lr: 1.0e-12, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_c]}
+                       train: {epochs: 1, bn_stats_only: true, smooth_weight: 0.01}, test: [target_test_c]}
 max_depth_m: 0.2
 # Each model's depth on the real reference frames (a picture) and on the real checkerboards (numbers).
 real_frames: ../../shared/reference_frames

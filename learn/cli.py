@@ -119,6 +119,8 @@ TRAIN_FLAGS: dict[str, tuple[str, dict[str, Any]]] = {
     "lr": ("--lr", dict(help="peak learning rate (Adam)")),
     "depth_lr_scale": ("--depth-lr-scale", dict(help="the depth network's learning rate as a fraction of --lr, "
                                                      "0-1 (0: its weights stay as they start, e.g. from --init)")),
+    "bn_stats_only": ("--bn-stats-only", dict(help="train no weight: re-estimate both networks' batch-norm "
+                                                  "statistics on --data (AdaBN), e.g. from --init on a new domain")),
     "lr_schedule": ("--lr-schedule", dict(choices=list(LR_SCHEDULES),
                                           help="after the warm-up: constant, or cosine decay to 0 at the last step")),
     "warmup_steps": ("--warmup-steps", dict(help="linear learning-rate warm-up steps")),
@@ -152,6 +154,8 @@ def _field_options(f: dataclasses.Field, hint: Any) -> dict[str, Any]:
     origin = typing.get_origin(hint)
     if origin is list:  # appended values; no default list for argparse to append to
         return {"type": args[0]}
+    if hint is bool:  # a switch
+        return {"action": "store_true", "default": f.default}
     options: dict[str, Any] = {"default": f.default}
     if origin is tuple:
         options.update(type=args[0], nargs=len(args))
@@ -165,7 +169,7 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     hints = typing.get_type_hints(TrainConfig)
     fields = {f.name: f for f in dataclasses.fields(TrainConfig)}
     for name, (flag, extra) in TRAIN_FLAGS.items():
-        if "choices" not in extra:  # the flag's own name, not the field's, in --help
+        if "choices" not in extra and hints[name] is not bool:  # the flag's own name, not the field's, in --help
             extra = {"metavar": flag.lstrip("-").replace("-", "_").upper(), **extra}
         parser.add_argument(flag, dest=name, **_field_options(fields[name], hints[name]), **extra)
 

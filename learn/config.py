@@ -64,6 +64,10 @@ class TrainConfig:
     # fine-tuned run (--init) keeps more of the depth it starts from; 0 leaves the depth
     # network's weights as they start (its batch-norm statistics still follow the data).
     depth_lr_scale: float = 1.0
+    # AdaBN (Li et al. 2016): no weight is trained; both networks' batch-norm statistics are
+    # reset and re-estimated as the plain average over the run's training batches (forward passes
+    # in train mode, momentum None), e.g. a source model's statistics on a target domain.
+    bn_stats_only: bool = False
     lr_schedule: str = "constant"  # constant | cosine (decay to 0 over all epochs' steps)
     warmup_steps: int = 0  # linear learning-rate ramp from lr / warmup_steps over the first steps
     size: tuple[int, int] | None = None  # (H, W) pixels; default: the frames' size rounded down to /32
@@ -102,6 +106,8 @@ class TrainConfig:
                               f"the {self.variant!r} variant is supervised already")
         if not 0 < self.anchor_weight < float("inf"):
             raise ConfigError(f"anchor_weight must be a finite number > 0, got {self.anchor_weight}")
+        if self.bn_stats_only and self.anchor_data:
+            raise ConfigError("bn_stats_only trains no weight; a supervised anchor (anchor_data) has nothing to do")
         if not 0 <= self.depth_lr_scale <= 1:
             raise ConfigError(f"depth_lr_scale must be in [0, 1], got {self.depth_lr_scale}")
         if not 0 < self.val_fraction < 1:

@@ -39,7 +39,8 @@ from synth.progress import progress_bar
 
 __all__ = [
     "NonFiniteLossError", "RunExistsError", "build_models", "build_optimizer", "collapse_warning", "disparity_spread",
-    "learning_rate", "snippet_losses", "steps_per_epoch", "train", "train_epoch", "validate",
+    "learning_rate", "restart_batch_norm_statistics", "snippet_losses", "steps_per_epoch", "train", "train_epoch",
+    "validate",
 ]
 
 
@@ -60,9 +61,24 @@ def build_models(cfg: TrainConfig, seed: int | None = None) -> tuple[DispNet, Po
         load_imagenet_weights(pose_net.encoder, cfg.pretrained)
     if cfg.init:  # weights only: the run's optimiser, schedule and epochs start afresh
         restore(read_checkpoint(cfg.init), disp_net, pose_net, None, cfg.init)
-    if cfg.depth_lr_scale == 0:
+    if cfg.depth_lr_scale == 0 or cfg.bn_stats_only:
         disp_net.requires_grad_(False)
+    if cfg.bn_stats_only:
+        pose_net.requires_grad_(False)
+        restart_batch_norm_statistics(disp_net, pose_net)
     return disp_net.to(cfg.device), pose_net.to(cfg.device)
+
+
+def restart_batch_norm_statistics(*nets: torch.nn.Module) -> None:
+    """AdaBN's start: every batch-norm layer's running mean / variance reset (0 / 1, no batch
+    counted) and its momentum None, so that train-mode forward passes make them the plain
+    average over the batches seen (counted in `num_batches_tracked`, which checkpoints keep:
+    a resumed run goes on averaging)."""
+    for net in nets:
+        for module in net.modules():
+            if isinstance(module, torch.nn.modules.batchnorm._BatchNorm):
+                module.reset_running_stats()
+                module.momentum = None
 
 
 def build_optimizer(disp_net: DispNet, pose_net: PoseNet, cfg: TrainConfig) -> torch.optim.Adam:
@@ -90,6 +106,8 @@ def train_epoch(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader, optimi
     disp_net.train()
     pose_net.train()
     forward = forward or (lambda b: snippet_losses(disp_net, pose_net, b, cfg))
+    if cfg.bn_stats_only:  # forward passes only: the batch-norm statistics follow the data
+        forward = torch.no_grad()(forward)
     sums: dict[str, float] = {}
     n_batches, n_images, start = 0, 0, time.perf_counter()
     total_steps = steps_per_epoch(len(loader), cfg)
@@ -105,10 +123,11 @@ def train_epoch(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader, optimi
             mean = world.sum(torch.stack([v.detach() for v in losses.values()])) / world.size
             logged = dict(zip(losses, mean.unbind(), strict=True))
         check_finite(logged, epoch, step)
-        set_learning_rate(optimizer, learning_rate(first_step + step, run_steps, cfg))
-        optimizer.zero_grad(set_to_none=True)
-        losses["total"].backward()
-        optimizer.step()
+        if not cfg.bn_stats_only:
+            set_learning_rate(optimizer, learning_rate(first_step + step, run_steps, cfg))
+            optimizer.zero_grad(set_to_none=True)
+            losses["total"].backward()
+            optimizer.step()
         for k, v in logged.items():
             sums[k] = sums.get(k, 0.0) + v.item()
         n_batches += 1
@@ -238,6 +257,8 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
     from torch.utils.tensorboard import SummaryWriter
 
     out = Path(cfg.out)
+    if cfg.bn_stats_only and world.distributed:
+        raise ConfigError("bn_stats_only (AdaBN statistics) runs in one process for now; leave out --nproc / torchrun")
     if cfg.anchor_data and world.distributed:
         raise ConfigError("anchor_data (a supervised anchor) runs in one process for now; "
                           "leave out --nproc / torchrun")
@@ -292,7 +313,7 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
                         tqdm.write(f"epoch {epoch}: " + ", ".join(f"{k}={v:.4f}" for k, v in sorted(metrics.items())))
                 if (message := collapse_warning(metrics, epoch)) is None:
                     continue
-                if restart < cfg.collapse_restarts:
+                if restart < cfg.collapse_restarts and not cfg.bn_stats_only:  # no weight is trained to restart
                     if world.is_main:
                         warnings.warn(f"{message}; starting again from epoch 0 with seed "
                                       f"{restart_seed(cfg.seed, restart + 1)} (restart {restart + 1} of at most "

@@ -7,6 +7,7 @@ import shutil
 import numpy as np
 import pytest
 import torch
+from torch import nn
 
 import learn.train as train_mod
 from learn.checkpoint import load_checkpoint
@@ -542,6 +543,64 @@ def test_a_run_with_a_frozen_depth_network_keeps_its_weights_and_resumes(two_seq
     metrics = train_mod.train(dataclasses.replace(run, epochs=2), resume=True, progress=False)
     assert np.isfinite(metrics["train/total"])
     assert json.loads((tmp_path / "r" / "config.json").read_text())["depth_lr_scale"] == 0.0
+
+
+def test_restarted_batch_norm_statistics_become_the_plain_average_of_the_batches_seen():
+    """AdaBN: after restart_batch_norm_statistics, train-mode forward passes make each running
+    mean the mean of the batch means and each running variance the mean of the (unbiased)
+    batch variances, however many batches; eval mode then normalises with them."""
+    g = torch.Generator().manual_seed(7)
+    net = nn.Sequential(nn.Conv2d(3, 5, 3), nn.BatchNorm2d(5))
+    net(torch.randn(4, 3, 9, 9, generator=g) * 3 + 2)  # statistics of another "domain" first
+    train_mod.restart_batch_norm_statistics(net)
+    bn = net[1]
+    assert bn.momentum is None and int(bn.num_batches_tracked) == 0
+    means, variances = [], []
+    for _ in range(5):
+        x = torch.randn(3, 3, 9, 9, generator=g)
+        with torch.no_grad():
+            feat = net[0](x)
+            net(x)
+        means.append(feat.mean(dim=(0, 2, 3)))
+        variances.append(feat.var(dim=(0, 2, 3), unbiased=True))
+    torch.testing.assert_close(bn.running_mean, torch.stack(means).mean(0), rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(bn.running_var, torch.stack(variances).mean(0), rtol=1e-5, atol=1e-6)
+    assert int(bn.num_batches_tracked) == 5
+
+
+def test_a_bn_stats_only_run_trains_no_weight_and_re_estimates_the_statistics(two_sequences, tmp_path):
+    run = cfg(two_sequences, tmp_path / "r", epochs=1, bn_stats_only=True, max_steps_per_epoch=3)
+    start_disp, start_pose = train_mod.build_models(dataclasses.replace(run, bn_stats_only=False))
+    train_mod.train(run, progress=False)
+    disp, pose = DispNet(), PoseNet(attention=run.attention)
+    load_checkpoint(tmp_path / "r" / "last.pt", disp, pose, None)
+    steps = int(next(b for k, b in disp.named_buffers() if k.endswith("num_batches_tracked")))
+    assert 1 <= steps <= 3
+    for start, trained in ((start_disp, disp), (start_pose, pose)):
+        for (k, v), w in zip(start.named_parameters(), trained.parameters(), strict=True):
+            assert torch.equal(v, w), k
+        counts = {int(b) for k, b in trained.named_buffers() if k.endswith("num_batches_tracked")}
+        assert counts == {steps}  # every layer averaged the training batches (not the validation's)
+        moved = [k for (k, v), w in zip(start.named_buffers(), trained.buffers(), strict=True)
+                 if k.endswith("running_mean") and not torch.equal(v, w)]
+        assert len(moved) == sum(k.endswith("running_mean") for k, _ in start.named_buffers())
+    metrics = train_mod.train(dataclasses.replace(run, epochs=2), resume=True, progress=False)
+    assert np.isfinite(metrics["train/total"])
+    load_checkpoint(tmp_path / "r" / "last.pt", disp, pose, None)
+    assert {int(b) for k, b in disp.named_buffers() if k.endswith("num_batches_tracked")} == {2 * steps}
+    with pytest.raises(ValueError, match="bn_stats_only trains no weight"):
+        TrainConfig(bn_stats_only=True, anchor_data=["src"])
+    # The CLI form, from that run's weights (AdaBN of a trained model on new data).
+    out = tmp_path / "adabn"
+    assert learn_main(["train", "--data", str(two_sequences), "--out", str(out), "--epochs", "1", "--batch-size", "2",
+                       "--size", "64", "64", "--steps-per-epoch", "3", "--init", str(tmp_path / "r" / "last.pt"),
+                       "--bn-stats-only", "--no-progress"]) == 0
+    assert json.loads((out / "config.json").read_text())["bn_stats_only"] is True
+    adapted_disp, adapted_pose = DispNet(), PoseNet(attention=run.attention)
+    load_checkpoint(out / "last.pt", adapted_disp, adapted_pose, None)
+    for (k, v), w in zip(disp.named_parameters(), adapted_disp.parameters(), strict=True):
+        assert torch.equal(v, w), k
+    assert {int(b) for k, b in adapted_disp.named_buffers() if k.endswith("num_batches_tracked")} == {steps}
 
 
 def _snippet_batch(g: torch.Generator, b: int = 2, with_truth: bool = False) -> dict:
