@@ -53,7 +53,9 @@ def build_models(cfg: TrainConfig, seed: int | None = None) -> tuple[DispNet, Po
     ImageNet encoder weights and cfg.init's checkpoint weights when given, on cfg.device. With
     cfg.depth_lr_scale == 0 the depth network's parameters do not require gradients: its weights
     would not move at learning rate 0 anyway, and its backward pass is skipped (the pose
-    gradients are the same; batch-norm statistics still follow the data in train mode)."""
+    gradients are the same; batch-norm statistics still follow the data in train mode). With
+    cfg.bn_stats_only neither network's parameters do, and every batch-norm layer starts its
+    statistics afresh (`restart_batch_norm_statistics`; a resumed run then loads its own)."""
     torch.manual_seed(cfg.seed if seed is None else seed)
     disp_net, pose_net = DispNet(), PoseNet(attention=cfg.attention, explainability=cfg.objective == "sfmlearner")
     if cfg.pretrained:
