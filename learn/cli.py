@@ -322,12 +322,13 @@ def _launch_training(args: argparse.Namespace, argv: list[str]) -> int:
     from learn.ddp.data import local_batch_size
     from learn.ddp.launch import launch_training
     from learn.ddp.world import World, world_from_env
+    from learn.train import one_process_option
 
     if world_from_env().distributed:
         raise ConfigError("--nproc inside a torchrun process: start the ranks with one or the other")
     cfg = train_config(args)
-    if cfg.anchor_data:
-        raise ConfigError("--anchor-data runs in one process for now; leave out --nproc")
+    if option := one_process_option(cfg):
+        raise ConfigError(f"{option} runs in one process for now; leave out --nproc")
     local_batch_size(cfg, World(0, args.nproc, 0))
     if torch.device(args.device).type == "cuda" and args.nproc > torch.cuda.device_count():
         raise ConfigError(f"--nproc {args.nproc} with --device cuda: this machine has {torch.cuda.device_count()} "

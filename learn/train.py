@@ -39,8 +39,8 @@ from synth.progress import progress_bar
 
 __all__ = [
     "NonFiniteLossError", "RunExistsError", "build_models", "build_optimizer", "collapse_warning", "disparity_spread",
-    "learning_rate", "restart_batch_norm_statistics", "snippet_losses", "steps_per_epoch", "train", "train_epoch",
-    "validate",
+    "learning_rate", "one_process_option", "restart_batch_norm_statistics", "snippet_losses", "steps_per_epoch",
+    "train", "train_epoch", "validate",
 ]
 
 
@@ -69,6 +69,16 @@ def build_models(cfg: TrainConfig, seed: int | None = None) -> tuple[DispNet, Po
         pose_net.requires_grad_(False)
         restart_batch_norm_statistics(disp_net, pose_net)
     return disp_net.to(cfg.device), pose_net.to(cfg.device)
+
+
+def one_process_option(cfg: TrainConfig) -> str | None:
+    """The first of cfg's options that multi-process (DDP) training does not support yet, as
+    the user spells it, or None."""
+    if cfg.anchor_data:
+        return "--anchor-data (a supervised anchor)"
+    if cfg.bn_stats_only:
+        return "--bn-stats-only (AdaBN statistics)"
+    return None
 
 
 def restart_batch_norm_statistics(*nets: torch.nn.Module) -> None:
@@ -259,11 +269,8 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
     from torch.utils.tensorboard import SummaryWriter
 
     out = Path(cfg.out)
-    if cfg.bn_stats_only and world.distributed:
-        raise ConfigError("bn_stats_only (AdaBN statistics) runs in one process for now; leave out --nproc / torchrun")
-    if cfg.anchor_data and world.distributed:
-        raise ConfigError("anchor_data (a supervised anchor) runs in one process for now; "
-                          "leave out --nproc / torchrun")
+    if world.distributed and (option := one_process_option(cfg)):
+        raise ConfigError(f"{option} runs in one process for now; leave out --nproc / torchrun")
     disp_net, pose_net = build_models(run_cfg)  # first: a bad --init is reported before the data is read
     optimizer = build_optimizer(disp_net, pose_net, cfg)
     train_set, val_set, size = _loaders(cfg)

@@ -590,6 +590,11 @@ def test_a_bn_stats_only_run_trains_no_weight_and_re_estimates_the_statistics(tw
     assert {int(b) for k, b in disp.named_buffers() if k.endswith("num_batches_tracked")} == {2 * steps}
     with pytest.raises(ValueError, match="bn_stats_only trains no weight"):
         TrainConfig(bn_stats_only=True, anchor_data=["src"])
+    # Multi-process training refuses it before any rank starts: one line, exit 2, nothing written.
+    refused = tmp_path / "ddp"
+    assert learn_main(["train", "--data", str(two_sequences), "--out", str(refused), "--nproc", "2",
+                       "--bn-stats-only", "--no-progress"]) == 2
+    assert not refused.exists()
     # The CLI form, from that run's weights (AdaBN of a trained model on new data).
     out = tmp_path / "adabn"
     assert learn_main(["train", "--data", str(two_sequences), "--out", str(out), "--epochs", "1", "--batch-size", "2",
