@@ -58,6 +58,14 @@
 # the exact form of the same control: no weight is trained (no optimiser step), the statistics
 # are reset and re-estimated as the plain average over the epoch's target batches (momentum
 # None) instead of lr 1e-12 and the moving average of momentum 0.1. Both forms are reported.
+# Added 2026-12-18 after every row above had run on all three pairs (target_frozen_depth: a and
+# c beat both baselines, b's trajectory is 2.6% behind constant velocity), before any run of
+# them: rows source_long_X, target_frozen_depth_long_X and target_bn_stats_long_X, as
+# source_only_X, target_frozen_depth_X and target_bn_stats_X with the source trained for the
+# experiment's 12 epochs (1140 steps) instead of 4 (380). Why: source_only_a's validation pose
+# loss was still falling after 4 epochs (6.52 -> 5.93), and the comparison's supervised model on
+# train_41, resumed from 2 to 8 epochs, cut its ATE on test_67 from 0.0525 to 0.0124 m; the
+# source's pose network starts the frozen-depth rows. 12 is the experiment's default, not tuned.
 name: adaptation
 description: synthetic (randomized, source camera) -> ex-vivo (other camera) depth and pose adaptation
 render:
@@ -100,6 +108,11 @@ runs:
                            train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_a]}
   target_bn_stats_a: {variant: endosfm, train_set: target_a, init: source_only_a,
                        train: {epochs: 1, bn_stats_only: true, smooth_weight: 0.01}, test: [target_test_a]}
+  source_long_a: {variant: supervised, train_set: source_a, test: [target_test_a]}
+  target_frozen_depth_long_a: {variant: endosfm, train_set: target_a, init: source_long_a,
+                                train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_a]}
+  target_bn_stats_long_a: {variant: endosfm, train_set: target_a, init: source_long_a,
+                            train: {epochs: 1, bn_stats_only: true, smooth_weight: 0.01}, test: [target_test_a]}
   source_only_b: {variant: supervised, train_set: source_b, train: {epochs: 4}, test: [target_test_b]}
   target_scratch_b: {variant: endosfm, train_set: target_b, train: {smooth_weight: 0.01}, test: [target_test_b]}
   target_pretrained_b: {variant: endosfm, train_set: target_b, init: source_only_b, train: {lr: 1.0e-4, smooth_weight: 0.01},
@@ -113,6 +126,11 @@ runs:
                            train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_b]}
   target_bn_stats_b: {variant: endosfm, train_set: target_b, init: source_only_b,
                        train: {epochs: 1, bn_stats_only: true, smooth_weight: 0.01}, test: [target_test_b]}
+  source_long_b: {variant: supervised, train_set: source_b, test: [target_test_b]}
+  target_frozen_depth_long_b: {variant: endosfm, train_set: target_b, init: source_long_b,
+                                train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_b]}
+  target_bn_stats_long_b: {variant: endosfm, train_set: target_b, init: source_long_b,
+                            train: {epochs: 1, bn_stats_only: true, smooth_weight: 0.01}, test: [target_test_b]}
   source_only_c: {variant: supervised, train_set: source_c, train: {epochs: 4}, test: [target_test_c]}
   target_scratch_c: {variant: endosfm, train_set: target_c, train: {smooth_weight: 0.01}, test: [target_test_c]}
   target_pretrained_c: {variant: endosfm, train_set: target_c, init: source_only_c, train: {lr: 1.0e-4, smooth_weight: 0.01},
@@ -126,6 +144,11 @@ runs:
                            train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_c]}
   target_bn_stats_c: {variant: endosfm, train_set: target_c, init: source_only_c,
                        train: {epochs: 1, bn_stats_only: true, smooth_weight: 0.01}, test: [target_test_c]}
+  source_long_c: {variant: supervised, train_set: source_c, test: [target_test_c]}
+  target_frozen_depth_long_c: {variant: endosfm, train_set: target_c, init: source_long_c,
+                                train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_c]}
+  target_bn_stats_long_c: {variant: endosfm, train_set: target_c, init: source_long_c,
+                            train: {epochs: 1, bn_stats_only: true, smooth_weight: 0.01}, test: [target_test_c]}
 max_depth_m: 0.2
 # Each model's depth on the real reference frames (a picture) and on the real checkerboards (numbers).
 real_frames: ../../shared/reference_frames
