@@ -29,8 +29,10 @@ from learn.ddp.batch import local_statistics
 from learn.ddp.data import BATCH_ORDER_SEED_STEP, local_batch_size, train_loader, val_loader
 from learn.ddp.step import distributed_forward
 from learn.ddp.world import SINGLE_PROCESS, World, joined, rank_device, world_from_env
+from learn.geometry import pose_vec_to_matrix
 from learn.health import NonFiniteLossError, check_finite, collapse_warning, disparity_spread, restart_seed
 from learn.metrics.depth import MEDIAN_SCALED_KEYS, median_scaled_errors
+from learn.metrics.snippet_pose import SNIPPET_POSE_KEYS, snippet_pose_errors
 from learn.models import DispNet, PoseNet, load_imagenet_weights
 from learn.objective import SUPERVISED_UNIT_M, objective_terms, snippet_losses
 from learn.schedule import learning_rate, set_learning_rate, steps_per_epoch
@@ -178,6 +180,12 @@ def validate(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader,
                     sums["@n_depth"] = sums.get("@n_depth", 0.0) + 1
                 if not sample:
                     sample = {"image": batch["tgt"][:4], "depth": pred[:4].cpu()}
+            if "rel_poses" in batch:
+                tgt, refs = batch["tgt"].to(cfg.device), batch["refs"].to(cfg.device)
+                pred_poses = torch.stack([pose_vec_to_matrix(pose_net(tgt, refs[:, j]))
+                                          for j in range(refs.shape[1])], 1)
+                for k, v in snippet_pose_errors(pred_poses.cpu(), batch["rel_poses"]).items():
+                    sums[f"@{k}"] = sums.get(f"@{k}", 0.0) + v
     sums["@n"] = float(n)
     if world.distributed:  # every rank needs the same keys: a rank without batches has none
         keys = validation_keys(cfg, loader.dataset)
@@ -185,6 +193,7 @@ def validate(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader,
     n, n_depth = sums.pop("@n"), sums.pop("@n_depth", 0.0)
     metrics = {f"val/{k}": v / max(n, 1) for k, v in sums.items() if not k.startswith("@")}
     metrics.update({f"val/{k[1:]}": v / n_depth for k, v in sums.items() if k.startswith("@depth_") and n_depth})
+    metrics.update({f"val/{k}": sums[f"@{k}"] / n for k in SNIPPET_POSE_KEYS if f"@{k}" in sums and n})
     if n:
         metrics["val/disp_spread"] = sums["@disp_spread"] / n
     return metrics, sample
@@ -195,6 +204,8 @@ def validation_keys(cfg: TrainConfig, dataset) -> list[str]:
     keys = ["total", *(term.name for term in objective_terms(cfg)), "@disp_spread"]
     if getattr(dataset, "with_depth", False):
         keys += [f"@depth_{k}" for k in MEDIAN_SCALED_KEYS] + ["@n_depth"]
+    if getattr(dataset, "poses", None) is not None:
+        keys += [f"@{k}" for k in SNIPPET_POSE_KEYS]
     return keys + ["@n"]
 
 
@@ -207,8 +218,9 @@ def _loaders(cfg: TrainConfig) -> tuple[SnippetDataset, SnippetDataset, tuple[in
     train_set = SnippetDataset(train_seqs, size, cfg.skip, augment=True, seed=cfg.seed, frame_ranges=train_ranges,
                                with_depth=sup, with_poses=sup)
     with_depth = sup or all(s.depths is not None for s in val_seqs)
+    with_poses = sup or all(s.poses_csv is not None for s in val_seqs)
     val_set = SnippetDataset(val_seqs, size, cfg.skip, augment=False, with_depth=with_depth, frame_ranges=val_ranges,
-                             with_poses=sup)
+                             with_poses=with_poses)
     return train_set, val_set, size
 
 

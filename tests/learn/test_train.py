@@ -38,7 +38,10 @@ def test_train_writes_checkpoints_logs_and_resumes_exactly(two_sequences, tmp_pa
     assert any((tmp_path / "full" / "tensorboard").iterdir())
     lines = (tmp_path / "full" / "metrics.jsonl").read_text().splitlines()
     assert [json.loads(line)["epoch"] for line in lines] == [0, 1]
-    assert "val/depth_rmse" in json.loads(lines[-1])
+    last = json.loads(lines[-1])
+    assert "val/depth_rmse" in last
+    assert last["val/zero_motion_rot_deg"] > 0 and last["val/zero_motion_trans_m"] > 0  # the sequences have poses
+    assert np.isfinite(last["val/pose_rot_deg"]) and np.isfinite(last["val/pose_trans_m"])
 
     part = cfg(two_sequences, tmp_path / "part", epochs=1)
     train_mod.train(part, progress=False)
