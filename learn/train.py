@@ -184,7 +184,7 @@ def validate(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader,
                 tgt, refs = batch["tgt"].to(cfg.device), batch["refs"].to(cfg.device)
                 pred_poses = torch.stack([pose_vec_to_matrix(pose_net(tgt, refs[:, j]))
                                           for j in range(refs.shape[1])], 1)
-                for k, v in snippet_pose_errors(pred_poses.cpu(), batch["rel_poses"]).items():
+                for k, v in snippet_pose_errors(pred_poses.cpu().numpy(), batch["rel_poses"].numpy()).items():
                     sums[f"@{k}"] = sums.get(f"@{k}", 0.0) + v
     sums["@n"] = float(n)
     if world.distributed:  # every rank needs the same keys: a rank without batches has none

@@ -48,7 +48,7 @@ def _check_pair(gt_poses: np.ndarray, est_poses: np.ndarray) -> tuple[np.ndarray
     return gt, est
 
 
-def _rotation_angle(rotation: np.ndarray) -> np.ndarray:
+def rotation_angle(rotation: np.ndarray) -> np.ndarray:
     """Angle in radians, [0, pi], of (..., 3, 3) rotations.
 
     atan2 of the skew and trace parts instead of arccos of the trace: accurate to ~1e-16 rad near
@@ -191,7 +191,7 @@ def rpe(gt_poses: np.ndarray, est_poses: np.ndarray, delta: int = 1, align_scale
     rel_est = invert_pose(est[:-delta]) @ est[delta:]
     err = invert_pose(rel_gt) @ rel_est
     trans = np.linalg.norm(err[:, :3, 3], axis=1)
-    rot = np.degrees(_rotation_angle(err[:, :3, :3]))
+    rot = np.degrees(rotation_angle(err[:, :3, :3]))
     return {
         "trans_mean": float(np.mean(trans)),
         "trans_std": float(np.std(trans)),

@@ -5,7 +5,8 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
-from learn.metrics.snippet_pose import rotation_angle_deg, snippet_pose_errors
+from learn.metrics.snippet_pose import snippet_pose_errors
+from learn.metrics.trajectory import rotation_angle
 
 
 def transforms(rotvecs: np.ndarray, translations: np.ndarray) -> torch.Tensor:
@@ -24,9 +25,9 @@ def truth():
 
 
 def test_rotation_angle_of_known_rotations():
-    R = torch.from_numpy(Rotation.from_rotvec([[0, 0, np.deg2rad(30)], [np.deg2rad(170), 0, 0]]).as_matrix())
-    assert rotation_angle_deg(R).numpy() == pytest.approx([30.0, 170.0], abs=1e-6)
-    assert rotation_angle_deg(torch.eye(3)).item() == 0.0
+    R = Rotation.from_rotvec([[0, 0, np.deg2rad(30)], [np.deg2rad(170), 0, 0]]).as_matrix()
+    assert np.degrees(rotation_angle(R)) == pytest.approx([30.0, 170.0], abs=1e-6)
+    assert float(np.degrees(rotation_angle(np.eye(3)))) == 0.0
 
 
 def test_exact_poses_in_any_scale_have_no_error(truth):
