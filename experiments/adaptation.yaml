@@ -13,6 +13,7 @@
 #   target_supervised  supervised on the target: the upper bound
 #   target_pretrained_slow  as target_pretrained, its depth network at a tenth of that lr (below)
 #   target_anchored    as target_pretrained, with the source's supervised loss kept (below)
+#   (and the later rows below, each with the reason it was added, declared before it ran)
 # Three source / target-train / target-test seed triples declared before any run (2026-12-17):
 # a (21, 22, 77), b (31, 32, 87), c (41, 42, 67); read each run against its own pair's test set.
 # The fixed-depth-map baseline of each target test set is the median depth map of its pair's
@@ -66,6 +67,18 @@
 # loss was still falling after 4 epochs (6.52 -> 5.93), and the comparison's supervised model on
 # train_41, resumed from 2 to 8 epochs, cut its ATE on test_67 from 0.0525 to 0.0124 m; the
 # source's pose network starts the frozen-depth rows. 12 is the experiment's default, not tuned.
+# Added 2026-12-18 after the _long rows had run on all three pairs (target_frozen_depth_long: a
+# beats both baselines, b and c trail constant velocity by 1.6% and 56.7%; target_bn_stats_long
+# beats both on all three), before any run of them: rows target_rotation_prior_long_X, as
+# target_frozen_depth_long_X but started from target_bn_stats_long_X (the source's weights with
+# the target's batch-norm statistics) and with a rotation prior toward that network, frozen
+# (rotation_prior_weight 1.0: the L1 distance in radians of the Euler angles, mean over the
+# ordered pairs; learn.losses.pose_prior; translations free). Why: a re-run of the frozen-depth
+# rows that logged the snippets' pose errors on the target validation block (its ground truth,
+# which no row trains on) showed the rotation error below zero motion's for about three epochs
+# and above it from epoch 5-6 on, while the photometric loss kept falling; the scale-aligned
+# translation error kept improving. That diagnostic motivated the row; the weight 1.0 (the
+# photometric term's) is set, not tuned, and no epoch count was chosen from it.
 name: adaptation
 description: synthetic (randomized, source camera) -> ex-vivo (other camera) depth and pose adaptation
 render:
@@ -113,6 +126,9 @@ runs:
                                 train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_a]}
   target_bn_stats_long_a: {variant: endosfm, train_set: target_a, init: source_long_a,
                             train: {epochs: 1, bn_stats_only: true, smooth_weight: 0.01}, test: [target_test_a]}
+  target_rotation_prior_long_a: {variant: endosfm, train_set: target_a, init: target_bn_stats_long_a,
+                                   train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01,
+                                           rotation_prior_weight: 1.0}, test: [target_test_a]}
   source_only_b: {variant: supervised, train_set: source_b, train: {epochs: 4}, test: [target_test_b]}
   target_scratch_b: {variant: endosfm, train_set: target_b, train: {smooth_weight: 0.01}, test: [target_test_b]}
   target_pretrained_b: {variant: endosfm, train_set: target_b, init: source_only_b, train: {lr: 1.0e-4, smooth_weight: 0.01},
@@ -131,6 +147,9 @@ runs:
                                 train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_b]}
   target_bn_stats_long_b: {variant: endosfm, train_set: target_b, init: source_long_b,
                             train: {epochs: 1, bn_stats_only: true, smooth_weight: 0.01}, test: [target_test_b]}
+  target_rotation_prior_long_b: {variant: endosfm, train_set: target_b, init: target_bn_stats_long_b,
+                                   train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01,
+                                           rotation_prior_weight: 1.0}, test: [target_test_b]}
   source_only_c: {variant: supervised, train_set: source_c, train: {epochs: 4}, test: [target_test_c]}
   target_scratch_c: {variant: endosfm, train_set: target_c, train: {smooth_weight: 0.01}, test: [target_test_c]}
   target_pretrained_c: {variant: endosfm, train_set: target_c, init: source_only_c, train: {lr: 1.0e-4, smooth_weight: 0.01},
@@ -149,6 +168,9 @@ runs:
                                 train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01}, test: [target_test_c]}
   target_bn_stats_long_c: {variant: endosfm, train_set: target_c, init: source_long_c,
                             train: {epochs: 1, bn_stats_only: true, smooth_weight: 0.01}, test: [target_test_c]}
+  target_rotation_prior_long_c: {variant: endosfm, train_set: target_c, init: target_bn_stats_long_c,
+                                   train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01,
+                                           rotation_prior_weight: 1.0}, test: [target_test_c]}
 max_depth_m: 0.2
 # Each model's depth on the real reference frames (a picture) and on the real checkerboards (numbers).
 real_frames: ../../shared/reference_frames

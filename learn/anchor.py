@@ -71,17 +71,18 @@ class AnchoredBatches:
 
 
 def anchor_objective(cfg: TrainConfig) -> TrainConfig:
-    """The settings of the anchor's supervised loss: cfg as the supervised variant."""
-    return dataclasses.replace(cfg, variant="supervised", anchor_data=[])
+    """The settings of the anchor's supervised loss: cfg as the supervised variant (no rotation prior)."""
+    return dataclasses.replace(cfg, variant="supervised", anchor_data=[], rotation_prior_weight=0.0)
 
 
 def anchored_losses(disp_net: torch.nn.Module, pose_net: torch.nn.Module, batch: dict,
-                    cfg: TrainConfig, anchor_cfg: TrainConfig | None = None) -> dict[str, torch.Tensor]:
-    """snippet_losses of the batch under cfg's objective, with "total" raised by
-    cfg.anchor_weight x the supervised total of batch["anchor"], whose terms are logged as
-    "anchor_depth" and "anchor_pose". `anchor_cfg`: anchor_objective(cfg), computed once by a caller
-    that steps many times."""
-    own = snippet_losses(disp_net, pose_net, batch, cfg)
+                    cfg: TrainConfig, anchor_cfg: TrainConfig | None = None,
+                    prior_net: torch.nn.Module | None = None) -> dict[str, torch.Tensor]:
+    """snippet_losses of the batch under cfg's objective (with the rotation prior's `prior_net`),
+    with "total" raised by cfg.anchor_weight x the supervised total of batch["anchor"], whose
+    terms are logged as "anchor_depth" and "anchor_pose". `anchor_cfg`: anchor_objective(cfg),
+    computed once by a caller that steps many times."""
+    own = snippet_losses(disp_net, pose_net, batch, cfg, prior_net=prior_net)
     anchor = snippet_losses(disp_net, pose_net, batch["anchor"], anchor_cfg or anchor_objective(cfg))
     return {**own, "total": own["total"] + cfg.anchor_weight * anchor["total"],
             "anchor_depth": anchor["depth"], "anchor_pose": anchor["pose"]}

@@ -140,6 +140,9 @@ TRAIN_FLAGS: dict[str, tuple[str, dict[str, Any]]] = {
                                           help="sequences with ground truth (e.g. the synthetic source) whose "
                                                "supervised loss each self-supervised step adds (repeatable)")),
     "anchor_weight": ("--anchor-weight", dict(help="weight of that supervised anchor loss")),
+    "rotation_prior_weight": ("--rotation-prior-weight", dict(
+        help="weight of the L1 distance (radians) of the pose network's rotations from those of a frozen copy of "
+             "the --init network (0: none; Endo-SfMLearner variants)")),
     "pretrained": ("--pretrained", dict(metavar="PATH", help="torchvision ResNet-18 ImageNet state dict file for both "
                                                                  "encoders (default: random initialisation)")),
 }

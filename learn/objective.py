@@ -19,6 +19,7 @@ from learn.config import LOSS_IMAGE_MEAN, LOSS_IMAGE_STD, TrainConfig
 from learn.geometry import inverse_warp
 from learn.losses.monodepth2 import disparity_smoothness, min_reprojection_loss
 from learn.losses.photometric import photo_geometric_loss
+from learn.losses.pose_prior import rotation_prior
 from learn.losses.sfmlearner import explainability_regulariser, explained_l1, second_order_smoothness
 from learn.losses.smoothness import edge_aware_smoothness
 from learn.losses.supervised import relative_pose_loss, scale_invariant_log_loss
@@ -32,13 +33,17 @@ class ViewSynthesis:
     frames: 1 + n_ref images (B, 3, H, W) in [0, 1], target first; depths: their depths
     (B, 1, H, W); pairs: per ordered pair tgt->ref_0, ref_0->tgt, tgt->ref_1, ... the
     (photometric, geometry-consistency) scalars of `photo_geometric_loss`; smoothness: the
-    edge-aware smoothness scalar of each frame's depth, target first.
+    edge-aware smoothness scalar of each frame's depth, target first; poses: the pose vectors
+    (B, 6) of the ordered pairs in that order; prior_poses: the same from the frozen prior
+    network (rotation_prior_weight), else None.
     """
 
     frames: list[torch.Tensor]
     depths: tuple[torch.Tensor, ...]
     pairs: list[tuple[torch.Tensor, torch.Tensor]]
     smoothness: list[torch.Tensor]
+    poses: tuple[torch.Tensor, ...] = ()
+    prior_poses: tuple[torch.Tensor, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -119,6 +124,14 @@ def pose_term(out: Supervision) -> torch.Tensor:
     return _accumulate(out.poses, torch.zeros((), device=out.depth.device))
 
 
+def rotation_prior_term(out: ViewSynthesis) -> torch.Tensor:
+    """Rotation prior (learn.losses.pose_prior) averaged over the ordered pairs."""
+    if out.prior_poses is None:
+        raise ValueError("rotation_prior_weight > 0 needs the prior pose network: pass prior_net to snippet_losses")
+    values = [rotation_prior(p, q) for p, q in zip(out.poses, out.prior_poses, strict=True)]
+    return _accumulate(values[1:], values[0]) / len(values)
+
+
 def multiscale_photo_term(out: MultiScaleSynthesis) -> torch.Tensor:
     """Monodepth2: the minimum reprojection loss averaged over the scales."""
     return _accumulate(out.photo[1:], out.photo[0]) / len(out.photo)
@@ -156,9 +169,12 @@ def objective_terms(cfg: TrainConfig) -> list[LossTerm]:
     if cfg.objective == "monodepth2":
         return [LossTerm("photo", 1.0, multiscale_photo_term),
                 LossTerm("smooth", MONODEPTH2_SMOOTH_WEIGHT, multiscale_smooth_term)]
-    return [LossTerm("photo", cfg.photo_weight, photometric_term),
-            LossTerm("smooth", cfg.smooth_weight, smoothness_term),
-            LossTerm("geometry", cfg.geometry_weight, geometry_term)]
+    terms = [LossTerm("photo", cfg.photo_weight, photometric_term),
+             LossTerm("smooth", cfg.smooth_weight, smoothness_term),
+             LossTerm("geometry", cfg.geometry_weight, geometry_term)]
+    if cfg.rotation_prior_weight:
+        terms.append(LossTerm("rotation_prior", cfg.rotation_prior_weight, rotation_prior_term))
+    return terms
 
 
 def weighted_total(terms: Sequence[LossTerm], values: dict[str, torch.Tensor]) -> torch.Tensor:
@@ -178,8 +194,10 @@ def loss_images(frames: Sequence[torch.Tensor], masks: Sequence[torch.Tensor], m
     return [(f - LOSS_IMAGE_MEAN) / LOSS_IMAGE_STD * m for f, m in zip(frames, masks, strict=True)]
 
 
-def view_synthesis(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: TrainConfig) -> ViewSynthesis:
-    """Run the networks on a batch of snippets and warp both ways at full resolution.
+def view_synthesis(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: TrainConfig,
+                   prior_net: PoseNet | None = None) -> ViewSynthesis:
+    """Run the networks on a batch of snippets and warp both ways at full resolution; with
+    `prior_net` (a frozen pose network) also its poses of the same pairs, without gradients.
 
     Each network runs once per batch: the depth network on the target and reference frames
     stacked ((1 + n_ref) B images), the pose network on all 2 n_ref ordered pairs stacked in
@@ -196,6 +214,10 @@ def view_synthesis(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: Train
     firsts = torch.cat([x for j in range(n_ref) for x in (tgt, frames[1 + j])])
     seconds = torch.cat([x for j in range(n_ref) for x in (frames[1 + j], tgt)])
     poses = pose_net(firsts, seconds).split(b)
+    prior_poses = None
+    if prior_net is not None:
+        with torch.no_grad():
+            prior_poses = prior_net(firsts, seconds).split(b)
     seen = loss_images(frames, [mask] + [ref_masks[:, j] for j in range(n_ref)], cfg.loss_images)
     tgt = seen[0]
     # The losses are computed in this order (target smoothness, then per reference frame both
@@ -209,7 +231,7 @@ def view_synthesis(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: Train
         pairs.append(photo_geometric_loss(ref, tgt, ref_depth, depths[0], poses[2 * j + 1], K, cfg.brightness_mode,
                                           tgt_mask=ref_mask, ref_mask=mask))
         smoothness.append(edge_aware_smoothness(ref_depth, ref))
-    return ViewSynthesis(frames, depths, pairs, smoothness)
+    return ViewSynthesis(frames, depths, pairs, smoothness, poses, prior_poses)
 
 
 # The supervised networks' length unit, metres: depth 1 / disp and pose translations are in
@@ -308,12 +330,17 @@ def explained_synthesis(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: 
 
 
 def snippet_losses(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: TrainConfig,
-                   terms: Sequence[LossTerm] | None = None) -> dict[str, torch.Tensor]:
+                   terms: Sequence[LossTerm] | None = None,
+                   prior_net: PoseNet | None = None) -> dict[str, torch.Tensor]:
     """{"total": weighted sum, <term name>: value, ...} of a batch (scalars); `terms`
-    defaults to `objective_terms(cfg)`."""
+    defaults to `objective_terms(cfg)`; `prior_net`: the frozen pose network of the rotation
+    prior (cfg.rotation_prior_weight > 0, Endo-SfMLearner objective)."""
     terms = objective_terms(cfg) if terms is None else terms
-    forward = {"supervised": supervision, "monodepth2": multiscale_synthesis,
-               "sfmlearner": explained_synthesis}.get(cfg.objective, view_synthesis)
-    outputs = forward(disp_net, pose_net, batch, cfg)
+    if cfg.objective == "self-supervised":
+        outputs = view_synthesis(disp_net, pose_net, batch, cfg, prior_net)
+    else:
+        forward = {"supervised": supervision, "monodepth2": multiscale_synthesis,
+                   "sfmlearner": explained_synthesis}[cfg.objective]
+        outputs = forward(disp_net, pose_net, batch, cfg)
     values = {term.name: term.fn(outputs) for term in terms}
     return {"total": weighted_total(terms, values), **values}

@@ -8,6 +8,7 @@ Small functions rather than one trainer class: `build_models`, `train_epoch`, `v
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import math
@@ -41,8 +42,8 @@ from synth.progress import progress_bar
 
 __all__ = [
     "NonFiniteLossError", "RunExistsError", "build_models", "build_optimizer", "collapse_warning", "disparity_spread",
-    "learning_rate", "one_process_option", "restart_batch_norm_statistics", "snippet_losses", "steps_per_epoch",
-    "train", "train_epoch", "validate",
+    "learning_rate", "one_process_option", "restart_batch_norm_statistics", "rotation_prior_net", "snippet_losses",
+    "steps_per_epoch", "train", "train_epoch", "validate",
 ]
 
 
@@ -80,7 +81,20 @@ def one_process_option(cfg: TrainConfig) -> str | None:
         return "--anchor-data (a supervised anchor)"
     if cfg.bn_stats_only:
         return "--bn-stats-only (AdaBN statistics)"
+    if cfg.rotation_prior_weight:
+        return "--rotation-prior-weight (a rotation prior)"
     return None
+
+
+def rotation_prior_net(cfg: TrainConfig, pose_net: PoseNet) -> PoseNet | None:
+    """The rotation prior's network (cfg.rotation_prior_weight > 0): a frozen copy of `pose_net`
+    as it starts (cfg.init's weights), in eval mode (its batch-norm statistics as stored) and
+    without gradients; None without a prior. Built before --resume loads the run's own weights."""
+    if not cfg.rotation_prior_weight:
+        return None
+    prior = copy.deepcopy(pose_net).eval()
+    prior.requires_grad_(False)
+    return prior
 
 
 def restart_batch_norm_statistics(*nets: torch.nn.Module) -> None:
@@ -154,18 +168,19 @@ def train_epoch(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader, optimi
 
 
 @torch.no_grad()
-def validate(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader,
-             cfg: TrainConfig, world: World = SINGLE_PROCESS) -> tuple[dict[str, float], dict]:
-    """Validation losses (no augmentation) and, where ground truth exists, depth errors: means
-    over batches (summed over ranks when the batches are dealt out to several). Also returns a
-    few (image, predicted depth) pairs of the first batch for logging (rank 0)."""
+def validate(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader, cfg: TrainConfig,
+             world: World = SINGLE_PROCESS, prior_net: PoseNet | None = None) -> tuple[dict[str, float], dict]:
+    """Validation losses (no augmentation; `prior_net`: the rotation prior's network) and, where
+    ground truth exists, depth errors: means over batches (summed over ranks when the batches
+    are dealt out to several). Also returns a few (image, predicted depth) pairs of the first
+    batch for logging (rank 0)."""
     disp_net.eval()
     pose_net.eval()
     sums: dict[str, float] = {}
     n, sample = 0, {}
     with local_statistics():
         for batch in loader:
-            losses = snippet_losses(disp_net, pose_net, batch, cfg)
+            losses = snippet_losses(disp_net, pose_net, batch, cfg, prior_net=prior_net)
             for k, v in losses.items():
                 sums[k] = sums.get(k, 0.0) + v.item()
             n += 1
@@ -284,6 +299,7 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
     if world.distributed and (option := one_process_option(cfg)):
         raise ConfigError(f"{option} runs in one process for now; leave out --nproc / torchrun")
     disp_net, pose_net = build_models(run_cfg)  # first: a bad --init is reported before the data is read
+    prior_net = rotation_prior_net(cfg, pose_net)
     optimizer = build_optimizer(disp_net, pose_net, cfg)
     train_set, val_set, size = _loaders(cfg)
     anchor_set = anchor_dataset(cfg, size)
@@ -307,7 +323,7 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
             raise ConfigError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
         (out / "config.json").write_text(json.dumps(dict(cfg.to_dict(), resolved_size=list(size)), indent=2) + "\n")
         writer = SummaryWriter(str(out / "tensorboard"))
-    forward = _step_losses(disp_net, pose_net, run_cfg, world)
+    forward = _step_losses(disp_net, pose_net, run_cfg, world, prior_net)
     val_batches = val_loader(val_set, cfg, world)
     metrics: dict = {}
     try:
@@ -316,7 +332,7 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
             for epoch in range(start_epoch, cfg.epochs):
                 metrics = _train_and_validate(disp_net, pose_net, optimizer, train_set, val_batches, run_cfg, epoch,
                                               seed, writer, restart * cfg.epochs + epoch, progress, forward, world,
-                                              anchor_set)
+                                              anchor_set, prior_net)
                 # Model selection: the photometric validation loss (no ground truth needed), or
                 # the supervised variant's total loss.
                 selection = metrics["val/total" if cfg.supervised else "val/photo"]
@@ -348,8 +364,9 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
                 break
             restart += 1
             disp_net, pose_net = build_models(run_cfg, restart_seed(cfg.seed, restart))
+            prior_net = rotation_prior_net(cfg, pose_net)
             optimizer = build_optimizer(disp_net, pose_net, cfg)
-            forward = _step_losses(disp_net, pose_net, run_cfg, world)
+            forward = _step_losses(disp_net, pose_net, run_cfg, world, prior_net)
             start_epoch, best = 0, math.inf
     finally:
         if writer is not None:
@@ -357,19 +374,23 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
     return metrics
 
 
-def _step_losses(disp_net: DispNet, pose_net: PoseNet, cfg: TrainConfig, world: World) -> Callable | None:
+def _step_losses(disp_net: DispNet, pose_net: PoseNet, cfg: TrainConfig, world: World,
+                 prior_net: PoseNet | None = None) -> Callable | None:
     """The loss function of one training batch: DDP's for several processes, the anchored
-    losses with cfg.anchor_data, else None (train_epoch's default, snippet_losses)."""
+    losses with cfg.anchor_data, snippet_losses with the rotation prior's `prior_net`, else
+    None (train_epoch's default, snippet_losses)."""
     if cfg.anchor_data:
         anchor_cfg = anchor_objective(cfg)
-        return lambda batch: anchored_losses(disp_net, pose_net, batch, cfg, anchor_cfg)
+        return lambda batch: anchored_losses(disp_net, pose_net, batch, cfg, anchor_cfg, prior_net)
+    if prior_net is not None:
+        return lambda batch: snippet_losses(disp_net, pose_net, batch, cfg, prior_net=prior_net)
     return distributed_forward(disp_net, pose_net, cfg, world)
 
 
 def _train_and_validate(disp_net: DispNet, pose_net: PoseNet, optimizer: torch.optim.Optimizer,
                         train_set: SnippetDataset, val_batches: DataLoader, cfg: TrainConfig, epoch: int, seed: int,
                         writer, log_step: int, progress: bool, forward: Callable | None, world: World,
-                        anchor_set: SnippetDataset | None = None) -> dict:
+                        anchor_set: SnippetDataset | None = None, prior_net: PoseNet | None = None) -> dict:
     """One training epoch (batch order and augmentation noise from `seed` and the epoch; each
     batch with an anchor batch when `anchor_set` is given) and validation; logs the scalars and
     a few depth maps to TensorBoard at `log_step` (attempts after a restart follow the earlier
@@ -380,7 +401,7 @@ def _train_and_validate(disp_net: DispNet, pose_net: PoseNet, optimizer: torch.o
         loader = AnchoredBatches(loader, anchor_set, cfg, world, seed, epoch)
     torch.manual_seed(seed * BATCH_ORDER_SEED_STEP + epoch)
     metrics = train_epoch(disp_net, pose_net, loader, optimizer, cfg, epoch, progress, forward, world)
-    val_metrics, sample = validate(disp_net, pose_net, val_batches, cfg, world)
+    val_metrics, sample = validate(disp_net, pose_net, val_batches, cfg, world, prior_net)
     metrics.update(val_metrics)
     if writer is not None:
         for k, v in metrics.items():

@@ -198,7 +198,7 @@ def parse_experiment(cfg: dict, path: str | Path) -> ExperimentSpec:
         runs = _parse_runs(path, cfg.get("runs"), train, set(train_raw), list(test_raw))
     for run in runs:
         try:
-            TrainConfig(variant=run.variant, **run.train)
+            TrainConfig(variant=run.variant, init=run.init and f"<last.pt of {run.init}>", **run.train)
         except (ConfigError, TypeError) as exc:
             raise ExperimentError(f"{path}: train settings of {run.name}: {exc}") from None
     return ExperimentSpec(

@@ -1,7 +1,8 @@
-"""Self-supervised losses: SSIM, brightness-aware photometric, smoothness, geometry."""
+"""Self-supervised losses: SSIM, brightness-aware photometric, smoothness, geometry; a rotation prior."""
 
 from learn.losses.brightness import BRIGHTNESS_MODES, BrightnessAlignment, align_brightness
 from learn.losses.photometric import PhotoGeometricLoss, photo_geometric_loss
+from learn.losses.pose_prior import RotationPrior, rotation_prior
 from learn.losses.smoothness import EdgeAwareSmoothness, edge_aware_smoothness
 from learn.losses.ssim import SSIM, ssim_dissimilarity
 from learn.losses.supervised import (
@@ -13,6 +14,7 @@ from learn.losses.supervised import (
 
 __all__ = [
     "BRIGHTNESS_MODES", "BrightnessAlignment", "align_brightness", "PhotoGeometricLoss", "photo_geometric_loss",
+    "RotationPrior", "rotation_prior",
     "EdgeAwareSmoothness", "edge_aware_smoothness", "SSIM", "ssim_dissimilarity",
     "RelativePoseLoss", "ScaleInvariantLogLoss", "relative_pose_loss", "scale_invariant_log_loss",
 ]

@@ -337,6 +337,11 @@ RUNS = {"src": {"variant": "supervised"}}
     ({"runs": {"a": {"variant": "endosfm", "test": ["nope"]}}}, "runs.a.test names 'nope'"),
     ({"runs": {"a": {"variant": "endosfm", "train": {"init": "x.pt"}}}}, "give init as the run's init"),
     ({"runs": {"a": {"variant": "endosfm", "train": {"epochs": 0}}}}, "train settings of a"),
+    ({"runs": {"a": {"variant": "endosfm", "train": {"rotation_prior_weight": 1.0}}}},
+     "train settings of a: .*give init"),
+    ({"runs": {"a": {"variant": "supervised"}, "b": {"variant": "monodepth2", "init": "a",
+                                                     "train": {"rotation_prior_weight": 1.0}}}},
+     "train settings of b: rotation_prior_weight applies to the Endo-SfMLearner objective"),
     ({"runs": {"a/b": {"variant": "endosfm"}}}, "cannot be a folder name"),
     ({"runs": {"a": {"variant": "endosfm", "anchor_set": "x"}}}, r"runs.a.anchor_set must name a render.train set"),
     ({"runs": {"a": {"variant": "supervised", "anchor_set": ""}}}, r"runs.a.anchor_set must name"),
@@ -380,6 +385,9 @@ def test_select_runs_keeps_the_named_runs_their_inits_and_their_sequences(tmp_pa
     mixed = select_runs(spec, ["target_anchored_c"])
     assert [r.name for r in mixed.runs] == ["source_only_c", "target_anchored_c"]
     assert mixed.runs[1].anchor_set == "source_c" and set(mixed.train_sets) == {"source_c", "target_c"}
+    prior = select_runs(spec, ["target_rotation_prior_long_c"])
+    assert [r.name for r in prior.runs] == ["source_long_c", "target_bn_stats_long_c", "target_rotation_prior_long_c"]
+    assert prior.runs[2].init == "target_bn_stats_long_c" and prior.runs[2].train["rotation_prior_weight"] == 1.0
     part = select_runs(spec, ["target_pretrained_b", "target_supervised_b"])
     assert [r.name for r in part.runs] == ["source_only_b", "target_pretrained_b", "target_supervised_b"]
     assert set(part.train_sets) == {"source_b", "target_b"} and set(part.test_sets) == {"target_test_b"}
