@@ -2,7 +2,6 @@
 
 import copy
 import dataclasses
-import shutil
 
 import numpy as np
 import pytest
@@ -84,14 +83,6 @@ def test_rotation_prior_settings_are_checked():
         TrainConfig(bn_stats_only=True, rotation_prior_weight=1.0, init="x.pt")
     assert TrainConfig(rotation_prior_weight=0.0).rotation_prior_weight == 0.0
     assert TrainConfig(variant="sc-sfmlearner", rotation_prior_weight=2.0, init="x.pt").rotation_prior_weight == 2.0
-
-
-@pytest.fixture(scope="module")
-def two_sequences(small_sequence, tmp_path_factory):
-    root = tmp_path_factory.mktemp("data")
-    for name in ("a", "b"):
-        shutil.copytree(small_sequence, root / name)
-    return root
 
 
 def test_a_run_with_a_rotation_prior_logs_it_and_resumes_exactly(two_sequences, tmp_path, capsys):

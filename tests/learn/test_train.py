@@ -17,14 +17,6 @@ from learn.models import DispNet, PoseNet
 from synth.io.poses import read_tum
 
 
-@pytest.fixture(scope="module")
-def two_sequences(small_sequence, tmp_path_factory):
-    root = tmp_path_factory.mktemp("data")
-    for name in ("a", "b"):
-        shutil.copytree(small_sequence, root / name)
-    return root
-
-
 def cfg(data, out, **kw):
     base = dict(data=[str(data)], out=str(out), epochs=2, batch_size=2, size=(64, 64), max_steps_per_epoch=1)
     return TrainConfig(**{**base, **kw})
