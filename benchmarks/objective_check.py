@@ -2,11 +2,14 @@
 
 Evaluates Endo-SfMLearner's losses with the ground-truth poses for depth maps that are
 right (ground truth), wrong in known ways (constant, far lumen clamped or stretched, scaled)
-and with zero motion, on evenly spaced snippets. If ground-truth depth does not score
-clearly best, the objective (not the optimiser) is the problem. The last line is JSON.
+and with zero motion, on evenly spaced snippets; and, at the ground-truth depth, for motions
+that are wrong in known ways (translations scaled by `--translation-scales`, rotation left
+out). If ground truth does not score clearly best, the objective (not the optimiser) is the
+problem. The last line is JSON.
 
     python benchmarks/objective_check.py SEQ [--size 128] [--snippets 40] [--augment]
         [--loss-images normalised|unit] [--smooth-weight 0.1] [--geometry-weight 0.5]
+        [--translation-scales 0.25 0.5 2]
 
 The losses compare the images training compares (`--loss-images`, default as `learn train`).
 Pixels without a surface (ground truth 0: e.g. where an ex-vivo camera looks out of the open
@@ -41,6 +44,8 @@ def main() -> None:
     parser.add_argument("--smooth-weight", type=float, default=0.1)
     parser.add_argument("--geometry-weight", type=float, default=0.5)
     parser.add_argument("--no-surface-depth", type=float, default=0.2, help="metres (default: 0.2)")
+    parser.add_argument("--translation-scales", type=float, nargs="*", default=[0.25, 0.5, 2.0],
+                        help="factors on the ground-truth translations, scored at the ground-truth depth")
     args = parser.parse_args()
 
     ds = SnippetDataset(find_sequences([args.sequence]), (args.size, args.size), 1, augment=args.augment, seed=5,
@@ -85,9 +90,13 @@ def main() -> None:
         result["losses"][name] = {"photo": round(photo.item(), 5), "geometry": round(geo.item(), 5),
                                   "geometry_on_surface": round(geo_surface.item(), 5),
                                   "smooth": round(smooth.item(), 5), "total": round(total.item(), 5)}
-    photo, _ = photo_geometric_loss(tgt, ref, depth, ref_depth, torch.zeros_like(pose), K, "affine",
-                                    tgt_mask=mask, ref_mask=ref_mask)
-    result["losses"]["zero_motion"] = {"photo": round(photo.item(), 5)}
+    motions = {"zero_motion": torch.zeros_like(pose),
+               **{f"translation_x{f:g}": torch.cat([pose[:, :3] * f, pose[:, 3:]], 1) for f in args.translation_scales},
+               "no_rotation": torch.cat([pose[:, :3], torch.zeros_like(pose[:, 3:])], 1)}
+    for name, motion in motions.items():  # at the ground-truth depth
+        photo, _ = photo_geometric_loss(tgt, ref, depth, ref_depth, motion, K, "affine", tgt_mask=mask,
+                                        ref_mask=ref_mask)
+        result["losses"][name] = {"photo": round(photo.item(), 5)}
     for name, v in result["losses"].items():
         print(f"{name:18s} " + "  ".join(f"{k} {x:.5f}" for k, x in v.items()))
     print(json.dumps(result))
