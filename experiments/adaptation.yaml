@@ -79,6 +79,18 @@
 # and above it from epoch 5-6 on, while the photometric loss kept falling; the scale-aligned
 # translation error kept improving. That diagnostic motivated the row; the weight 1.0 (the
 # photometric term's) is set, not tuned, and no epoch count was chosen from it.
+# Added 2026-12-18 after target_rotation_prior_long had run on all three pairs (a passes,
+# +45.7% / +2.0%; b and c trail constant velocity by 6.2% and 48.4%), before any run of them: rows
+# target_bn_affine_long_X, TENT (Wang et al. 2021) on the pose network: started from
+# target_bn_stats_long_X, the depth network frozen (depth_lr_scale 0), and of the pose network
+# only the batch-norm layers' affine weights and biases trained (bn_affine_only; 9,600 of its
+# 12.5M weights) with the self-supervised loss, no rotation prior. Why: with every pose weight free,
+# the self-supervised training at the frozen source depth shortened the translations about 4x
+# (Sim(3) scale 0.0227 vs the statistics-only 0.0056 on c) and made the trajectories worse; a
+# photometric check on target_c's training frames without ground truth (the statistics-only
+# model's own depth and poses, translations scaled) scored x0.5 below x1 (0.751 vs 0.760). Few
+# parameters limit how far the pose network can move toward that. lr 1e-4 as the other
+# fine-tuning rows; set, not tuned.
 name: adaptation
 description: synthetic (randomized, source camera) -> ex-vivo (other camera) depth and pose adaptation
 render:
@@ -129,6 +141,9 @@ runs:
   target_rotation_prior_long_a: {variant: endosfm, train_set: target_a, init: target_bn_stats_long_a,
                                    train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01,
                                            rotation_prior_weight: 1.0}, test: [target_test_a]}
+  target_bn_affine_long_a: {variant: endosfm, train_set: target_a, init: target_bn_stats_long_a,
+                              train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, bn_affine_only: true},
+                              test: [target_test_a]}
   source_only_b: {variant: supervised, train_set: source_b, train: {epochs: 4}, test: [target_test_b]}
   target_scratch_b: {variant: endosfm, train_set: target_b, train: {smooth_weight: 0.01}, test: [target_test_b]}
   target_pretrained_b: {variant: endosfm, train_set: target_b, init: source_only_b, train: {lr: 1.0e-4, smooth_weight: 0.01},
@@ -150,6 +165,9 @@ runs:
   target_rotation_prior_long_b: {variant: endosfm, train_set: target_b, init: target_bn_stats_long_b,
                                    train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01,
                                            rotation_prior_weight: 1.0}, test: [target_test_b]}
+  target_bn_affine_long_b: {variant: endosfm, train_set: target_b, init: target_bn_stats_long_b,
+                              train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, bn_affine_only: true},
+                              test: [target_test_b]}
   source_only_c: {variant: supervised, train_set: source_c, train: {epochs: 4}, test: [target_test_c]}
   target_scratch_c: {variant: endosfm, train_set: target_c, train: {smooth_weight: 0.01}, test: [target_test_c]}
   target_pretrained_c: {variant: endosfm, train_set: target_c, init: source_only_c, train: {lr: 1.0e-4, smooth_weight: 0.01},
@@ -171,6 +189,9 @@ runs:
   target_rotation_prior_long_c: {variant: endosfm, train_set: target_c, init: target_bn_stats_long_c,
                                    train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01,
                                            rotation_prior_weight: 1.0}, test: [target_test_c]}
+  target_bn_affine_long_c: {variant: endosfm, train_set: target_c, init: target_bn_stats_long_c,
+                              train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, bn_affine_only: true},
+                              test: [target_test_c]}
 max_depth_m: 0.2
 # Each model's depth on the real reference frames (a picture) and on the real checkerboards (numbers).
 real_frames: ../../shared/reference_frames

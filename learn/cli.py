@@ -119,6 +119,8 @@ TRAIN_FLAGS: dict[str, tuple[str, dict[str, Any]]] = {
     "lr": ("--lr", dict(help="peak learning rate (Adam)")),
     "depth_lr_scale": ("--depth-lr-scale", dict(help="the depth network's learning rate as a fraction of --lr, "
                                                      "0-1 (0: its weights stay as they start, e.g. from --init)")),
+    "bn_affine_only": ("--bn-affine-only", dict(help="train only the batch-norm layers' affine weights and biases "
+                                                    "(TENT), e.g. from --init on a new domain")),
     "bn_stats_only": ("--bn-stats-only", dict(help="train no weight: re-estimate both networks' batch-norm "
                                                   "statistics on --data (AdaBN), e.g. from --init on a new domain")),
     "lr_schedule": ("--lr-schedule", dict(choices=list(LR_SCHEDULES),

@@ -68,6 +68,9 @@ class TrainConfig:
     # reset and re-estimated as the plain average over the run's training batches (forward passes
     # in train mode, momentum None), e.g. a source model's statistics on a target domain.
     bn_stats_only: bool = False
+    # TENT (Wang et al. 2021): train only the batch-norm layers' affine weights and biases
+    # (every other weight stays as it starts, e.g. from init); the statistics follow the data.
+    bn_affine_only: bool = False
     lr_schedule: str = "constant"  # constant | cosine (decay to 0 over all epochs' steps)
     warmup_steps: int = 0  # linear learning-rate ramp from lr / warmup_steps over the first steps
     size: tuple[int, int] | None = None  # (H, W) pixels; default: the frames' size rounded down to /32
@@ -110,6 +113,9 @@ class TrainConfig:
                               f"the {self.variant!r} variant is supervised already")
         if not 0 < self.anchor_weight < float("inf"):
             raise ConfigError(f"anchor_weight must be a finite number > 0, got {self.anchor_weight}")
+        if self.bn_stats_only and self.bn_affine_only:
+            raise ConfigError("bn_stats_only trains no weight; bn_affine_only (train the batch-norm affine weights) "
+                              "contradicts it: give one")
         if self.bn_stats_only and self.anchor_data:
             raise ConfigError("bn_stats_only trains no weight; a supervised anchor (anchor_data) has nothing to do")
         self._check_rotation_prior()

@@ -33,7 +33,13 @@ from learn.ddp.world import SINGLE_PROCESS, World, joined, rank_device, world_fr
 from learn.geometry import pose_vec_to_matrix
 from learn.health import NonFiniteLossError, check_finite, collapse_warning, disparity_spread, restart_seed
 from learn.metrics.depth import MEDIAN_SCALED_KEYS, median_scaled_errors
-from learn.metrics.snippet_pose import SNIPPET_POSE_KEYS, snippet_pose_errors
+from learn.metrics.snippet_pose import (
+    SNIPPET_POSE_KEYS,
+    TRANSLATION_SUM_KEYS,
+    one_scale_translation_rmse,
+    snippet_pose_errors,
+    translation_sums,
+)
 from learn.models import DispNet, PoseNet, load_imagenet_weights
 from learn.objective import SUPERVISED_UNIT_M, objective_terms, snippet_losses
 from learn.schedule import learning_rate, set_learning_rate, steps_per_epoch
@@ -43,7 +49,7 @@ from synth.progress import progress_bar
 __all__ = [
     "NonFiniteLossError", "RunExistsError", "build_models", "build_optimizer", "collapse_warning", "disparity_spread",
     "learning_rate", "one_process_option", "restart_batch_norm_statistics", "rotation_prior_net", "snippet_losses",
-    "steps_per_epoch", "train", "train_epoch", "validate",
+    "steps_per_epoch", "train", "train_epoch", "train_only_batch_norm_affine", "validate",
 ]
 
 
@@ -58,7 +64,9 @@ def build_models(cfg: TrainConfig, seed: int | None = None) -> tuple[DispNet, Po
     would not move at learning rate 0 anyway, and its backward pass is skipped (the pose
     gradients are the same; batch-norm statistics still follow the data in train mode). With
     cfg.bn_stats_only neither network's parameters do, and every batch-norm layer starts its
-    statistics afresh (`restart_batch_norm_statistics`; a resumed run then loads its own)."""
+    statistics afresh (`restart_batch_norm_statistics`; a resumed run then loads its own). With
+    cfg.bn_affine_only only the batch-norm layers' affine weights and biases require gradients
+    (`train_only_batch_norm_affine`)."""
     torch.manual_seed(cfg.seed if seed is None else seed)
     disp_net, pose_net = DispNet(), PoseNet(attention=cfg.attention, explainability=cfg.objective == "sfmlearner")
     if cfg.pretrained:
@@ -66,6 +74,8 @@ def build_models(cfg: TrainConfig, seed: int | None = None) -> tuple[DispNet, Po
         load_imagenet_weights(pose_net.encoder, cfg.pretrained)
     if cfg.init:  # weights only: the run's optimiser, schedule and epochs start afresh
         restore(read_checkpoint(cfg.init), disp_net, pose_net, None, cfg.init)
+    if cfg.bn_affine_only:
+        train_only_batch_norm_affine(disp_net, pose_net)
     if cfg.depth_lr_scale == 0 or cfg.bn_stats_only:
         disp_net.requires_grad_(False)
     if cfg.bn_stats_only:
@@ -95,6 +105,18 @@ def rotation_prior_net(cfg: TrainConfig, pose_net: PoseNet) -> PoseNet | None:
     prior = copy.deepcopy(pose_net).eval()
     prior.requires_grad_(False)
     return prior
+
+
+def train_only_batch_norm_affine(*nets: torch.nn.Module) -> None:
+    """TENT's parameters (Wang et al. 2021): every parameter of `nets` stops requiring gradients
+    except the batch-norm layers' affine weights and biases (Adam skips parameters without a
+    gradient: the others keep their values)."""
+    for net in nets:
+        net.requires_grad_(False)
+        for module in net.modules():
+            if isinstance(module, torch.nn.modules.batchnorm._BatchNorm) and module.affine:
+                module.weight.requires_grad_(True)
+                module.bias.requires_grad_(True)
 
 
 def restart_batch_norm_statistics(*nets: torch.nn.Module) -> None:
@@ -199,7 +221,8 @@ def validate(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader, cfg: Trai
                 tgt, refs = batch["tgt"].to(cfg.device), batch["refs"].to(cfg.device)
                 pred_poses = torch.stack([pose_vec_to_matrix(pose_net(tgt, refs[:, j]))
                                           for j in range(refs.shape[1])], 1)
-                for k, v in snippet_pose_errors(pred_poses.cpu().numpy(), batch["rel_poses"].numpy()).items():
+                pred_np, gt_np = pred_poses.cpu().numpy(), batch["rel_poses"].numpy()
+                for k, v in (snippet_pose_errors(pred_np, gt_np) | translation_sums(pred_np, gt_np)).items():
                     sums[f"@{k}"] = sums.get(f"@{k}", 0.0) + v
     sums["@n"] = float(n)
     if world.distributed:  # every rank needs the same keys: a rank without batches has none
@@ -209,6 +232,9 @@ def validate(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader, cfg: Trai
     metrics = {f"val/{k}": v / max(n, 1) for k, v in sums.items() if not k.startswith("@")}
     metrics.update({f"val/{k[1:]}": v / n_depth for k, v in sums.items() if k.startswith("@depth_") and n_depth})
     metrics.update({f"val/{k}": sums[f"@{k}"] / n for k in SNIPPET_POSE_KEYS if f"@{k}" in sums and n})
+    if sums.get("@trans_n"):
+        one_scale, zero = one_scale_translation_rmse({k: sums[f"@{k}"] for k in TRANSLATION_SUM_KEYS})
+        metrics["val/pose_trans_one_scale_rmse_m"], metrics["val/zero_motion_trans_rmse_m"] = one_scale, zero
     if n:
         metrics["val/disp_spread"] = sums["@disp_spread"] / n
     return metrics, sample
@@ -220,7 +246,7 @@ def validation_keys(cfg: TrainConfig, dataset) -> list[str]:
     if getattr(dataset, "with_depth", False):
         keys += [f"@depth_{k}" for k in MEDIAN_SCALED_KEYS] + ["@n_depth"]
     if getattr(dataset, "poses", None) is not None:
-        keys += [f"@{k}" for k in SNIPPET_POSE_KEYS]
+        keys += [f"@{k}" for k in SNIPPET_POSE_KEYS + TRANSLATION_SUM_KEYS]
     return keys + ["@n"]
 
 

@@ -8,6 +8,10 @@ the predicted translations onto the true ones (the snippet alignment of SfMLearn
 ATE, here over the snippet's relative poses). Zero motion (identity for every pose) is scored
 the same way as the reference a pose network has to beat: its rotation error is the true
 rotation angle, its translation error the true translation's length.
+
+A scale per snippet forgives a network whose translation lengths are inconsistent from one
+snippet to the next, which a trajectory does not: `translation_sums` (summable over batches
+and processes) and `one_scale_translation_rmse` give the error after one scale for all of them.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ import numpy as np
 from learn.metrics.trajectory import rotation_angle
 
 SNIPPET_POSE_KEYS = ("pose_rot_deg", "pose_trans_m", "zero_motion_rot_deg", "zero_motion_trans_m")
+TRANSLATION_SUM_KEYS = ("trans_pp", "trans_pg", "trans_gg", "trans_n")
 
 
 def snippet_pose_errors(pred, gt) -> dict[str, float]:
@@ -56,3 +61,27 @@ def snippet_pose_errors(pred, gt) -> dict[str, float]:
     if not all(math.isfinite(v) for v in out.values()):
         raise ValueError("relative poses must be finite")
     return out
+
+
+def translation_sums(pred, gt) -> dict[str, float]:
+    """Sums over the B x n poses of (B, n, 4, 4) `pred` and `gt` (as `snippet_pose_errors`):
+    trans_pp = sum |t_pred|^2, trans_pg = sum t_pred . t_gt, trans_gg = sum |t_gt|^2 (metres^2
+    for gt) and trans_n, the number of poses; add them over batches for
+    `one_scale_translation_rmse`."""
+    pred, gt = np.asarray(pred, dtype=float), np.asarray(gt, dtype=float)
+    if pred.ndim != 4 or pred.shape[-2:] != (4, 4) or gt.shape != pred.shape:
+        raise ValueError(f"expected two (B, n, 4, 4) arrays of one shape, got {pred.shape} and {gt.shape}")
+    t_pred, t_gt = pred[..., :3, 3], gt[..., :3, 3]
+    return {"trans_pp": float((t_pred * t_pred).sum()), "trans_pg": float((t_pred * t_gt).sum()),
+            "trans_gg": float((t_gt * t_gt).sum()), "trans_n": float(t_gt[..., 0].size)}
+
+
+def one_scale_translation_rmse(sums: dict[str, float]) -> tuple[float, float]:
+    """(RMSE over all poses of |s t_pred - t_gt| with one least-squares scale s >= 0 for all
+    of them, s = max(0, trans_pg / trans_pp) (0 if every predicted translation is 0); the same
+    of zero motion, sqrt(trans_gg / trans_n)), metres, from the `translation_sums` of every batch."""
+    pp, pg, gg, n = (sums[k] for k in TRANSLATION_SUM_KEYS)
+    if n <= 0:
+        raise ValueError("no poses to score")
+    scale = max(pg / pp, 0.0) if pp > 0 else 0.0
+    return math.sqrt(max(gg - 2 * scale * pg + scale * scale * pp, 0.0) / n), math.sqrt(gg / n)

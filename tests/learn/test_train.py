@@ -34,6 +34,7 @@ def test_train_writes_checkpoints_logs_and_resumes_exactly(two_sequences, tmp_pa
     assert "val/depth_rmse" in last
     assert last["val/zero_motion_rot_deg"] > 0 and last["val/zero_motion_trans_m"] > 0  # the sequences have poses
     assert np.isfinite(last["val/pose_rot_deg"]) and np.isfinite(last["val/pose_trans_m"])
+    assert 0 <= last["val/pose_trans_one_scale_rmse_m"] and last["val/zero_motion_trans_rmse_m"] > 0
 
     part = cfg(two_sequences, tmp_path / "part", epochs=1)
     train_mod.train(part, progress=False)
@@ -601,6 +602,32 @@ def test_a_bn_stats_only_run_trains_no_weight_and_re_estimates_the_statistics(tw
     for (k, v), w in zip(disp.named_parameters(), adapted_disp.parameters(), strict=True):
         assert torch.equal(v, w), k
     assert {int(b) for k, b in adapted_disp.named_buffers() if k.endswith("num_batches_tracked")} == {steps}
+
+
+def _is_batch_norm_affine(net: nn.Module, name: str) -> bool:
+    module = net.get_submodule(name.rsplit(".", 1)[0])
+    return isinstance(module, nn.BatchNorm2d)
+
+
+@pytest.mark.parametrize("depth_lr_scale", [1.0, 0.0])
+def test_a_bn_affine_only_run_trains_only_the_batch_norm_affine_weights(two_sequences, tmp_path, depth_lr_scale):
+    run = cfg(two_sequences, tmp_path / "r", epochs=1, bn_affine_only=True, depth_lr_scale=depth_lr_scale,
+              max_steps_per_epoch=2, collapse_restarts=0)
+    start = train_mod.build_models(run)
+    train_mod.train(run, progress=False)
+    trained = DispNet(), PoseNet(attention=run.attention)
+    load_checkpoint(tmp_path / "r" / "last.pt", *trained, None)
+    for net, s, t, learns in ((
+            "depth", start[0], trained[0], depth_lr_scale > 0), ("pose", start[1], trained[1], True)):
+        affine = [k for k, _ in s.named_parameters() if _is_batch_norm_affine(s, k)]
+        assert len(affine) == 2 * sum(isinstance(m, nn.BatchNorm2d) for m in s.modules()) > 0
+        for (k, v), w in zip(s.named_parameters(), t.parameters(), strict=True):
+            if k in affine and learns:
+                assert not torch.equal(v, w), (net, k)
+            else:
+                assert torch.equal(v, w), (net, k)
+    with pytest.raises(ValueError, match="bn_affine_only .* contradicts it"):
+        TrainConfig(bn_stats_only=True, bn_affine_only=True)
 
 
 def _snippet_batch(g: torch.Generator, b: int = 2, with_truth: bool = False) -> dict:

@@ -70,3 +70,39 @@ def test_bad_shapes_and_values_are_refused(truth):
     bad[0, 0, 0, 3] = float("nan")
     with pytest.raises(ValueError, match="finite"):
         snippet_pose_errors(bad, truth)
+
+
+def test_one_scale_for_all_snippets_counts_inconsistent_lengths(truth):
+    from learn.metrics.snippet_pose import one_scale_translation_rmse, translation_sums
+
+    pred = truth.clone()
+    pred[..., :3, 3] *= 7.0  # one scale for all: exact
+    assert one_scale_translation_rmse(translation_sums(pred, truth))[0] == pytest.approx(0.0, abs=1e-9)
+    pred[:2, :, :3, 3] *= 0.25  # two snippets' lengths shrink: a scale per snippet still forgives it
+    assert snippet_pose_errors(pred, truth)["pose_trans_m"] == pytest.approx(0.0, abs=1e-12)
+    split = [translation_sums(pred[:3], truth[:3]), translation_sums(pred[3:], truth[3:])]
+    summed = {k: split[0][k] + split[1][k] for k in split[0]}  # sums add over batches
+    one_scale, zero = one_scale_translation_rmse(summed)
+    assert one_scale == pytest.approx(one_scale_translation_rmse(translation_sums(pred, truth))[0], rel=1e-12)
+    t_pred, t_gt = pred[..., :3, 3].reshape(-1, 3).numpy(), truth[..., :3, 3].reshape(-1, 3).numpy()
+    s = (t_pred * t_gt).sum() / (t_pred * t_pred).sum()
+    assert one_scale == pytest.approx(np.sqrt((np.linalg.norm(s * t_pred - t_gt, axis=1) ** 2).mean()), rel=1e-9)
+    assert 0 < one_scale < zero == pytest.approx(np.sqrt((np.linalg.norm(t_gt, axis=1) ** 2).mean()), rel=1e-12)
+
+
+def test_one_scale_known_value_zero_and_opposite_predictions():
+    from learn.metrics.snippet_pose import one_scale_translation_rmse, translation_sums
+
+    gt = transforms(np.zeros((1, 2, 3)), np.array([[[1.0, 0, 0], [0, 1.0, 0]]]))
+    pred = transforms(np.zeros((1, 2, 3)), np.array([[[2.0, 0, 0], [0, 0, 0]]]))
+    # s = 2 / 4: the first translation exact, the second misses by 1: RMSE sqrt(1 / 2)
+    assert one_scale_translation_rmse(translation_sums(pred, gt)) == pytest.approx((np.sqrt(0.5), 1.0))
+    identity = torch.eye(4, dtype=gt.dtype).expand_as(gt).clone()
+    assert one_scale_translation_rmse(translation_sums(identity, gt)) == pytest.approx((1.0, 1.0))
+    opposite = pred.clone()
+    opposite[..., :3, 3] *= -1  # no positive scale helps: s = 0
+    assert one_scale_translation_rmse(translation_sums(opposite, gt))[0] == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="no poses"):
+        one_scale_translation_rmse({"trans_pp": 0.0, "trans_pg": 0.0, "trans_gg": 0.0, "trans_n": 0.0})
+    with pytest.raises(ValueError, match="B, n, 4, 4"):
+        translation_sums(gt[:, 0], gt[:, 0])
