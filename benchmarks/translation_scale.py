@@ -1,0 +1,79 @@
+"""Which translation length does the photometric loss prefer at a trained model's own depth?
+
+For each checkpoint (a run's last.pt), scores the self-supervised training loss's photometric
+term (learn.objective.snippet_losses, the run's own settings, both networks in eval mode) on
+`--snippets` evenly spaced snippets of the run's training sequences (no augmentation, no
+ground truth used) with the model's own poses, their translations multiplied by each of
+`--scales`. If a factor below 1 scores lower than 1, training at this depth will shorten the
+translations (in the sim-to-real experiment: a frozen source depth network on the target).
+The last line is JSON.
+
+    python benchmarks/translation_scale.py RUN/last.pt [RUN2/last.pt ...] [--snippets 40]
+        [--scales 0.25 0.5 1 2 4] [--data DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+
+import numpy as np
+import torch
+from torch import nn
+from torch.utils.data import default_collate
+
+from learn.checkpoint import checkpoint_config, load_checkpoint, read_checkpoint
+from learn.data.sequence import find_sequences
+from learn.data.snippets import SnippetDataset
+from learn.models import DispNet, PoseNet
+from learn.objective import snippet_losses
+
+
+class ScaledTranslations(nn.Module):
+    """A pose network whose (B, 6) outputs have their translations multiplied by `factor`."""
+
+    def __init__(self, pose_net: nn.Module, factor: float) -> None:
+        super().__init__()
+        self.pose_net, self.factor = pose_net, factor
+
+    def forward(self, img1: torch.Tensor, img2: torch.Tensor) -> torch.Tensor:
+        pose = self.pose_net(img1, img2)
+        return torch.cat([pose[:, :3] * self.factor, pose[:, 3:]], dim=1)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("checkpoints", nargs="+")
+    parser.add_argument("--snippets", type=int, default=40)
+    parser.add_argument("--batch-size", type=int, default=4)
+    parser.add_argument("--scales", type=float, nargs="+", default=[0.25, 0.5, 1.0, 2.0, 4.0])
+    parser.add_argument("--data", action="append", help="sequences to score (default: the run's training data)")
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    result = {}
+    for path in args.checkpoints:
+        # The photometric term does not depend on a rotation prior: none is needed to score it.
+        cfg = dataclasses.replace(checkpoint_config(read_checkpoint(path), path), rotation_prior_weight=0.0)
+        disp_net, pose_net = DispNet(), PoseNet(attention=cfg.attention)
+        load_checkpoint(path, disp_net, pose_net)
+        disp_net.eval()
+        pose_net.eval()
+        ds = SnippetDataset(find_sequences(args.data or cfg.data), tuple(cfg.size), cfg.skip, augment=False)
+        idx = np.linspace(0, len(ds) - 1, min(args.snippets, len(ds))).astype(int)
+        batches = [default_collate([ds[i] for i in idx[k:k + args.batch_size]])
+                   for k in range(0, len(idx), args.batch_size)]
+        scored = {}
+        with torch.no_grad():
+            for factor in args.scales:
+                net = ScaledTranslations(pose_net, factor)
+                scored[f"x{factor:g}"] = round(float(np.mean([snippet_losses(disp_net, net, b, cfg)["photo"].item()
+                                                              for b in batches])), 5)
+        result[str(path)] = scored
+        print(path, "  ".join(f"{k} {v:.4f}" for k, v in scored.items()))
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
