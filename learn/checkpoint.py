@@ -5,6 +5,7 @@ A missing, unreadable or foreign checkpoint is a user error (CheckpointError, a 
 a one-line message: "<path>: not a checkpoint of this project (...)" for a file torch cannot read
 (text, truncated, another program's file) and "<path>: refused unsafe content (...)" for a pickle
 that holds anything but tensors and plain containers (weights_only refuses it: nothing of it runs).
+`check_resumable` says which settings of a resumed run differ from its checkpoint's.
 """
 
 from __future__ import annotations
@@ -14,11 +15,15 @@ import pickle
 import re
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import torch
 from torch import nn
 
-from synth.errors import DataError
+from synth.errors import ConfigError, DataError
+
+if TYPE_CHECKING:
+    from learn.config import TrainConfig
 
 REQUIRED_KEYS = ("disp_net", "pose_net", "epoch", "config")
 NOT_OURS = "not a checkpoint of this project"
@@ -115,3 +120,35 @@ def load_checkpoint(path: str | Path, disp_net: nn.Module, pose_net: nn.Module, 
     ckpt = read_checkpoint(path)
     restore(ckpt, disp_net, pose_net, optimizer, path)
     return ckpt
+
+
+def _short(value: object, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def check_resumable(stored: TrainConfig, cfg: TrainConfig, epochs_done: int, out: Path) -> None:
+    """ConfigError naming every setting of `cfg` that differs from the run's `stored` one.
+
+    The run folder may differ (a run can be moved) and the data folders may be spelled differently
+    (compared as resolved paths).
+    `epochs` may differ when the learning rate does not depend on it (--lr-schedule constant):
+    a finished run continues for more epochs exactly as if it had been started with them."""
+    a, b = stored.to_dict(), cfg.to_dict()
+    a["out"] = b["out"]
+    for key in ("data", "anchor_data"):
+        a[key], b[key] = [str(Path(p).resolve()) for p in a[key]], [str(Path(p).resolve()) for p in b[key]]
+    differing = [k for k in b if a.get(k) != b[k]]
+    if differing == ["epochs"] and cfg.lr_schedule == "constant":
+        if cfg.epochs < epochs_done:
+            raise ConfigError(f"cannot --resume {out} with --epochs {cfg.epochs}: it has already trained "
+                              f"{epochs_done} epochs")
+        return
+    if differing:
+        changes = ", ".join(f"{k} {_short(getattr(stored, k))} -> {_short(getattr(cfg, k))}" for k in differing)
+        why = ""
+        if "epochs" in differing and cfg.lr_schedule != "constant":
+            why = (f" (the {cfg.lr_schedule} learning-rate schedule spans all epochs, so more epochs make another "
+                   "run; only --lr-schedule constant continues for more epochs)")
+        raise ConfigError(f"cannot --resume {out}: it was trained with other settings: {changes}{why}; "
+                          "pass the run's settings (its config.json) or use another --out")

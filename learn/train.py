@@ -8,7 +8,6 @@ Small functions rather than one trainer class: `build_models`, `train_epoch`, `v
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import json
 import math
@@ -21,8 +20,16 @@ import torch
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
+from learn.adapt import restart_batch_norm_statistics, rotation_prior_net, train_only_batch_norm_affine
 from learn.anchor import AnchoredBatches, anchor_dataset, anchor_objective, anchored_losses
-from learn.checkpoint import checkpoint_config, load_checkpoint, read_checkpoint, restore, save_checkpoint
+from learn.checkpoint import (
+    check_resumable,
+    checkpoint_config,
+    load_checkpoint,
+    read_checkpoint,
+    restore,
+    save_checkpoint,
+)
 from learn.config import TrainConfig
 from learn.data.sequence import find_sequences
 from learn.data.snippets import SnippetDataset, split_train_val
@@ -94,41 +101,6 @@ def one_process_option(cfg: TrainConfig) -> str | None:
     if cfg.rotation_prior_weight:
         return "--rotation-prior-weight (a rotation prior)"
     return None
-
-
-def rotation_prior_net(cfg: TrainConfig, pose_net: PoseNet) -> PoseNet | None:
-    """The rotation prior's network (cfg.rotation_prior_weight > 0): a frozen copy of `pose_net`
-    as it starts (cfg.init's weights), in eval mode (its batch-norm statistics as stored) and
-    without gradients; None without a prior. Built before --resume loads the run's own weights."""
-    if not cfg.rotation_prior_weight:
-        return None
-    prior = copy.deepcopy(pose_net).eval()
-    prior.requires_grad_(False)
-    return prior
-
-
-def train_only_batch_norm_affine(*nets: torch.nn.Module) -> None:
-    """TENT's parameters (Wang et al. 2021): every parameter of `nets` stops requiring gradients
-    except the batch-norm layers' affine weights and biases (Adam skips parameters without a
-    gradient: the others keep their values)."""
-    for net in nets:
-        net.requires_grad_(False)
-        for module in net.modules():
-            if isinstance(module, torch.nn.modules.batchnorm._BatchNorm) and module.affine:
-                module.weight.requires_grad_(True)
-                module.bias.requires_grad_(True)
-
-
-def restart_batch_norm_statistics(*nets: torch.nn.Module) -> None:
-    """AdaBN's start: every batch-norm layer's running mean / variance reset (0 / 1, no batch
-    counted) and its momentum None, so that train-mode forward passes make them the plain
-    average over the batches seen (counted in `num_batches_tracked`, which checkpoints keep:
-    a resumed run goes on averaging)."""
-    for net in nets:
-        for module in net.modules():
-            if isinstance(module, torch.nn.modules.batchnorm._BatchNorm):
-                module.reset_running_stats()
-                module.momentum = None
 
 
 def build_optimizer(disp_net: DispNet, pose_net: PoseNet, cfg: TrainConfig) -> torch.optim.Adam:
@@ -263,38 +235,6 @@ def _loaders(cfg: TrainConfig) -> tuple[SnippetDataset, SnippetDataset, tuple[in
     val_set = SnippetDataset(val_seqs, size, cfg.skip, augment=False, with_depth=with_depth, frame_ranges=val_ranges,
                              with_poses=with_poses)
     return train_set, val_set, size
-
-
-def _short(value: object, limit: int = 60) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else text[:limit - 3] + "..."
-
-
-def check_resumable(stored: TrainConfig, cfg: TrainConfig, epochs_done: int, out: Path) -> None:
-    """ConfigError naming every setting of `cfg` that differs from the run's `stored` one.
-
-    The run folder may differ (a run can be moved) and the data folders may be spelled differently
-    (compared as resolved paths).
-    `epochs` may differ when the learning rate does not depend on it (--lr-schedule constant):
-    a finished run continues for more epochs exactly as if it had been started with them."""
-    a, b = stored.to_dict(), cfg.to_dict()
-    a["out"] = b["out"]
-    for key in ("data", "anchor_data"):
-        a[key], b[key] = [str(Path(p).resolve()) for p in a[key]], [str(Path(p).resolve()) for p in b[key]]
-    differing = [k for k in b if a.get(k) != b[k]]
-    if differing == ["epochs"] and cfg.lr_schedule == "constant":
-        if cfg.epochs < epochs_done:
-            raise ConfigError(f"cannot --resume {out} with --epochs {cfg.epochs}: it has already trained "
-                              f"{epochs_done} epochs")
-        return
-    if differing:
-        changes = ", ".join(f"{k} {_short(getattr(stored, k))} -> {_short(getattr(cfg, k))}" for k in differing)
-        why = ""
-        if "epochs" in differing and cfg.lr_schedule != "constant":
-            why = (f" (the {cfg.lr_schedule} learning-rate schedule spans all epochs, so more epochs make another "
-                   "run; only --lr-schedule constant continues for more epochs)")
-        raise ConfigError(f"cannot --resume {out}: it was trained with other settings: {changes}{why}; "
-                          "pass the run's settings (its config.json) or use another --out")
 
 
 def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict:

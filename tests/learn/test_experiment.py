@@ -125,8 +125,8 @@ def test_shipped_experiment_configs_are_valid(config):
 
     spec = load_spec(config)
     assert spec.runs
-    for run in spec.runs:
-        TrainConfig(variant=run.variant, **run.train)
+    for run in spec.runs:  # a run's init is another run's last.pt (as the spec checks it)
+        TrainConfig(variant=run.variant, init=run.init and f"{run.init}/last.pt", **run.train)
     for seq in [s for group in [*spec.train_sets.values(), *spec.test_sets.values()] for s in group]:
         overrides = [parse_assignment(f"{k}={v}") for k, v in seq.overrides.items()]
         overrides.append(seq.settings())

@@ -342,7 +342,8 @@ def test_cli_train_flags_come_from_train_config():
     """Each train flag's default is the TrainConfig field's; no flag repeats a default."""
     import dataclasses
 
-    from learn.cli import TRAIN_FLAGS, _parser, train_config
+    from learn.cli import _parser
+    from learn.train_flags import TRAIN_FLAGS, train_config
 
     fields = {f.name: f for f in dataclasses.fields(TrainConfig)}
     assert set(TRAIN_FLAGS) <= set(fields)
