@@ -23,10 +23,9 @@ import torch
 from torch import nn
 from torch.utils.data import default_collate
 
-from learn.checkpoint import checkpoint_config, load_checkpoint, read_checkpoint
 from learn.data.sequence import find_sequences
 from learn.data.snippets import SnippetDataset
-from learn.models import DispNet, PoseNet
+from learn.infer import load_models, model_size
 from learn.objective import snippet_losses
 
 
@@ -54,13 +53,15 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     result = {}
     for path in args.checkpoints:
+        models = load_models(path)  # eval mode
+        if models.cfg.objective != "self-supervised":
+            raise SystemExit(f"{path}: a {models.cfg.variant} run; this scores the Endo-SfMLearner photometric term "
+                             "(variants endosfm, no-attention, no-brightness, sc-sfmlearner)")
         # The photometric term does not depend on a rotation prior: none is needed to score it.
-        cfg = dataclasses.replace(checkpoint_config(read_checkpoint(path), path), rotation_prior_weight=0.0)
-        disp_net, pose_net = DispNet(), PoseNet(attention=cfg.attention)
-        load_checkpoint(path, disp_net, pose_net)
-        disp_net.eval()
-        pose_net.eval()
-        ds = SnippetDataset(find_sequences(args.data or cfg.data), tuple(cfg.size), cfg.skip, augment=False)
+        cfg = dataclasses.replace(models.cfg, rotation_prior_weight=0.0)
+        disp_net, pose_net = models.disp_net, models.pose_net
+        sequences = find_sequences(args.data or cfg.data)
+        ds = SnippetDataset(sequences, model_size(cfg, sequences[0].camera), cfg.skip, augment=False)
         idx = np.linspace(0, len(ds) - 1, min(args.snippets, len(ds))).astype(int)
         batches = [default_collate([ds[i] for i in idx[k:k + args.batch_size]])
                    for k in range(0, len(idx), args.batch_size)]

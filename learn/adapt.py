@@ -39,7 +39,8 @@ def train_only_batch_norm_affine(*nets: torch.nn.Module) -> None:
 def rotation_prior_net(cfg: TrainConfig, pose_net: PoseNet) -> PoseNet | None:
     """The rotation prior's network (cfg.rotation_prior_weight > 0): a frozen copy of `pose_net`
     as it starts (cfg.init's weights), in eval mode (its batch-norm statistics as stored) and
-    without gradients; None without a prior. Built before --resume loads the run's own weights."""
+    without gradients; None without a prior. Built before --resume loads the run's own weights;
+    a resumed run then loads the copy its last.pt keeps."""
     if not cfg.rotation_prior_weight:
         return None
     prior = copy.deepcopy(pose_net).eval()

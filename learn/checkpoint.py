@@ -34,9 +34,11 @@ class CheckpointError(DataError, RuntimeError):
 
 
 def save_checkpoint(path: str | Path, disp_net: nn.Module, pose_net: nn.Module, optimizer, epoch: int,
-                    config: dict, metrics: dict, length_unit_m: float | None = None) -> None:
+                    config: dict, metrics: dict, length_unit_m: float | None = None,
+                    prior_net: nn.Module | None = None) -> None:
     """Write {disp_net, pose_net, optimizer (or {}), epoch, config, metrics} to `path` atomically,
-    and `length_unit_m` (metres per unit of the networks' lengths) where the lengths are metric."""
+    `length_unit_m` (metres per unit of the networks' lengths) where the lengths are metric, and
+    the rotation prior's frozen network as "rotation_prior_net" where the run has one."""
     path = Path(path)
     tmp = path.with_name(f".tmp-{path.name}")
     torch.save({
@@ -44,6 +46,7 @@ def save_checkpoint(path: str | Path, disp_net: nn.Module, pose_net: nn.Module, 
         "optimizer": optimizer.state_dict() if optimizer is not None else {},
         "epoch": epoch, "config": config, "metrics": metrics,
         **({"length_unit_m": float(length_unit_m)} if length_unit_m is not None else {}),
+        **({"rotation_prior_net": prior_net.state_dict()} if prior_net is not None else {}),
     }, tmp)
     os.replace(tmp, path)
 

@@ -116,6 +116,9 @@ class TrainConfig:
         if self.bn_stats_only and self.bn_affine_only:
             raise ConfigError("bn_stats_only trains no weight; bn_affine_only (train the batch-norm affine weights) "
                               "contradicts it: give one")
+        if self.bn_affine_only and not (self.init or self.pretrained):
+            raise ConfigError("bn_affine_only trains only the batch-norm affine weights of trained networks: give "
+                              "init (--init CHECKPOINT) or pretrained")
         if self.bn_stats_only and self.anchor_data:
             raise ConfigError("bn_stats_only trains no weight; a supervised anchor (anchor_data) has nothing to do")
         self._check_rotation_prior()

@@ -274,6 +274,8 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
         if not (out / "last.pt").exists():
             raise ConfigError(f"cannot --resume {out}: no last.pt in it (train without --resume to start a run)")
         ckpt = load_checkpoint(out / "last.pt", disp_net, pose_net, optimizer)
+        if prior_net is not None and "rotation_prior_net" in ckpt:  # the prior as the run began, whatever
+            prior_net.load_state_dict(ckpt["rotation_prior_net"])  # the --init file holds now
         check_resumable(checkpoint_config(ckpt, out / "last.pt"), cfg, ckpt["epoch"] + 1, out)
         start_epoch, best = ckpt["epoch"] + 1, ckpt["metrics"].get("best_val", math.inf)
         restart = int(ckpt["metrics"].get("restart", 0))
@@ -306,7 +308,8 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
                 metrics["best_val"], metrics["restart"] = best, restart
                 if world.is_main:
                     unit = SUPERVISED_UNIT_M if cfg.supervised else None  # self-supervised: unknown scale
-                    save_checkpoint(out / "last.pt", disp_net, pose_net, optimizer, epoch, cfg.to_dict(), metrics, unit)
+                    save_checkpoint(out / "last.pt", disp_net, pose_net, optimizer, epoch, cfg.to_dict(), metrics, unit,
+                                    prior_net)
                     if selection <= best:
                         save_checkpoint(out / "best.pt", disp_net, pose_net, None, epoch, cfg.to_dict(), metrics,
                                         unit)

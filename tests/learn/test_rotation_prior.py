@@ -94,9 +94,14 @@ def test_a_run_with_a_rotation_prior_logs_it_and_resumes_exactly(two_sequences, 
     metrics = train_mod.train(run, progress=False)
     assert np.isfinite(metrics["train/rotation_prior"]) and metrics["train/rotation_prior"] > 0
     assert np.isfinite(metrics["val/rotation_prior"])
-    # The prior network is the --init network also after --resume (not the run's own weights).
-    more = train_mod.train(dataclasses.replace(run, epochs=2), resume=True, progress=False)
     full = train_mod.train(dataclasses.replace(run, epochs=2, out=str(tmp_path / "full")), progress=False)
+    # The prior network is the --init network as the run began, also after --resume: not the
+    # run's own weights, nor what the --init file holds by then (here: other weights).
+    disp_net, pose_net = train_mod.build_models(run)
+    for p in pose_net.parameters():
+        p.data.add_(0.05)
+    save_checkpoint(init, disp_net, pose_net, None, 0, run.to_dict(), {})
+    more = train_mod.train(dataclasses.replace(run, epochs=2), resume=True, progress=False)
     for k in ("train/total", "train/rotation_prior", "val/rotation_prior", "val/photo"):
         assert more[k] == pytest.approx(full[k], rel=1e-6), k
     # Refused in one line, exit 2, nothing written: no --init, a supervised variant, several processes.

@@ -34,7 +34,9 @@ def test_train_writes_checkpoints_logs_and_resumes_exactly(two_sequences, tmp_pa
     assert "val/depth_rmse" in last
     assert last["val/zero_motion_rot_deg"] > 0 and last["val/zero_motion_trans_m"] > 0  # the sequences have poses
     assert np.isfinite(last["val/pose_rot_deg"]) and np.isfinite(last["val/pose_trans_m"])
-    assert 0 <= last["val/pose_trans_one_scale_rmse_m"] and last["val/zero_motion_trans_rmse_m"] > 0
+    # scale 0 is allowed, so one scale for all can never be worse than zero motion
+    assert 0 <= last["val/pose_trans_one_scale_rmse_m"] <= last["val/zero_motion_trans_rmse_m"] * (1 + 1e-9)
+    assert last["val/zero_motion_trans_rmse_m"] > 0
 
     part = cfg(two_sequences, tmp_path / "part", epochs=1)
     train_mod.train(part, progress=False)
@@ -612,8 +614,11 @@ def _is_batch_norm_affine(net: nn.Module, name: str) -> bool:
 
 @pytest.mark.parametrize("depth_lr_scale", [1.0, 0.0])
 def test_a_bn_affine_only_run_trains_only_the_batch_norm_affine_weights(two_sequences, tmp_path, depth_lr_scale):
-    run = cfg(two_sequences, tmp_path / "r", epochs=1, bn_affine_only=True, depth_lr_scale=depth_lr_scale,
-              max_steps_per_epoch=2, collapse_restarts=0)
+    from learn.checkpoint import save_checkpoint
+
+    plain = cfg(two_sequences, tmp_path / "r", epochs=1, max_steps_per_epoch=2, collapse_restarts=0)
+    save_checkpoint(tmp_path / "init.pt", *train_mod.build_models(plain), None, 0, plain.to_dict(), {})
+    run = dataclasses.replace(plain, bn_affine_only=True, depth_lr_scale=depth_lr_scale, init=str(tmp_path / "init.pt"))
     start = train_mod.build_models(run)
     train_mod.train(run, progress=False)
     trained = DispNet(), PoseNet(attention=run.attention)
@@ -628,7 +633,9 @@ def test_a_bn_affine_only_run_trains_only_the_batch_norm_affine_weights(two_sequ
             else:
                 assert torch.equal(v, w), (net, k)
     with pytest.raises(ValueError, match="bn_affine_only .* contradicts it"):
-        TrainConfig(bn_stats_only=True, bn_affine_only=True)
+        TrainConfig(bn_stats_only=True, bn_affine_only=True, init="x.pt")
+    with pytest.raises(ValueError, match="of trained networks: give init"):
+        TrainConfig(bn_affine_only=True)
 
 
 def _snippet_batch(g: torch.Generator, b: int = 2, with_truth: bool = False) -> dict:
