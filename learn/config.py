@@ -4,6 +4,7 @@ paper's variants (ablations)."""
 from __future__ import annotations
 
 import dataclasses
+import numbers
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -45,6 +46,11 @@ BRIGHTNESS_OVERRIDES = ("affine", "reference", "none")
 # this project's runs before that (about 3x less photometric weight against the other terms).
 LOSS_IMAGES = ("normalised", "unit")
 LOSS_IMAGE_MEAN, LOSS_IMAGE_STD = 0.45, 0.225
+# The scalar settings' kinds (by annotation), checked before their values: a YAML `true` is no
+# weight and "false" no switch. numpy scalars count as numbers; bools are not numbers here.
+SETTING_KINDS = {"bool": ("true or false", lambda v: isinstance(v, bool)),
+                 "int": ("a whole number", lambda v: isinstance(v, numbers.Integral) and not isinstance(v, bool)),
+                 "float": ("a number", lambda v: isinstance(v, numbers.Real) and not isinstance(v, bool))}
 
 
 @dataclass(frozen=True)
@@ -99,6 +105,11 @@ class TrainConfig:
     collapse_restarts: int = 2
 
     def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):  # annotations are strings here (postponed evaluation)
+            optional, kind = f.type.endswith(" | None"), f.type.removesuffix(" | None")
+            value = getattr(self, f.name)
+            if kind in SETTING_KINDS and not (optional and value is None) and not SETTING_KINDS[kind][1](value):
+                raise ConfigError(f"{f.name} must be {SETTING_KINDS[kind][0]}, got {value!r}")
         for name, value, allowed in (("variant", self.variant, tuple(VARIANTS)),
                                      ("attention", self.attention_impl, ATTENTION_IMPLS),
                                      ("brightness", self.brightness, (None, *BRIGHTNESS_OVERRIDES)),

@@ -337,6 +337,8 @@ RUNS = {"src": {"variant": "supervised"}}
     ({"runs": {"a": {"variant": "endosfm", "test": ["nope"]}}}, "runs.a.test names 'nope'"),
     ({"runs": {"a": {"variant": "endosfm", "train": {"init": "x.pt"}}}}, "give init as the run's init"),
     ({"runs": {"a": {"variant": "endosfm", "train": {"epochs": 0}}}}, "train settings of a"),
+    ({"runs": {"a": {"variant": "endosfm", "train": {"bn_affine_only": "no"}}}},
+     "train settings of a: bn_affine_only must be true or false, got 'no'"),
     ({"runs": {"a": {"variant": "endosfm", "train": {"rotation_prior_weight": 1.0}}}},
      "train settings of a: .*give init"),
     ({"runs": {"a": {"variant": "supervised"}, "b": {"variant": "monodepth2", "init": "a",

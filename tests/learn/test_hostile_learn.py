@@ -21,6 +21,7 @@ import learn.train as train_mod
 from learn.cli import _parser, default_threads
 from learn.cli import main as learn_main
 from learn.config import TrainConfig
+from synth.errors import ConfigError
 from synth.io.poses import read_tum, write_tum
 from tests.learn.hostile_data import make_sequence, poses_along_z, snapshot
 
@@ -442,3 +443,19 @@ def test_ctrl_c_is_one_line_and_exit_130(data, tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(train_mod, "train", interrupted)
     assert learn_main(["train", "--data", str(data), "--out", str(tmp_path / "o"), "--threads", "1"]) == 130
     one_line(capsys, "learn: interrupted", "--resume")
+
+
+def test_settings_of_the_wrong_kind_are_one_line_errors():
+    """A YAML `true` is no weight, "false" no switch, 2.5 no epoch count; numpy scalars and
+    ints for float settings are fine."""
+    for kw, needle in ((dict(rotation_prior_weight=True, init="x.pt"), "rotation_prior_weight must be a number"),
+                       (dict(bn_affine_only="false", init="x.pt"), "bn_affine_only must be true or false"),
+                       (dict(bn_stats_only=1), "bn_stats_only must be true or false"),
+                       (dict(epochs=2.5), "epochs must be a whole number, got 2.5"),
+                       (dict(max_steps_per_epoch="3"), "max_steps_per_epoch must be a whole number"),
+                       (dict(lr="1e-4"), "lr must be a number")):
+        with pytest.raises(ConfigError, match=needle) as info:
+            TrainConfig(**kw)
+        assert len(str(info.value).splitlines()) == 1
+    ok = TrainConfig(epochs=np.int64(3), lr=1, smooth_weight=np.float32(0.01), max_steps_per_epoch=None)
+    assert ok.epochs == 3 and ok.lr == 1
