@@ -6,10 +6,12 @@ term (learn.objective.snippet_losses, the run's own settings, both networks in e
 ground truth used) with the model's own poses, their translations multiplied by each of
 `--scales`. If a factor below 1 scores lower than 1, training at this depth will shorten the
 translations (in the sim-to-real experiment: a frozen source depth network on the target).
+`--turn-deg A [B ...]` also scores each translation first turned by A degrees about a random
+axis perpendicular to it (seeded): where the direction is wrong, which length scores best?
 The last line is JSON.
 
     python benchmarks/translation_scale.py RUN/last.pt [RUN2/last.pt ...] [--snippets 40]
-        [--scales 0.25 0.5 1 2 4] [--data DIR]
+        [--scales 0.25 0.5 1 2 4] [--turn-deg 0 30 60 90] [--data DIR]
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 
 import numpy as np
 import torch
@@ -30,15 +33,23 @@ from learn.objective import snippet_losses
 
 
 class ScaledTranslations(nn.Module):
-    """A pose network whose (B, 6) outputs have their translations multiplied by `factor`."""
+    """A pose network whose (B, 6) outputs have their translations turned by `turn_deg` about a
+    random axis perpendicular to each (from `seed`), then multiplied by `factor`."""
 
-    def __init__(self, pose_net: nn.Module, factor: float) -> None:
+    def __init__(self, pose_net: nn.Module, factor: float, turn_deg: float = 0.0, seed: int = 7) -> None:
         super().__init__()
-        self.pose_net, self.factor = pose_net, factor
+        self.pose_net, self.factor, self.turn = pose_net, factor, math.radians(turn_deg)
+        self.generator = torch.Generator().manual_seed(seed)
 
     def forward(self, img1: torch.Tensor, img2: torch.Tensor) -> torch.Tensor:
         pose = self.pose_net(img1, img2)
-        return torch.cat([pose[:, :3] * self.factor, pose[:, 3:]], dim=1)
+        t = pose[:, :3]
+        if self.turn:
+            axis = torch.randn(t.shape, generator=self.generator, dtype=t.dtype).to(t.device)
+            axis = axis - (axis * t).sum(1, keepdim=True) * t / (t * t).sum(1, keepdim=True).clamp_min(1e-20)
+            axis = axis / axis.norm(dim=1, keepdim=True).clamp_min(1e-20)
+            t = t * math.cos(self.turn) + axis * t.norm(dim=1, keepdim=True) * math.sin(self.turn)
+        return torch.cat([t * self.factor, pose[:, 3:]], dim=1)
 
 
 def main() -> None:
@@ -47,6 +58,8 @@ def main() -> None:
     parser.add_argument("--snippets", type=int, default=40)
     parser.add_argument("--batch-size", type=int, default=4)
     parser.add_argument("--scales", type=float, nargs="+", default=[0.25, 0.5, 1.0, 2.0, 4.0])
+    parser.add_argument("--turn-deg", type=float, nargs="+", default=[0.0],
+                        help="also score the translations turned by these angles (degrees)")
     parser.add_argument("--data", action="append", help="sequences to score (default: the run's training data)")
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
@@ -67,12 +80,15 @@ def main() -> None:
                    for k in range(0, len(idx), args.batch_size)]
         scored = {}
         with torch.no_grad():
-            for factor in args.scales:
-                net = ScaledTranslations(pose_net, factor)
-                scored[f"x{factor:g}"] = round(float(np.mean([snippet_losses(disp_net, net, b, cfg)["photo"].item()
-                                                              for b in batches])), 5)
+            for turn in args.turn_deg:
+                row = {}
+                for factor in args.scales:
+                    net = ScaledTranslations(pose_net, factor, turn)
+                    row[f"x{factor:g}"] = round(float(np.mean([snippet_losses(disp_net, net, b, cfg)["photo"].item()
+                                                               for b in batches])), 5)
+                scored[f"turned_{turn:g}_deg"] = row
+                print(path, f"turned {turn:g} deg:", "  ".join(f"{k} {v:.4f}" for k, v in row.items()))
         result[str(path)] = scored
-        print(path, "  ".join(f"{k} {v:.4f}" for k, v in scored.items()))
     print(json.dumps(result))
 
 
