@@ -26,6 +26,14 @@ SNIPPET_POSE_KEYS = ("pose_rot_deg", "pose_trans_m", "zero_motion_rot_deg", "zer
 TRANSLATION_SUM_KEYS = ("trans_pp", "trans_pg", "trans_gg", "trans_n")
 
 
+def _pose_arrays(pred, gt) -> tuple[np.ndarray, np.ndarray]:
+    """pred and gt as float arrays, checked to be (B, n, 4, 4) of one shape."""
+    pred, gt = np.asarray(pred, dtype=float), np.asarray(gt, dtype=float)
+    if pred.ndim != 4 or pred.shape[-2:] != (4, 4) or gt.shape != pred.shape:
+        raise ValueError(f"expected two (B, n, 4, 4) arrays of one shape, got {pred.shape} and {gt.shape}")
+    return pred, gt
+
+
 def snippet_pose_errors(pred, gt) -> dict[str, float]:
     """Mean rotation error (degrees) and scale-aligned translation error of predicted relative
     poses, and the same errors of zero motion.
@@ -42,9 +50,7 @@ def snippet_pose_errors(pred, gt) -> dict[str, float]:
             scale of snippet b (0 where every predicted translation of the snippet is 0);
         zero_motion_rot_deg, zero_motion_trans_m: the same for identity predictions.
     """
-    pred, gt = np.asarray(pred, dtype=float), np.asarray(gt, dtype=float)
-    if pred.ndim != 4 or pred.shape[-2:] != (4, 4) or gt.shape != pred.shape:
-        raise ValueError(f"expected two (B, n, 4, 4) arrays of one shape, got {pred.shape} and {gt.shape}")
+    pred, gt = _pose_arrays(pred, gt)
     rot = np.degrees(rotation_angle(np.swapaxes(pred[..., :3, :3], -1, -2) @ gt[..., :3, :3]))
     t_pred, t_gt = pred[..., :3, 3], gt[..., :3, 3]
     num = (t_pred * t_gt).sum(axis=(-1, -2))
@@ -68,9 +74,7 @@ def translation_sums(pred, gt) -> dict[str, float]:
     trans_pp = sum |t_pred|^2, trans_pg = sum t_pred . t_gt, trans_gg = sum |t_gt|^2 (metres^2
     for gt) and trans_n, the number of poses; add them over batches for
     `one_scale_translation_rmse`."""
-    pred, gt = np.asarray(pred, dtype=float), np.asarray(gt, dtype=float)
-    if pred.ndim != 4 or pred.shape[-2:] != (4, 4) or gt.shape != pred.shape:
-        raise ValueError(f"expected two (B, n, 4, 4) arrays of one shape, got {pred.shape} and {gt.shape}")
+    pred, gt = _pose_arrays(pred, gt)
     t_pred, t_gt = pred[..., :3, 3], gt[..., :3, 3]
     return {"trans_pp": float((t_pred * t_pred).sum()), "trans_pg": float((t_pred * t_gt).sum()),
             "trans_gg": float((t_gt * t_gt).sum()), "trans_n": float(t_gt[..., 0].size)}
