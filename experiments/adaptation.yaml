@@ -91,6 +91,21 @@
 # model's own depth and poses, translations scaled) scored x0.5 below x1 (0.751 vs 0.760). Few
 # parameters limit how far the pose network can move toward that. lr 1e-4 as the other
 # fine-tuning rows; set, not tuned.
+# Added 2026-12-18 after target_bn_affine_long had run on all three pairs (it fails on all three:
+# ATE -91.4% / -157.5% / -29.9% against constant velocity), before any run of them: rows
+# target_pose_prior_long_X, as target_rotation_prior_long_X (started from target_bn_stats_long_X,
+# depth frozen, rotation prior 1.0) plus a translation-length prior toward the same frozen network
+# (translation_length_prior_weight 1.0: the squared log ratio of each ordered pair's translation
+# length to the frozen network's, mean over the pairs; learn.losses.pose_prior; directions free).
+# Why: from the 12-epoch source every self-supervised row shortened the translations 3-7x against
+# the frozen depth's scale (Sim(3) scale over median depth scale; the statistics-only model's is
+# 2.5 / 1.3 / 0.9), and turning the statistics-only model's translations 30 degrees moved the
+# photometric loss's best length to x0.5 / x0.25 (benchmarks/translation_scale.py --turn-deg): an
+# uncertain direction pulls the lengths short. The prior keeps each pair's length at the
+# statistics-only model's, whose trajectories beat both baselines on all three pairs, so the
+# self-supervised loss can only move the directions and (within the rotation prior) rotations.
+# Weight 1.0: a 10% length change costs 0.009, about the photometric differences measured between
+# translation scales; set, not tuned.
 name: adaptation
 description: synthetic (randomized, source camera) -> ex-vivo (other camera) depth and pose adaptation
 render:
@@ -144,6 +159,9 @@ runs:
   target_bn_affine_long_a: {variant: endosfm, train_set: target_a, init: target_bn_stats_long_a,
                               train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, bn_affine_only: true},
                               test: [target_test_a]}
+  target_pose_prior_long_a: {variant: endosfm, train_set: target_a, init: target_bn_stats_long_a,
+                               train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, rotation_prior_weight: 1.0,
+                                       translation_length_prior_weight: 1.0}, test: [target_test_a]}
   source_only_b: {variant: supervised, train_set: source_b, train: {epochs: 4}, test: [target_test_b]}
   target_scratch_b: {variant: endosfm, train_set: target_b, train: {smooth_weight: 0.01}, test: [target_test_b]}
   target_pretrained_b: {variant: endosfm, train_set: target_b, init: source_only_b, train: {lr: 1.0e-4, smooth_weight: 0.01},
@@ -168,6 +186,9 @@ runs:
   target_bn_affine_long_b: {variant: endosfm, train_set: target_b, init: target_bn_stats_long_b,
                               train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, bn_affine_only: true},
                               test: [target_test_b]}
+  target_pose_prior_long_b: {variant: endosfm, train_set: target_b, init: target_bn_stats_long_b,
+                               train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, rotation_prior_weight: 1.0,
+                                       translation_length_prior_weight: 1.0}, test: [target_test_b]}
   source_only_c: {variant: supervised, train_set: source_c, train: {epochs: 4}, test: [target_test_c]}
   target_scratch_c: {variant: endosfm, train_set: target_c, train: {smooth_weight: 0.01}, test: [target_test_c]}
   target_pretrained_c: {variant: endosfm, train_set: target_c, init: source_only_c, train: {lr: 1.0e-4, smooth_weight: 0.01},
@@ -192,6 +213,9 @@ runs:
   target_bn_affine_long_c: {variant: endosfm, train_set: target_c, init: target_bn_stats_long_c,
                               train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, bn_affine_only: true},
                               test: [target_test_c]}
+  target_pose_prior_long_c: {variant: endosfm, train_set: target_c, init: target_bn_stats_long_c,
+                               train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, rotation_prior_weight: 1.0,
+                                       translation_length_prior_weight: 1.0}, test: [target_test_c]}
 max_depth_m: 0.2
 # Each model's depth on the real reference frames (a picture) and on the real checkerboards (numbers).
 real_frames: ../../shared/reference_frames

@@ -36,12 +36,12 @@ def train_only_batch_norm_affine(*nets: torch.nn.Module) -> None:
                 module.bias.requires_grad_(True)
 
 
-def rotation_prior_net(cfg: TrainConfig, pose_net: PoseNet) -> PoseNet | None:
-    """The rotation prior's network (cfg.rotation_prior_weight > 0): a frozen copy of `pose_net`
+def pose_prior_net(cfg: TrainConfig, pose_net: PoseNet) -> PoseNet | None:
+    """The pose priors' network (cfg.pose_prior: a rotation or translation-length prior): a frozen copy of `pose_net`
     as it starts (cfg.init's weights), in eval mode (its batch-norm statistics as stored) and
     without gradients; None without a prior. Built before --resume loads the run's own weights;
     a resumed run then loads the copy its last.pt keeps."""
-    if not cfg.rotation_prior_weight:
+    if not cfg.pose_prior:
         return None
     prior = copy.deepcopy(pose_net).eval()
     prior.requires_grad_(False)

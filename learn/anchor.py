@@ -71,14 +71,15 @@ class AnchoredBatches:
 
 
 def anchor_objective(cfg: TrainConfig) -> TrainConfig:
-    """The settings of the anchor's supervised loss: cfg as the supervised variant (no rotation prior)."""
-    return dataclasses.replace(cfg, variant="supervised", anchor_data=[], rotation_prior_weight=0.0)
+    """The settings of the anchor's supervised loss: cfg as the supervised variant (no pose prior)."""
+    return dataclasses.replace(cfg, variant="supervised", anchor_data=[], rotation_prior_weight=0.0,
+                               translation_length_prior_weight=0.0)
 
 
 def anchored_losses(disp_net: torch.nn.Module, pose_net: torch.nn.Module, batch: dict,
                     cfg: TrainConfig, anchor_cfg: TrainConfig | None = None,
                     prior_net: torch.nn.Module | None = None) -> dict[str, torch.Tensor]:
-    """snippet_losses of the batch under cfg's objective (with the rotation prior's `prior_net`),
+    """snippet_losses of the batch under cfg's objective (with the pose priors' `prior_net`),
     with "total" raised by cfg.anchor_weight x the supervised total of batch["anchor"], whose
     terms are logged as "anchor_depth" and "anchor_pose". `anchor_cfg`: anchor_objective(cfg),
     computed once by a caller that steps many times."""

@@ -38,7 +38,7 @@ def save_checkpoint(path: str | Path, disp_net: nn.Module, pose_net: nn.Module, 
                     prior_net: nn.Module | None = None) -> None:
     """Write {disp_net, pose_net, optimizer (or {}), epoch, config, metrics} to `path` atomically,
     `length_unit_m` (metres per unit of the networks' lengths) where the lengths are metric, and
-    the rotation prior's frozen network as "rotation_prior_net" where the run has one."""
+    the pose priors' frozen network as "rotation_prior_net" (the key of the first prior) where the run has one."""
     path = Path(path)
     tmp = path.with_name(f".tmp-{path.name}")
     torch.save({

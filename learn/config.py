@@ -100,6 +100,9 @@ class TrainConfig:
     # network's Euler angles from those of a frozen copy of the network it starts from (init,
     # in eval mode: its batch-norm statistics as stored); 0: none. Translations stay free.
     rotation_prior_weight: float = 0.0
+    # Translation-length prior (same module): weight of the squared log ratio of the pose
+    # network's translation lengths to that frozen copy's; 0: none. Directions stay free.
+    translation_length_prior_weight: float = 0.0
     # A collapsed depth network (see learn.health) never recovers: start again from epoch 0
     # with a new initialisation (seed `restart_seed(seed, k)`) up to this many times.
     collapse_restarts: int = 2
@@ -132,7 +135,7 @@ class TrainConfig:
                               "init (--init CHECKPOINT) or pretrained")
         if self.bn_stats_only and self.anchor_data:
             raise ConfigError("bn_stats_only trains no weight; a supervised anchor (anchor_data) has nothing to do")
-        self._check_rotation_prior()
+        self._check_pose_priors()
         if not 0 <= self.depth_lr_scale <= 1:
             raise ConfigError(f"depth_lr_scale must be in [0, 1], got {self.depth_lr_scale}")
         if not 0 < self.val_fraction < 1:
@@ -148,22 +151,28 @@ class TrainConfig:
         if self.size is not None and any(v <= 0 or v % 32 for v in self.size):
             raise ConfigError(f"size must be positive multiples of 32 (H W), got {self.size}")
 
-    def _check_rotation_prior(self) -> None:
-        w = self.rotation_prior_weight
-        if not 0 <= w < float("inf"):
-            raise ConfigError(f"rotation_prior_weight must be a finite number >= 0, got {w}")
-        if not w:
-            return
-        if not self.init:
-            raise ConfigError("rotation_prior_weight pulls the pose network toward the network it starts from: "
-                              "give init (--init CHECKPOINT)")
-        if self.objective != "self-supervised":
-            family = ", ".join(n for n, v in VARIANTS.items() if v.objective == "self-supervised")
-            raise ConfigError(f"rotation_prior_weight applies to the Endo-SfMLearner objective (variants {family}), "
-                              f"not {self.variant!r}")
-        if self.bn_stats_only:
-            raise ConfigError("bn_stats_only trains no weight; a rotation prior (rotation_prior_weight) has nothing "
-                              "to do")
+    def _check_pose_priors(self) -> None:
+        for name, what in (("rotation_prior_weight", "a rotation prior"),
+                           ("translation_length_prior_weight", "a translation-length prior")):
+            w = getattr(self, name)
+            if not 0 <= w < float("inf"):
+                raise ConfigError(f"{name} must be a finite number >= 0, got {w}")
+            if not w:
+                continue
+            if not self.init:
+                raise ConfigError(f"{name} pulls the pose network toward the network it starts from: "
+                                  "give init (--init CHECKPOINT)")
+            if self.objective != "self-supervised":
+                family = ", ".join(n for n, v in VARIANTS.items() if v.objective == "self-supervised")
+                raise ConfigError(f"{name} applies to the Endo-SfMLearner objective (variants {family}), "
+                                  f"not {self.variant!r}")
+            if self.bn_stats_only:
+                raise ConfigError(f"bn_stats_only trains no weight; {what} ({name}) has nothing to do")
+
+    @property
+    def pose_prior(self) -> bool:
+        """The run pulls its pose network toward a frozen copy of the one it starts from."""
+        return bool(self.rotation_prior_weight or self.translation_length_prior_weight)
 
     @property
     def attention(self) -> str | None:

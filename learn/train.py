@@ -20,7 +20,7 @@ import torch
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
-from learn.adapt import restart_batch_norm_statistics, rotation_prior_net, train_only_batch_norm_affine
+from learn.adapt import pose_prior_net, restart_batch_norm_statistics, train_only_batch_norm_affine
 from learn.anchor import AnchoredBatches, anchor_dataset, anchor_objective, anchored_losses
 from learn.checkpoint import (
     check_resumable,
@@ -55,7 +55,7 @@ from synth.progress import progress_bar
 
 __all__ = [
     "NonFiniteLossError", "RunExistsError", "build_models", "build_optimizer", "collapse_warning", "disparity_spread",
-    "learning_rate", "one_process_option", "restart_batch_norm_statistics", "rotation_prior_net", "snippet_losses",
+    "learning_rate", "one_process_option", "restart_batch_norm_statistics", "pose_prior_net", "snippet_losses",
     "steps_per_epoch", "train", "train_epoch", "train_only_batch_norm_affine", "validate",
 ]
 
@@ -100,6 +100,8 @@ def one_process_option(cfg: TrainConfig) -> str | None:
         return "--bn-stats-only (AdaBN statistics)"
     if cfg.rotation_prior_weight:
         return "--rotation-prior-weight (a rotation prior)"
+    if cfg.translation_length_prior_weight:
+        return "--translation-length-prior-weight (a translation-length prior)"
     return None
 
 
@@ -164,7 +166,7 @@ def train_epoch(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader, optimi
 @torch.no_grad()
 def validate(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader, cfg: TrainConfig,
              world: World = SINGLE_PROCESS, prior_net: PoseNet | None = None) -> tuple[dict[str, float], dict]:
-    """Validation losses (no augmentation; `prior_net`: the rotation prior's network) and, where
+    """Validation losses (no augmentation; `prior_net`: the pose priors' network) and, where
     ground truth exists, depth errors: means over batches (summed over ranks when the batches
     are dealt out to several). Also returns a few (image, predicted depth) pairs of the first
     batch for logging (rank 0)."""
@@ -265,7 +267,7 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
     if world.distributed and (option := one_process_option(cfg)):
         raise ConfigError(f"{option} runs in one process for now; leave out --nproc / torchrun")
     disp_net, pose_net = build_models(run_cfg)  # first: a bad --init is reported before the data is read
-    prior_net = rotation_prior_net(cfg, pose_net)
+    prior_net = pose_prior_net(cfg, pose_net)
     optimizer = build_optimizer(disp_net, pose_net, cfg)
     train_set, val_set, size = _loaders(cfg)
     anchor_set = anchor_dataset(cfg, size)
@@ -333,7 +335,7 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
                 break
             restart += 1
             disp_net, pose_net = build_models(run_cfg, restart_seed(cfg.seed, restart))
-            prior_net = rotation_prior_net(cfg, pose_net)
+            prior_net = pose_prior_net(cfg, pose_net)
             optimizer = build_optimizer(disp_net, pose_net, cfg)
             forward = _step_losses(disp_net, pose_net, run_cfg, world, prior_net)
             start_epoch, best = 0, math.inf
@@ -346,7 +348,7 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
 def _step_losses(disp_net: DispNet, pose_net: PoseNet, cfg: TrainConfig, world: World,
                  prior_net: PoseNet | None = None) -> Callable | None:
     """The loss function of one training batch: DDP's for several processes, the anchored
-    losses with cfg.anchor_data, snippet_losses with the rotation prior's `prior_net`, else
+    losses with cfg.anchor_data, snippet_losses with the pose priors' `prior_net`, else
     None (train_epoch's default, snippet_losses)."""
     if cfg.anchor_data:
         anchor_cfg = anchor_objective(cfg)

@@ -59,6 +59,9 @@ TRAIN_FLAGS: dict[str, tuple[str, dict[str, Any]]] = {
     "rotation_prior_weight": ("--rotation-prior-weight", dict(
         help="weight of the L1 distance (radians) of the pose network's rotations from those of a frozen copy of "
              "the --init network (0: none; Endo-SfMLearner variants)")),
+    "translation_length_prior_weight": ("--translation-length-prior-weight", dict(
+        help="weight of the squared log ratio of the pose network's translation lengths to those of a frozen copy "
+             "of the --init network (directions free; 0: none; Endo-SfMLearner variants)")),
     "pretrained": ("--pretrained", dict(metavar="PATH", help="torchvision ResNet-18 ImageNet state dict file for both "
                                                                  "encoders (default: random initialisation)")),
 }

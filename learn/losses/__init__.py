@@ -1,8 +1,13 @@
-"""Self-supervised losses: SSIM, brightness-aware photometric, smoothness, geometry; a rotation prior."""
+"""Self-supervised losses: SSIM, brightness-aware photometric, smoothness, geometry; pose priors."""
 
 from learn.losses.brightness import BRIGHTNESS_MODES, BrightnessAlignment, align_brightness
 from learn.losses.photometric import PhotoGeometricLoss, photo_geometric_loss
-from learn.losses.pose_prior import RotationPrior, rotation_prior
+from learn.losses.pose_prior import (
+    RotationPrior,
+    TranslationLengthPrior,
+    rotation_prior,
+    translation_length_prior,
+)
 from learn.losses.smoothness import EdgeAwareSmoothness, edge_aware_smoothness
 from learn.losses.ssim import SSIM, ssim_dissimilarity
 from learn.losses.supervised import (
@@ -14,7 +19,7 @@ from learn.losses.supervised import (
 
 __all__ = [
     "BRIGHTNESS_MODES", "BrightnessAlignment", "align_brightness", "PhotoGeometricLoss", "photo_geometric_loss",
-    "RotationPrior", "rotation_prior",
+    "RotationPrior", "rotation_prior", "TranslationLengthPrior", "translation_length_prior",
     "EdgeAwareSmoothness", "edge_aware_smoothness", "SSIM", "ssim_dissimilarity",
     "RelativePoseLoss", "ScaleInvariantLogLoss", "relative_pose_loss", "scale_invariant_log_loss",
 ]
