@@ -106,6 +106,22 @@
 # self-supervised loss can only move the directions and (within the rotation prior) rotations.
 # Weight 1.0: a 10% length change costs 0.009, about the photometric differences measured between
 # translation scales; set, not tuned.
+# Added 2026-12-18 after target_pose_prior_long had run on pair a (ATE -262.0% against constant
+# velocity, Sim(3) scale 0.054) and while it ran on b and c, before any run of them: two rows, both
+# from target_bn_stats_long_X with the depth frozen and freeze_bn_stats (both networks' batch-norm
+# layers normalise with their stored statistics while training, so the pose network trains as it
+# is tested): target_frozen_bn_long_X with the rotation and translation-length priors (1.0 each, as
+# target_pose_prior_long_X); target_full_prior_long_X with those and a translation-direction prior
+# (translation_direction_prior_weight 1.0: 1 - the cosine of the angle to the frozen network's
+# translation, mean over the ordered pairs). Why (/work/diag_steps.py, /work/diag_trainmode.py on
+# target_test_a's ground truth, which no row trains on): the statistics-only model's per-step
+# translations point along the true ones (median cosine 0.74); after any self-supervised pose
+# training they do not (eval mode: frozen depth 0.02, rotation prior 0.22, pose prior -0.07, TENT
+# 0.63 with a mean of 0.13); the pose-prior row's are much better in training mode (0.61) than in
+# eval mode (-0.07), and its eval-mode lengths are 3x shorter than the prior's although the prior
+# held the training-mode ones: the batch statistics of training and the stored ones of testing
+# differ. The direction prior keeps the one output the earlier priors left free. Weights 1.0 (a
+# 30-degree turn costs 0.134); set, not tuned.
 name: adaptation
 description: synthetic (randomized, source camera) -> ex-vivo (other camera) depth and pose adaptation
 render:
@@ -162,6 +178,14 @@ runs:
   target_pose_prior_long_a: {variant: endosfm, train_set: target_a, init: target_bn_stats_long_a,
                                train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, rotation_prior_weight: 1.0,
                                        translation_length_prior_weight: 1.0}, test: [target_test_a]}
+  target_frozen_bn_long_a: {variant: endosfm, train_set: target_a, init: target_bn_stats_long_a,
+                              train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, freeze_bn_stats: true,
+                                      rotation_prior_weight: 1.0, translation_length_prior_weight: 1.0},
+                              test: [target_test_a]}
+  target_full_prior_long_a: {variant: endosfm, train_set: target_a, init: target_bn_stats_long_a,
+                               train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, freeze_bn_stats: true,
+                                       rotation_prior_weight: 1.0, translation_length_prior_weight: 1.0,
+                                       translation_direction_prior_weight: 1.0}, test: [target_test_a]}
   source_only_b: {variant: supervised, train_set: source_b, train: {epochs: 4}, test: [target_test_b]}
   target_scratch_b: {variant: endosfm, train_set: target_b, train: {smooth_weight: 0.01}, test: [target_test_b]}
   target_pretrained_b: {variant: endosfm, train_set: target_b, init: source_only_b, train: {lr: 1.0e-4, smooth_weight: 0.01},
@@ -189,6 +213,14 @@ runs:
   target_pose_prior_long_b: {variant: endosfm, train_set: target_b, init: target_bn_stats_long_b,
                                train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, rotation_prior_weight: 1.0,
                                        translation_length_prior_weight: 1.0}, test: [target_test_b]}
+  target_frozen_bn_long_b: {variant: endosfm, train_set: target_b, init: target_bn_stats_long_b,
+                              train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, freeze_bn_stats: true,
+                                      rotation_prior_weight: 1.0, translation_length_prior_weight: 1.0},
+                              test: [target_test_b]}
+  target_full_prior_long_b: {variant: endosfm, train_set: target_b, init: target_bn_stats_long_b,
+                               train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, freeze_bn_stats: true,
+                                       rotation_prior_weight: 1.0, translation_length_prior_weight: 1.0,
+                                       translation_direction_prior_weight: 1.0}, test: [target_test_b]}
   source_only_c: {variant: supervised, train_set: source_c, train: {epochs: 4}, test: [target_test_c]}
   target_scratch_c: {variant: endosfm, train_set: target_c, train: {smooth_weight: 0.01}, test: [target_test_c]}
   target_pretrained_c: {variant: endosfm, train_set: target_c, init: source_only_c, train: {lr: 1.0e-4, smooth_weight: 0.01},
@@ -216,6 +248,14 @@ runs:
   target_pose_prior_long_c: {variant: endosfm, train_set: target_c, init: target_bn_stats_long_c,
                                train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, rotation_prior_weight: 1.0,
                                        translation_length_prior_weight: 1.0}, test: [target_test_c]}
+  target_frozen_bn_long_c: {variant: endosfm, train_set: target_c, init: target_bn_stats_long_c,
+                              train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, freeze_bn_stats: true,
+                                      rotation_prior_weight: 1.0, translation_length_prior_weight: 1.0},
+                              test: [target_test_c]}
+  target_full_prior_long_c: {variant: endosfm, train_set: target_c, init: target_bn_stats_long_c,
+                               train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, freeze_bn_stats: true,
+                                       rotation_prior_weight: 1.0, translation_length_prior_weight: 1.0,
+                                       translation_direction_prior_weight: 1.0}, test: [target_test_c]}
 max_depth_m: 0.2
 # Each model's depth on the real reference frames (a picture) and on the real checkerboards (numbers).
 real_frames: ../../shared/reference_frames

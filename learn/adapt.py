@@ -1,6 +1,6 @@
-"""Adapting a trained model to a new domain: the batch-norm statistics re-estimated (AdaBN),
-only the batch-norm affine weights trained (TENT), and the frozen pose network a rotation
-prior pulls toward (learn.losses.pose_prior)."""
+"""Adapting a trained model to a new domain: the batch-norm statistics re-estimated (AdaBN) or
+kept (freeze_bn_stats), only the batch-norm affine weights trained (TENT), and the frozen pose
+network the pose priors pull toward (learn.losses.pose_prior)."""
 
 from __future__ import annotations
 
@@ -22,6 +22,16 @@ def restart_batch_norm_statistics(*nets: torch.nn.Module) -> None:
             if isinstance(module, torch.nn.modules.batchnorm._BatchNorm):
                 module.reset_running_stats()
                 module.momentum = None
+
+
+def freeze_batch_norm_statistics(*nets: torch.nn.Module) -> None:
+    """Every batch-norm layer of `nets` in eval mode (call after `net.train()`): it normalises
+    with its stored running statistics and does not update them; its affine weights still
+    train, and the rest of each network stays in train mode."""
+    for net in nets:
+        for module in net.modules():
+            if isinstance(module, torch.nn.modules.batchnorm._BatchNorm):
+                module.eval()
 
 
 def train_only_batch_norm_affine(*nets: torch.nn.Module) -> None:

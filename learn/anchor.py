@@ -73,7 +73,8 @@ class AnchoredBatches:
 def anchor_objective(cfg: TrainConfig) -> TrainConfig:
     """The settings of the anchor's supervised loss: cfg as the supervised variant (no pose prior)."""
     return dataclasses.replace(cfg, variant="supervised", anchor_data=[], rotation_prior_weight=0.0,
-                               translation_length_prior_weight=0.0)
+                               translation_length_prior_weight=0.0,
+                               translation_direction_prior_weight=0.0)
 
 
 def anchored_losses(disp_net: torch.nn.Module, pose_net: torch.nn.Module, batch: dict,

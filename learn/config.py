@@ -103,6 +103,12 @@ class TrainConfig:
     # Translation-length prior (same module): weight of the squared log ratio of the pose
     # network's translation lengths to that frozen copy's; 0: none. Directions stay free.
     translation_length_prior_weight: float = 0.0
+    # Translation-direction prior (same module): weight of 1 - the cosine of the angle between the
+    # pose network's translations and that frozen copy's; 0: none. Lengths stay free.
+    translation_direction_prior_weight: float = 0.0
+    # Both networks' batch-norm layers normalise with, and keep, their stored statistics while
+    # training (eval-mode normalisation; their affine weights still train), e.g. from init.
+    freeze_bn_stats: bool = False
     # A collapsed depth network (see learn.health) never recovers: start again from epoch 0
     # with a new initialisation (seed `restart_seed(seed, k)`) up to this many times.
     collapse_restarts: int = 2
@@ -133,6 +139,12 @@ class TrainConfig:
         if self.bn_affine_only and not (self.init or self.pretrained):
             raise ConfigError("bn_affine_only trains only the batch-norm affine weights of trained networks: give "
                               "init (--init CHECKPOINT) or pretrained")
+        if self.freeze_bn_stats and self.bn_stats_only:
+            raise ConfigError("bn_stats_only re-estimates the batch-norm statistics; freeze_bn_stats (keep them) "
+                              "contradicts it: give one")
+        if self.freeze_bn_stats and not (self.init or self.pretrained):
+            raise ConfigError("freeze_bn_stats keeps the batch-norm statistics of trained networks: give init "
+                              "(--init CHECKPOINT) or pretrained")
         if self.bn_stats_only and self.anchor_data:
             raise ConfigError("bn_stats_only trains no weight; a supervised anchor (anchor_data) has nothing to do")
         self._check_pose_priors()
@@ -153,7 +165,8 @@ class TrainConfig:
 
     def _check_pose_priors(self) -> None:
         for name, what in (("rotation_prior_weight", "a rotation prior"),
-                           ("translation_length_prior_weight", "a translation-length prior")):
+                           ("translation_length_prior_weight", "a translation-length prior"),
+                           ("translation_direction_prior_weight", "a translation-direction prior")):
             w = getattr(self, name)
             if not 0 <= w < float("inf"):
                 raise ConfigError(f"{name} must be a finite number >= 0, got {w}")
@@ -172,7 +185,8 @@ class TrainConfig:
     @property
     def pose_prior(self) -> bool:
         """The run pulls its pose network toward a frozen copy of the one it starts from."""
-        return bool(self.rotation_prior_weight or self.translation_length_prior_weight)
+        return bool(self.rotation_prior_weight or self.translation_length_prior_weight
+                    or self.translation_direction_prior_weight)
 
     @property
     def attention(self) -> str | None:

@@ -19,7 +19,7 @@ from learn.config import LOSS_IMAGE_MEAN, LOSS_IMAGE_STD, TrainConfig
 from learn.geometry import inverse_warp
 from learn.losses.monodepth2 import disparity_smoothness, min_reprojection_loss
 from learn.losses.photometric import photo_geometric_loss
-from learn.losses.pose_prior import rotation_prior, translation_length_prior
+from learn.losses.pose_prior import rotation_prior, translation_direction_prior, translation_length_prior
 from learn.losses.sfmlearner import explainability_regulariser, explained_l1, second_order_smoothness
 from learn.losses.smoothness import edge_aware_smoothness
 from learn.losses.supervised import relative_pose_loss, scale_invariant_log_loss
@@ -35,7 +35,7 @@ class ViewSynthesis:
     (photometric, geometry-consistency) scalars of `photo_geometric_loss`; smoothness: the
     edge-aware smoothness scalar of each frame's depth, target first; poses: the pose vectors
     (B, 6) of the ordered pairs in that order; prior_poses: the same from the frozen prior
-    network (a pose prior: rotation_prior_weight, translation_length_prior_weight), else None.
+    network (a pose prior, TrainConfig.pose_prior), else None.
     """
 
     frames: list[torch.Tensor]
@@ -127,8 +127,8 @@ def pose_term(out: Supervision) -> torch.Tensor:
 def _pose_prior_mean(out: ViewSynthesis, prior: Callable[[torch.Tensor, torch.Tensor], torch.Tensor]) -> torch.Tensor:
     """`prior` (learn.losses.pose_prior) averaged over the ordered pairs."""
     if out.prior_poses is None:
-        raise ValueError("a pose prior (rotation_prior_weight, translation_length_prior_weight > 0) needs the prior "
-                         "pose network: pass prior_net to snippet_losses")
+        raise ValueError("a pose prior (TrainConfig.pose_prior) needs the prior pose network: pass prior_net to "
+                         "snippet_losses")
     values = [prior(p, q) for p, q in zip(out.poses, out.prior_poses, strict=True)]
     return _accumulate(values[1:], values[0]) / len(values)
 
@@ -141,6 +141,11 @@ def rotation_prior_term(out: ViewSynthesis) -> torch.Tensor:
 def translation_length_prior_term(out: ViewSynthesis) -> torch.Tensor:
     """Translation-length prior averaged over the ordered pairs."""
     return _pose_prior_mean(out, translation_length_prior)
+
+
+def translation_direction_prior_term(out: ViewSynthesis) -> torch.Tensor:
+    """Translation-direction prior averaged over the ordered pairs."""
+    return _pose_prior_mean(out, translation_direction_prior)
 
 
 def multiscale_photo_term(out: MultiScaleSynthesis) -> torch.Tensor:
@@ -188,6 +193,9 @@ def objective_terms(cfg: TrainConfig) -> list[LossTerm]:
     if cfg.translation_length_prior_weight:
         terms.append(LossTerm("translation_length_prior", cfg.translation_length_prior_weight,
                               translation_length_prior_term))
+    if cfg.translation_direction_prior_weight:
+        terms.append(LossTerm("translation_direction_prior", cfg.translation_direction_prior_weight,
+                              translation_direction_prior_term))
     return terms
 
 

@@ -20,7 +20,12 @@ import torch
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
-from learn.adapt import pose_prior_net, restart_batch_norm_statistics, train_only_batch_norm_affine
+from learn.adapt import (
+    freeze_batch_norm_statistics,
+    pose_prior_net,
+    restart_batch_norm_statistics,
+    train_only_batch_norm_affine,
+)
 from learn.anchor import AnchoredBatches, anchor_dataset, anchor_objective, anchored_losses
 from learn.checkpoint import (
     check_resumable,
@@ -102,6 +107,10 @@ def one_process_option(cfg: TrainConfig) -> str | None:
         return "--rotation-prior-weight (a rotation prior)"
     if cfg.translation_length_prior_weight:
         return "--translation-length-prior-weight (a translation-length prior)"
+    if cfg.translation_direction_prior_weight:
+        return "--translation-direction-prior-weight (a translation-direction prior)"
+    if cfg.freeze_bn_stats:
+        return "--freeze-bn-stats (stored batch-norm statistics)"
     return None
 
 
@@ -129,6 +138,8 @@ def train_epoch(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader, optimi
     non-finite loss and stops together."""
     disp_net.train()
     pose_net.train()
+    if cfg.freeze_bn_stats:
+        freeze_batch_norm_statistics(disp_net, pose_net)
     forward = forward or (lambda b: snippet_losses(disp_net, pose_net, b, cfg))
     if cfg.bn_stats_only:  # forward passes only: the batch-norm statistics follow the data
         forward = torch.no_grad()(forward)

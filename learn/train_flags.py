@@ -35,6 +35,9 @@ TRAIN_FLAGS: dict[str, tuple[str, dict[str, Any]]] = {
                                                      "0-1 (0: its weights stay as they start, e.g. from --init)")),
     "bn_affine_only": ("--bn-affine-only", dict(help="train only the batch-norm layers' affine weights and biases "
                                                     "(TENT), e.g. from --init on a new domain")),
+    "freeze_bn_stats": ("--freeze-bn-stats", dict(help="both networks' batch-norm layers normalise with, and keep, "
+                                                      "their stored statistics while training (with --init or "
+                                                      "--pretrained)")),
     "bn_stats_only": ("--bn-stats-only", dict(help="train no weight: re-estimate both networks' batch-norm "
                                                   "statistics on --data (AdaBN), e.g. from --init on a new domain")),
     "lr_schedule": ("--lr-schedule", dict(choices=list(LR_SCHEDULES),
@@ -62,6 +65,9 @@ TRAIN_FLAGS: dict[str, tuple[str, dict[str, Any]]] = {
     "translation_length_prior_weight": ("--translation-length-prior-weight", dict(
         help="weight of the squared log ratio of the pose network's translation lengths to those of a frozen copy "
              "of the --init network (directions free; 0: none; Endo-SfMLearner variants)")),
+    "translation_direction_prior_weight": ("--translation-direction-prior-weight", dict(
+        help="weight of 1 - the cosine of the angle between the pose network's translations and those of a frozen "
+             "copy of the --init network (lengths free; 0: none; Endo-SfMLearner variants)")),
     "pretrained": ("--pretrained", dict(metavar="PATH", help="torchvision ResNet-18 ImageNet state dict file for both "
                                                                  "encoders (default: random initialisation)")),
 }

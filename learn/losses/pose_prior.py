@@ -1,5 +1,5 @@
 """Priors toward a frozen pose network (TrainConfig.rotation_prior_weight,
-TrainConfig.translation_length_prior_weight).
+translation_length_prior_weight, translation_direction_prior_weight).
 
 In a fine-tuning run the self-supervised pose network may drift from the network it started
 from (in the sim-to-real experiment the validation rotation error fell for about three epochs,
@@ -11,6 +11,8 @@ Forgetting's output-space form, Li & Hoiem 2016):
 - `rotation_prior`: the L1 distance of the Euler angles, radians; translations free.
 - `translation_length_prior`: the squared log ratio of the translation lengths; directions
   (and rotations) free, so a length change costs the same whatever the length's units.
+- `translation_direction_prior`: 1 - the cosine of the angle between the translations; lengths
+  (and rotations) free. With the length prior: the whole translation, in scale-free form.
 """
 
 from __future__ import annotations
@@ -48,6 +50,19 @@ def translation_length_prior(pose_vec: torch.Tensor, prior_vec: torch.Tensor) ->
     return (torch.log(length + LENGTH_EPS) - torch.log(prior_length + LENGTH_EPS)).square().mean()
 
 
+def translation_direction_prior(pose_vec: torch.Tensor, prior_vec: torch.Tensor) -> torch.Tensor:
+    """Mean over the B pairs of 1 - t.t' / (sqrt(|t|^2 + eps^2) sqrt(|t'|^2 + eps^2)): 1 - the
+    cosine of the angle between the translation (pose_vec[:, :3]) and the prior's (to within
+    eps^2 / |t|^2), 0 (same direction) to 2 (opposite; zero motion: 1); eps = LENGTH_EPS.
+    pose_vec, prior_vec: (B, 6); no gradient flows to prior_vec. A 30-degree turn costs 0.134,
+    whatever the lengths."""
+    _check_pose_vectors(pose_vec, prior_vec)
+    t, prior_t = pose_vec[:, :3], prior_vec[:, :3].detach()
+    eps2 = LENGTH_EPS**2
+    norms = torch.sqrt(t.square().sum(dim=1) + eps2) * torch.sqrt(prior_t.square().sum(dim=1) + eps2)
+    return (1 - (t * prior_t).sum(dim=1) / norms).mean()
+
+
 class RotationPrior(nn.Module):
     """Module form of `rotation_prior`."""
 
@@ -60,3 +75,10 @@ class TranslationLengthPrior(nn.Module):
 
     def forward(self, pose_vec: torch.Tensor, prior_vec: torch.Tensor) -> torch.Tensor:
         return translation_length_prior(pose_vec, prior_vec)
+
+
+class TranslationDirectionPrior(nn.Module):
+    """Module form of `translation_direction_prior`."""
+
+    def forward(self, pose_vec: torch.Tensor, prior_vec: torch.Tensor) -> torch.Tensor:
+        return translation_direction_prior(pose_vec, prior_vec)

@@ -393,6 +393,8 @@ def test_select_runs_keeps_the_named_runs_their_inits_and_their_sequences(tmp_pa
     both = select_runs(spec, ["target_pose_prior_long_a"])
     assert [r.name for r in both.runs] == ["source_long_a", "target_bn_stats_long_a", "target_pose_prior_long_a"]
     assert both.runs[2].train["translation_length_prior_weight"] == 1.0 == both.runs[2].train["rotation_prior_weight"]
+    full = select_runs(spec, ["target_full_prior_long_b"]).runs[2].train
+    assert full["freeze_bn_stats"] is True and full["translation_direction_prior_weight"] == 1.0
     part = select_runs(spec, ["target_pretrained_b", "target_supervised_b"])
     assert [r.name for r in part.runs] == ["source_only_b", "target_pretrained_b", "target_supervised_b"]
     assert set(part.train_sets) == {"source_b", "target_b"} and set(part.test_sets) == {"target_test_b"}
