@@ -5,7 +5,14 @@ baselines scored with these metrics are in learn.baselines.
 """
 
 from learn.metrics.depth import depth_metrics, median_scaled_errors, simcol_metrics
-from learn.metrics.trajectory import align_trajectory, associate, ate, rpe, umeyama_alignment
+from learn.metrics.trajectory import (
+    align_trajectory,
+    associate,
+    ate,
+    rpe,
+    translation_direction_errors,
+    umeyama_alignment,
+)
 
 __all__ = [
     "align_trajectory",
@@ -15,5 +22,6 @@ __all__ = [
     "median_scaled_errors",
     "rpe",
     "simcol_metrics",
+    "translation_direction_errors",
     "umeyama_alignment",
 ]

@@ -202,6 +202,37 @@ def rpe(gt_poses: np.ndarray, est_poses: np.ndarray, delta: int = 1, align_scale
     }
 
 
+def translation_direction_errors(gt_poses: np.ndarray, est_poses: np.ndarray, delta: int = 1,
+                                 min_length: float = 1e-12) -> dict[str, float]:
+    """Angle between the estimated and the true translation of each frame pair (i, i + delta),
+    each in frame i's coordinates (trans(P_i^-1 P_{i+delta})), degrees: scale-free, and blind
+    to the lengths (a monocular estimate's translations may have any scale). Pairs where either
+    translation is shorter than `min_length` have no direction and are left out (counted).
+
+    Args:
+        gt_poses, est_poses: (N, 4, 4) camera-to-world, the same frames.
+        delta: frame step, 1 <= delta < N.
+
+    Returns:
+        dir_mean_deg, dir_median_deg, dir_share_below_45 (fraction of pairs), dir_pairs (pairs
+        scored), dir_skipped (pairs left out).
+    """
+    gt, est = _check_pair(gt_poses, est_poses)
+    if isinstance(delta, bool) or not isinstance(delta, (int, np.integer)) or not 1 <= delta < len(gt):
+        raise ValueError(f"delta must be a whole number of frames in [1, {len(gt) - 1}], got {delta!r}")
+    t_gt = (invert_pose(gt[:-delta]) @ gt[delta:])[:, :3, 3]
+    t_est = (invert_pose(est[:-delta]) @ est[delta:])[:, :3, 3]
+    n_gt, n_est = np.linalg.norm(t_gt, axis=1), np.linalg.norm(t_est, axis=1)
+    keep = (n_gt >= min_length) & (n_est >= min_length)
+    if not keep.any():
+        raise ValueError(f"no frame pair with both translations at least {min_length} long: no direction to compare")
+    cos = np.sum(t_gt[keep] * t_est[keep], axis=1) / (n_gt[keep] * n_est[keep])
+    angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    return {"dir_mean_deg": float(angle.mean()), "dir_median_deg": float(np.median(angle)),
+            "dir_share_below_45": float(np.mean(angle < 45.0)), "dir_pairs": int(keep.sum()),
+            "dir_skipped": int((~keep).sum())}
+
+
 def associate(gt_times: np.ndarray, est_times: np.ndarray, max_dt: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
     """Match timestamps one to one: each ground-truth time to its nearest estimate time.
 

@@ -18,6 +18,7 @@ from learn.metrics import (
     depth_metrics,
     rpe,
     simcol_metrics,
+    translation_direction_errors,
     umeyama_alignment,
 )
 from learn.metrics.cli import main as metrics_main
@@ -193,6 +194,37 @@ def test_rpe_align_scale_removes_global_scale():
     est = similarity(gt, np.eye(3), np.zeros(3), 3.0)
     assert rpe(gt, est)["trans_mean"] > 1e-3
     assert rpe(gt, est, align_scale=True)["trans_rmse"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_translation_direction_errors_are_scale_free_rigid_invariant_and_known():
+    gt = random_walk(40, 9)
+    rotation = Rotation.from_euler("xyz", [20, -35, 50], degrees=True).as_matrix()
+    for est in (gt.copy(), similarity(gt, rotation, np.array([0.3, -1.0, 2.0]), 0.01)):  # scale and frame free
+        result = translation_direction_errors(gt, est)
+        assert result["dir_mean_deg"] == pytest.approx(0.0, abs=1e-5) and result["dir_share_below_45"] == 1.0
+        assert result["dir_pairs"] == 39 and result["dir_skipped"] == 0
+    # Each step's translation turned by 30 degrees in the camera frame: 30 degrees; reversed: 180.
+    turn = make_pose(np.eye(3), np.zeros(3))
+    line = np.stack([make_pose(np.eye(3), np.array([0.0, 0.0, 0.002 * k])) for k in range(10)])
+    turned = np.stack([make_pose(np.eye(3), 0.002 * k * np.array([0.0, np.sin(np.pi / 6), np.cos(np.pi / 6)]))
+                       for k in range(10)])
+    assert translation_direction_errors(line, turned)["dir_median_deg"] == pytest.approx(30.0, abs=1e-9)
+    backwards = line.copy()
+    backwards[:, :3, 3] *= -1
+    result = translation_direction_errors(line, backwards)
+    assert result["dir_mean_deg"] == pytest.approx(180.0, abs=1e-6) and result["dir_share_below_45"] == 0.0
+    # A still estimate has no direction: skipped, and an estimate with none at all is an error.
+    half = line.copy()
+    half[5:, :3, 3] = half[5, :3, 3]
+    result = translation_direction_errors(line, half)
+    assert result["dir_pairs"] == 5 and result["dir_skipped"] == 4 and result["dir_mean_deg"] == pytest.approx(0.0)
+    still = np.tile(turn, (10, 1, 1))
+    with pytest.raises(ValueError, match="no frame pair with both translations"):
+        translation_direction_errors(line, still)
+    for delta in (0, 10, 1.5, True):
+        with pytest.raises(ValueError, match="delta must be a whole number of frames in \\[1, 9\\]"):
+            translation_direction_errors(line, line, delta=delta)
+    assert translation_direction_errors(line, turned, delta=3)["dir_pairs"] == 7
 
 
 def test_rpe_bad_delta():
