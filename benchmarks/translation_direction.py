@@ -3,8 +3,10 @@
 For each checkpoint (a run's last.pt) and a sequence with ground-truth poses (e.g. the
 sim-to-real experiment's target test set, which no run trains on), the angle between each
 consecutive frame pair's predicted translation and the true one, in the first frame's
-coordinates (learn.metrics.translation_direction_errors: scale-free, blind to the lengths), and
-the median predicted translation length (network units), twice:
+coordinates (learn.metrics.translation_direction_errors: scale-free, blind to the lengths; also
+after the one rotation that best maps the predicted directions onto the true ones, which takes
+out a camera-frame bias that a trajectory alignment absorbs), and the median predicted
+translation length (network units), twice:
 
 - eval mode: the pose network as `learn eval` runs it (stored batch-norm statistics), the
   trajectory chained from consecutive predictions as in learn.infer.predict_sequence;
@@ -95,7 +97,8 @@ def main() -> None:
             d = translation_direction_errors(gt, poses)
             row[mode] = {**d, "median_length": float(np.median(step_lengths(poses)))}
             print(f"{ck}: {mode:5s} median angle {d['dir_median_deg']:6.1f} deg, mean {d['dir_mean_deg']:6.1f}, "
-                  f"{100 * d['dir_share_below_45']:5.1f}% below 45, median length {row[mode]['median_length']:.3g}")
+                  f"{100 * d['dir_share_below_45']:5.1f}% below 45; after one rotation: median "
+                  f"{d['dir_aligned_median_deg']:5.1f}; median length {row[mode]['median_length']:.3g}")
         results[ck] = row
     print(json.dumps(results))
 

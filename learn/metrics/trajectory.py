@@ -215,7 +215,10 @@ def translation_direction_errors(gt_poses: np.ndarray, est_poses: np.ndarray, de
 
     Returns:
         dir_mean_deg, dir_median_deg, dir_share_below_45 (fraction of pairs), dir_pairs (pairs
-        scored), dir_skipped (pairs left out).
+        scored), dir_skipped (pairs left out); dir_aligned_mean_deg, dir_aligned_median_deg: the
+        same after the one rotation that best maps the estimated unit directions onto the true
+        ones (Kabsch), i.e. an error that is the same in every frame (a camera-frame bias that a
+        trajectory alignment can absorb) taken out: how consistent the directions are.
     """
     gt, est = _check_pair(gt_poses, est_poses)
     if isinstance(delta, bool) or not isinstance(delta, (int, np.integer)) or not 1 <= delta < len(gt):
@@ -226,11 +229,15 @@ def translation_direction_errors(gt_poses: np.ndarray, est_poses: np.ndarray, de
     keep = (n_gt >= min_length) & (n_est >= min_length)
     if not keep.any():
         raise ValueError(f"no frame pair with both translations at least {min_length} long: no direction to compare")
-    cos = np.sum(t_gt[keep] * t_est[keep], axis=1) / (n_gt[keep] * n_est[keep])
-    angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    u_gt, u_est = t_gt[keep] / n_gt[keep, None], t_est[keep] / n_est[keep, None]
+    angle = np.degrees(np.arccos(np.clip(np.sum(u_gt * u_est, axis=1), -1.0, 1.0)))
+    u, _, vt = np.linalg.svd(u_est.T @ u_gt)  # Kabsch: R = argmin sum |R u_est - u_gt|^2
+    rotation = vt.T @ np.diag([1.0, 1.0, np.sign(np.linalg.det(vt.T @ u.T)) or 1.0]) @ u.T
+    aligned = np.degrees(np.arccos(np.clip(np.sum(u_gt * (u_est @ rotation.T), axis=1), -1.0, 1.0)))
     return {"dir_mean_deg": float(angle.mean()), "dir_median_deg": float(np.median(angle)),
             "dir_share_below_45": float(np.mean(angle < 45.0)), "dir_pairs": int(keep.sum()),
-            "dir_skipped": int((~keep).sum())}
+            "dir_skipped": int((~keep).sum()), "dir_aligned_mean_deg": float(aligned.mean()),
+            "dir_aligned_median_deg": float(np.median(aligned))}
 
 
 def associate(gt_times: np.ndarray, est_times: np.ndarray, max_dt: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:

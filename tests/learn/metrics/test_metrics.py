@@ -227,6 +227,29 @@ def test_translation_direction_errors_are_scale_free_rigid_invariant_and_known()
     assert translation_direction_errors(line, turned, delta=3)["dir_pairs"] == 7
 
 
+def test_aligned_translation_directions_forgive_one_fixed_camera_frame_error_only():
+    gt = random_walk(40, 11)
+    bias = Rotation.from_euler("xyz", [70, -20, 100], degrees=True).as_matrix()
+    rel = invert_pose(gt[:-1]) @ gt[1:]
+    biased = rel.copy()
+    biased[:, :3, 3] = rel[:, :3, 3] @ bias.T  # every step's translation turned the same way, in its camera frame
+    est = [np.eye(4)]
+    for step in biased:
+        est.append(est[-1] @ step)
+    est = np.stack(est)
+    result = translation_direction_errors(gt, est)
+    assert result["dir_median_deg"] > 20
+    assert result["dir_aligned_median_deg"] == pytest.approx(0.0, abs=1e-5)
+    assert result["dir_aligned_mean_deg"] == pytest.approx(0.0, abs=1e-5)
+    rng = np.random.default_rng(3)  # directions at random: no rotation brings them back
+    noisy = rel.copy()
+    noisy[:, :3, 3] = rng.normal(size=(39, 3)) * 0.002
+    est = [np.eye(4)]
+    for step in noisy:
+        est.append(est[-1] @ step)
+    assert translation_direction_errors(gt, np.stack(est))["dir_aligned_median_deg"] > 30
+
+
 def test_rpe_bad_delta():
     gt = random_walk(5, 8)
     for delta in (0, 5, 1.5):
