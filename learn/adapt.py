@@ -47,7 +47,7 @@ def train_only_batch_norm_affine(*nets: torch.nn.Module) -> None:
 
 
 def pose_prior_net(cfg: TrainConfig, pose_net: PoseNet) -> PoseNet | None:
-    """The pose priors' network (cfg.pose_prior: a rotation or translation-length prior): a frozen copy of `pose_net`
+    """The pose priors' network (cfg.pose_prior: any of the three): a frozen copy of `pose_net`
     as it starts (cfg.init's weights), in eval mode (its batch-norm statistics as stored) and
     without gradients; None without a prior. Built before --resume loads the run's own weights;
     a resumed run then loads the copy its last.pt keeps."""

@@ -4,7 +4,7 @@ translation_length_prior_weight, translation_direction_prior_weight).
 In a fine-tuning run the self-supervised pose network may drift from the network it started
 from (in the sim-to-real experiment the validation rotation error fell for about three epochs,
 then rose above zero motion's while the photometric loss kept falling; and at the frozen source
-depth the translations settled 3-7x shorter than that depth implies). Both terms compare the
+depth the translations settled 3-7x shorter than that depth implies). The terms compare the
 trained network's outputs with those of a frozen copy of the starting network (Learning without
 Forgetting's output-space form, Li & Hoiem 2016):
 
