@@ -113,7 +113,7 @@
 # is tested): target_frozen_bn_long_X with the rotation and translation-length priors (1.0 each, as
 # target_pose_prior_long_X); target_full_prior_long_X with those and a translation-direction prior
 # (translation_direction_prior_weight 1.0: 1 - the cosine of the angle to the frozen network's
-# translation, mean over the ordered pairs). Why (/work/diag_steps.py, /work/diag_trainmode.py on
+# translation, mean over the ordered pairs). Why (one-off scripts, since benchmarks/translation_direction.py, on
 # target_test_a's ground truth, which no row trains on): the statistics-only model's per-step
 # translations point along the true ones (median cosine 0.74); after any self-supervised pose
 # training they do not (eval mode: frozen depth 0.02, rotation prior 0.22, pose prior -0.07, TENT
