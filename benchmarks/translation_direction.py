@@ -26,28 +26,22 @@ import argparse
 import copy
 import json
 
-import cv2
 import numpy as np
 import torch
 
-from learn.data.snippets import Undistorter, read_image
+from learn.data.snippets import Undistorter
 from learn.evaluate import load_eval_sequences
 from learn.geometry import pose_vec_to_matrix
-from learn.infer import load_models, model_size, predict_sequence
+from learn.infer import load_models, model_size, network_image, predict_sequence
 from learn.metrics import translation_direction_errors
 
 
 def network_frames(seq, size: tuple[int, int]) -> torch.Tensor:
-    """The sequence's frames as the networks see them: (N, 3, H, W) in [0, 1], undistorted and
-    resized as learn.infer.predict_sequence does."""
+    """The sequence's frames as the networks see them (learn.infer.network_image): (N, 3, H, W)
+    in [0, 1]."""
     und = Undistorter.needed_for(seq.camera)
-    out = []
-    for path in seq.frames:
-        img = read_image(path)
-        img = und.image(img) if und is not None else img
-        img = np.ascontiguousarray(cv2.resize(img, (size[1], size[0]), interpolation=cv2.INTER_AREA))
-        out.append(torch.from_numpy(img).permute(2, 0, 1).float() / 255.0)
-    return torch.stack(out)
+    return torch.stack([torch.from_numpy(network_image(path, und, size)).permute(2, 0, 1).float() / 255.0
+                        for path in seq.frames])
 
 
 @torch.no_grad()

@@ -61,6 +61,14 @@ def model_size(cfg: TrainConfig, camera) -> tuple[int, int]:
     return cfg.size or tuple(32 * (v // 32) for v in (camera.height, camera.width))
 
 
+def network_image(path, und: Undistorter | None, size: tuple[int, int]) -> np.ndarray:
+    """A frame as the networks see it at test time: read, undistorted with `und` (None: as
+    is), resized to `size` (H, W) with area interpolation; (H, W, 3) uint8, contiguous."""
+    img = read_image(path)
+    img = und.image(img) if und is not None else img
+    return np.ascontiguousarray(cv2.resize(img, (size[1], size[0]), interpolation=cv2.INTER_AREA))
+
+
 @torch.no_grad()
 def predict_sequence(disp_net: DispNet, pose_net: PoseNet, seq, size: tuple[int, int], device: str = "cpu",
                      progress: bool = True, unit_m: float = 1.0
@@ -73,9 +81,7 @@ def predict_sequence(disp_net: DispNet, pose_net: PoseNet, seq, size: tuple[int,
     pose = np.eye(4)
     prev = None
     for i in progress_bar(range(len(seq)), desc=f"predict {seq.name}", unit="frame", enabled=progress):
-        img = read_image(seq.frames[i])
-        img = und.image(img) if und is not None else img
-        img = np.ascontiguousarray(cv2.resize(img, (size[1], size[0]), interpolation=cv2.INTER_AREA))
+        img = network_image(seq.frames[i], und, size)
         cur = torch.from_numpy(img).permute(2, 0, 1).float()[None].to(device) / 255.0
         depth = (unit_m / disp_net(cur)[0])[0, 0].cpu().numpy().astype(np.float32)
         if prev is not None:
