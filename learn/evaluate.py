@@ -15,7 +15,7 @@ from learn.data.eval_sequence import EvalSequence
 from learn.data.sequence import DataError, SequenceInfo, find_sequences
 from learn.data.snippets import Undistorter
 from learn.infer import TrainedModels, load_models, model_size, predict_sequence
-from learn.metrics import align_trajectory, ate, depth_metrics, rpe
+from learn.metrics import align_trajectory, ate, depth_metrics, rpe, translation_direction_errors
 from learn.outdir import staged_output
 from learn.report import depth_panels, markdown_table, plot_trajectory
 from synth.errors import ConfigError
@@ -135,6 +135,10 @@ def evaluate_sequence(disp_net, pose_net, seq: EvalSequence, size, device: str, 
             with _ground_truth_errors(seq.name):
                 metrics["ate_rmse_metric"] = ate(gt_poses, est, with_scale=False)["rmse"]
         metrics.update({f"rpe_{k}": v for k, v in r.items()})
+        try:  # scale-free step directions; none where the camera or the estimate stands still
+            metrics.update(translation_direction_errors(gt_poses, est))
+        except ValueError:
+            pass
         if figures is not None:
             plot_trajectory(gt_poses, align_trajectory(est, gt_poses, with_scale=True),
                             figures / f"{seq.name}_trajectory.png", title=seq.name)

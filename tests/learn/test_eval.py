@@ -94,8 +94,10 @@ def test_a_supervised_model_is_scored_in_metres(trained, tmp_path):
     in_m = evaluate_sequence(models.disp_net, models.pose_net, eval_seq, (64, 64), "cpu", None, None, False, 0.01)
     assert in_m["scale"] == pytest.approx(100 * free["scale"], rel=1e-5)
     assert in_m["ate_scale"] == pytest.approx(100 * free["ate_scale"], rel=1e-5)
-    for key in ("abs_rel", "rmse", "ate_rmse", "rpe_rot_mean_deg"):
+    for key in ("abs_rel", "rmse", "ate_rmse", "rpe_rot_mean_deg", "dir_median_deg", "dir_aligned_median_deg"):
         assert in_m[key] == pytest.approx(free[key], rel=1e-4, abs=1e-9)
+    assert 0 <= free["dir_aligned_median_deg"] <= free["dir_median_deg"] + 1e-9 <= 180 + 1e-9
+    assert free["dir_pairs"] + free["dir_skipped"] == len(eval_seq.frames) - 1
     assert "ate_rmse_metric" in in_m and "ate_rmse_metric" not in free
 
     run = tmp_path / "sup"
