@@ -135,10 +135,8 @@ def evaluate_sequence(disp_net, pose_net, seq: EvalSequence, size, device: str, 
             with _ground_truth_errors(seq.name):
                 metrics["ate_rmse_metric"] = ate(gt_poses, est, with_scale=False)["rmse"]
         metrics.update({f"rpe_{k}": v for k, v in r.items()})
-        try:  # scale-free step directions; none where the camera or the estimate stands still
-            metrics.update(translation_direction_errors(gt_poses, est))
-        except ValueError:
-            pass
+        # Scale-free step directions; only dir_pairs 0 where the camera or the estimate stands still.
+        metrics.update(translation_direction_errors(gt_poses, est, none_ok=True))
         if figures is not None:
             plot_trajectory(gt_poses, align_trajectory(est, gt_poses, with_scale=True),
                             figures / f"{seq.name}_trajectory.png", title=seq.name)

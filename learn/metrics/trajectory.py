@@ -203,7 +203,7 @@ def rpe(gt_poses: np.ndarray, est_poses: np.ndarray, delta: int = 1, align_scale
 
 
 def translation_direction_errors(gt_poses: np.ndarray, est_poses: np.ndarray, delta: int = 1,
-                                 min_length: float = 1e-12) -> dict[str, float]:
+                                 min_length: float = 1e-12, none_ok: bool = False) -> dict[str, float]:
     """Angle between the estimated and the true translation of each frame pair (i, i + delta),
     each in frame i's coordinates (trans(P_i^-1 P_{i+delta})), degrees: scale-free, and blind
     to the lengths (a monocular estimate's translations may have any scale). Pairs where either
@@ -212,6 +212,8 @@ def translation_direction_errors(gt_poses: np.ndarray, est_poses: np.ndarray, de
     Args:
         gt_poses, est_poses: (N, 4, 4) camera-to-world, the same frames.
         delta: frame step, 1 <= delta < N.
+        none_ok: where no pair has a direction, return only dir_pairs (0) and dir_skipped
+            instead of raising ValueError.
 
     Returns:
         dir_mean_deg, dir_median_deg, dir_share_below_45 (fraction of pairs), dir_pairs (pairs
@@ -228,6 +230,8 @@ def translation_direction_errors(gt_poses: np.ndarray, est_poses: np.ndarray, de
     n_gt, n_est = np.linalg.norm(t_gt, axis=1), np.linalg.norm(t_est, axis=1)
     keep = (n_gt >= min_length) & (n_est >= min_length)
     if not keep.any():
+        if none_ok:
+            return {"dir_pairs": 0, "dir_skipped": int(len(keep))}
         raise ValueError(f"no frame pair with both translations at least {min_length} long: no direction to compare")
     u_gt, u_est = t_gt[keep] / n_gt[keep, None], t_est[keep] / n_est[keep, None]
     angle = np.degrees(np.arccos(np.clip(np.sum(u_gt * u_est, axis=1), -1.0, 1.0)))

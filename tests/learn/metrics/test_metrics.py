@@ -221,6 +221,7 @@ def test_translation_direction_errors_are_scale_free_rigid_invariant_and_known()
     still = np.tile(turn, (10, 1, 1))
     with pytest.raises(ValueError, match="no frame pair with both translations"):
         translation_direction_errors(line, still)
+    assert translation_direction_errors(line, still, none_ok=True) == {"dir_pairs": 0, "dir_skipped": 9}
     for delta in (0, 10, 1.5, True):
         with pytest.raises(ValueError, match="delta must be a whole number of frames in \\[1, 9\\]"):
             translation_direction_errors(line, line, delta=delta)
