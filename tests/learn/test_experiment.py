@@ -406,3 +406,35 @@ def test_select_runs_keeps_the_named_runs_their_inits_and_their_sequences(tmp_pa
     assert learn_main(["experiment", str(REPO / "experiments" / "adaptation.yaml"), "--out", str(out),
                        "--runs", "nope"]) == 2
     assert not out.exists()
+
+
+def test_fresh_pair_adaptation_runs_adaptation_yaml_recipes_unchanged_on_new_seeds():
+    """experiments/adaptation_fresh.yaml claims to test adaptation.yaml's chosen rows unchanged on
+    seed triples none of adaptation.yaml's sequences use: every run's settings, init chain and
+    sequence settings equal pair a's, only the seeds differ."""
+    from dataclasses import replace
+
+    from learn.experiment.spec import load_spec
+
+    old = load_spec(REPO / "experiments" / "adaptation.yaml")
+    new = load_spec(REPO / "experiments" / "adaptation_fresh.yaml")
+    old_runs = {r.name: r for r in old.runs}
+    assert len(new.runs) == 12
+    for run in new.runs:
+        base, pair = run.name.rsplit("_", 1)
+        ref = old_runs[f"{base}_a"]
+        assert run.variant == ref.variant and run.train == ref.train, run.name
+        assert run.train_set.replace(f"_{pair}", "_a") == ref.train_set
+        assert (run.init or "").replace(f"_{pair}", "_a") == (ref.init or "")
+        assert run.tests == (f"target_test_{pair}",)
+
+    def unseeded(spec):
+        return {name: [replace(s, seed=None) for s in seqs]
+                for name, seqs in {**spec.train_sets, **spec.test_sets}.items()}
+
+    old_seqs, new_seqs = unseeded(old), unseeded(new)
+    for name, seqs in new_seqs.items():
+        assert seqs == old_seqs[name.rsplit("_", 1)[0] + "_a"], name
+    seeds = lambda spec: {s.seed for seqs in {**spec.train_sets, **spec.test_sets}.values() for s in seqs}  # noqa: E731
+    assert len(seeds(new)) == 9 and not seeds(new) & seeds(old)
+    assert new.max_depth_m == old.max_depth_m and new.real_frames == old.real_frames
