@@ -435,6 +435,8 @@ def test_fresh_pair_adaptation_runs_adaptation_yaml_recipes_unchanged_on_new_see
     old_seqs, new_seqs = unseeded(old), unseeded(new)
     for name, seqs in new_seqs.items():
         assert seqs == old_seqs[name.rsplit("_", 1)[0] + "_a"], name
-    seeds = lambda spec: {s.seed for seqs in {**spec.train_sets, **spec.test_sets}.values() for s in seqs}  # noqa: E731
+    def seeds(spec):
+        return {s.seed for seqs in {**spec.train_sets, **spec.test_sets}.values() for s in seqs}
+
     assert len(seeds(new)) == 9 and not seeds(new) & seeds(old)
     assert new.max_depth_m == old.max_depth_m and new.real_frames == old.real_frames
