@@ -435,6 +435,7 @@ def test_fresh_pair_adaptation_runs_adaptation_yaml_recipes_unchanged_on_new_see
     old_seqs, new_seqs = unseeded(old), unseeded(new)
     for name, seqs in new_seqs.items():
         assert seqs == old_seqs[name.rsplit("_", 1)[0] + "_a"], name
+
     def seeds(spec):
         return {s.seed for seqs in {**spec.train_sets, **spec.test_sets}.values() for s in seqs}
 
