@@ -6,9 +6,10 @@ consecutive frame pair's predicted translation and the true one, in the first fr
 coordinates (learn.metrics.translation_direction_errors: scale-free, blind to the lengths; also
 after the one rotation that best maps the predicted directions onto the true ones, which takes
 out a camera-frame bias that a trajectory alignment absorbs), and the median predicted
-translation length (network units), and the trajectory's net rotation (the angle between its
-first and last camera orientation, degrees; beside the ground truth's: a model whose steps
-rotate too little loses the sequence's turns), twice:
+translation length (network units), and the trajectory's net rotation
+(learn.metrics.net_rotation_errors: the angle between its first and last camera orientation,
+degrees, beside the ground truth's: a model whose steps rotate too little loses the
+sequence's turns), twice:
 
 - eval mode: the pose network as `learn eval` runs it (stored batch-norm statistics), the
   trajectory chained from consecutive predictions as in learn.infer.predict_sequence;
@@ -35,8 +36,7 @@ from learn.data.snippets import Undistorter
 from learn.evaluate import load_eval_sequences
 from learn.geometry import pose_vec_to_matrix
 from learn.infer import load_models, model_size, network_image, predict_sequence
-from learn.metrics import translation_direction_errors
-from learn.metrics.trajectory import rotation_angle
+from learn.metrics import net_rotation_errors, translation_direction_errors
 
 
 def network_frames(seq, size: tuple[int, int]) -> torch.Tensor:
@@ -71,11 +71,6 @@ def step_lengths(poses: np.ndarray) -> np.ndarray:
     return np.linalg.norm(rel[:, :3, 3], axis=1)
 
 
-def net_rotation_deg(poses: np.ndarray) -> float:
-    """Angle in degrees between the first and the last camera orientation of (N, 4, 4) poses."""
-    return float(np.degrees(rotation_angle(poses[0, :3, :3].T @ poses[-1, :3, :3])))
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("sequence", help="a sequence folder with ground-truth poses (synth layout)")
@@ -88,8 +83,8 @@ def main() -> None:
     if seq.poses is None:
         raise SystemExit(f"{args.sequence}: no ground-truth poses")
     gt = np.asarray(seq.poses)
-    results = {"ground_truth": {"net_rotation_deg": net_rotation_deg(gt)}}
-    print(f"ground truth: net rotation {results['ground_truth']['net_rotation_deg']:.1f} deg")
+    results = {"ground_truth": {"net_rot_deg": net_rotation_errors(gt, gt)["net_rot_gt_deg"]}}
+    print(f"ground truth: net rotation {results['ground_truth']['net_rot_deg']:.1f} deg")
     for ck in args.checkpoints:
         m = load_models(ck)
         size = model_size(m.cfg, seq.camera)
@@ -98,12 +93,11 @@ def main() -> None:
         row = {}
         for mode, poses in (("eval", eval_poses), ("train", train_poses)):
             d = translation_direction_errors(gt, poses)
-            row[mode] = {**d, "median_length": float(np.median(step_lengths(poses))),
-                         "net_rotation_deg": net_rotation_deg(poses)}
+            row[mode] = {**d, **net_rotation_errors(gt, poses), "median_length": float(np.median(step_lengths(poses)))}
             print(f"{ck}: {mode:5s} median angle {d['dir_median_deg']:6.1f} deg, mean {d['dir_mean_deg']:6.1f}, "
                   f"{100 * d['dir_share_below_45']:5.1f}% below 45; after one rotation: median "
                   f"{d['dir_aligned_median_deg']:5.1f}; median length {row[mode]['median_length']:.3g}; "
-                  f"net rotation {row[mode]['net_rotation_deg']:.1f} deg")
+                  f"net rotation {row[mode]['net_rot_deg']:.1f} deg")
         results[ck] = row
     print(json.dumps(results))
 

@@ -15,7 +15,7 @@ from learn.data.eval_sequence import EvalSequence
 from learn.data.sequence import DataError, SequenceInfo, find_sequences
 from learn.data.snippets import Undistorter
 from learn.infer import TrainedModels, load_models, model_size, predict_sequence
-from learn.metrics import align_trajectory, ate, depth_metrics, rpe, translation_direction_errors
+from learn.metrics import align_trajectory, ate, depth_metrics, net_rotation_errors, rpe, translation_direction_errors
 from learn.outdir import staged_output
 from learn.report import depth_panels, markdown_table, plot_trajectory
 from synth.errors import ConfigError
@@ -137,6 +137,7 @@ def evaluate_sequence(disp_net, pose_net, seq: EvalSequence, size, device: str, 
         metrics.update({f"rpe_{k}": v for k, v in r.items()})
         # Scale-free step directions; only dir_pairs 0 where the camera or the estimate stands still.
         metrics.update(translation_direction_errors(gt_poses, est, none_ok=True))
+        metrics.update(net_rotation_errors(gt_poses, est))  # the turn over the whole sequence
         if figures is not None:
             plot_trajectory(gt_poses, align_trajectory(est, gt_poses, with_scale=True),
                             figures / f"{seq.name}_trajectory.png", title=seq.name)

@@ -244,6 +244,25 @@ def translation_direction_errors(gt_poses: np.ndarray, est_poses: np.ndarray, de
             "dir_aligned_median_deg": float(np.median(aligned))}
 
 
+def net_rotation_errors(gt_poses: np.ndarray, est_poses: np.ndarray) -> dict[str, float]:
+    """How far a trajectory turns from its first to its last frame, against the truth, degrees:
+    the angle of R_0^T R_{N-1} for each (net_rot_deg: the estimate's, net_rot_gt_deg: the
+    truth's) and of the one net rotation against the other (net_rot_err_deg: the orientation
+    drift over the whole sequence). Relative, so the same under any rigid or similarity motion of
+    either trajectory; a pose network whose steps rotate too little (or too much) shows here even
+    where its per-step rotation error (RPE) is small.
+
+    Args:
+        gt_poses, est_poses: (N, 4, 4) camera-to-world, the same frames.
+    """
+    gt, est = _check_pair(gt_poses, est_poses)
+    net_gt = gt[0, :3, :3].T @ gt[-1, :3, :3]
+    net_est = est[0, :3, :3].T @ est[-1, :3, :3]
+    return {"net_rot_deg": float(np.degrees(rotation_angle(net_est))),
+            "net_rot_gt_deg": float(np.degrees(rotation_angle(net_gt))),
+            "net_rot_err_deg": float(np.degrees(rotation_angle(net_gt.T @ net_est)))}
+
+
 def associate(gt_times: np.ndarray, est_times: np.ndarray, max_dt: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
     """Match timestamps one to one: each ground-truth time to its nearest estimate time.
 

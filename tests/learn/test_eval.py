@@ -9,6 +9,7 @@ import pytest
 import learn.train as train_mod
 from learn.cli import main as learn_main
 from learn.config import TrainConfig
+from learn.metrics import net_rotation_errors
 from learn.report import depth_panels, markdown_table, plot_trajectory
 
 
@@ -98,6 +99,9 @@ def test_a_supervised_model_is_scored_in_metres(trained, tmp_path):
         assert in_m[key] == pytest.approx(free[key], rel=1e-4, abs=1e-9)
     assert 0 <= free["dir_aligned_median_deg"] <= free["dir_median_deg"] + 1e-9 <= 180 + 1e-9
     assert free["dir_pairs"] + free["dir_skipped"] == len(eval_seq.frames) - 1
+    for key in ("net_rot_deg", "net_rot_gt_deg", "net_rot_err_deg"):  # the whole sequence's turn, unit-free
+        assert in_m[key] == pytest.approx(free[key], abs=1e-6)
+    assert free["net_rot_gt_deg"] == pytest.approx(net_rotation_errors(eval_seq.poses, eval_seq.poses)["net_rot_deg"])
     assert "ate_rmse_metric" in in_m and "ate_rmse_metric" not in free
 
     run = tmp_path / "sup"

@@ -16,6 +16,7 @@ from learn.metrics import (
     associate,
     ate,
     depth_metrics,
+    net_rotation_errors,
     rpe,
     simcol_metrics,
     translation_direction_errors,
@@ -194,6 +195,29 @@ def test_rpe_align_scale_removes_global_scale():
     est = similarity(gt, np.eye(3), np.zeros(3), 3.0)
     assert rpe(gt, est)["trans_mean"] > 1e-3
     assert rpe(gt, est, align_scale=True)["trans_rmse"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_net_rotation_errors_are_frame_free_and_known():
+    gt = random_walk(30, 4)
+    rotation = Rotation.from_euler("xyz", [10, 70, -25], degrees=True).as_matrix()
+    moved = similarity(gt, rotation, np.array([1.0, 2.0, -0.5]), 3.0)
+    same = net_rotation_errors(gt, moved)
+    true_turn = np.degrees(Rotation.from_matrix(gt[0, :3, :3].T @ gt[-1, :3, :3]).magnitude())
+    assert same["net_rot_gt_deg"] == pytest.approx(true_turn, abs=1e-9) and true_turn > 1.0
+    assert same["net_rot_deg"] == pytest.approx(true_turn, abs=1e-9)
+    assert same["net_rot_err_deg"] == pytest.approx(0.0, abs=1e-6)
+    # A camera yawing 90 degrees in 10 steps, an estimate that yaws 3 degrees a step: 30 of 90.
+    def yawing(step_deg):
+        return np.stack([make_pose(Rotation.from_euler("z", step_deg * k, degrees=True).as_matrix(), np.zeros(3))
+                         for k in range(11)])
+    turn = net_rotation_errors(yawing(9.0), yawing(3.0))
+    assert turn["net_rot_gt_deg"] == pytest.approx(90.0, abs=1e-9)
+    assert turn["net_rot_deg"] == pytest.approx(30.0, abs=1e-9)
+    assert turn["net_rot_err_deg"] == pytest.approx(60.0, abs=1e-9)
+    still = net_rotation_errors(yawing(9.0), yawing(0.0))
+    assert still["net_rot_deg"] == 0.0 and still["net_rot_err_deg"] == pytest.approx(90.0, abs=1e-9)
+    with pytest.raises(ValueError, match="differ in length"):
+        net_rotation_errors(gt, gt[:-1])
 
 
 def test_translation_direction_errors_are_scale_free_rigid_invariant_and_known():
