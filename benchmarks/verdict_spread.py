@@ -35,6 +35,8 @@ def main() -> None:
     parser.add_argument("--test-set", required=True, help="the test set whose settings the new sequences copy")
     parser.add_argument("--seeds", type=int, nargs="+", required=True, help="seeds of the new sequences")
     parser.add_argument("--runs", nargs="+", help="runs to evaluate (default: those tested on --test-set)")
+    parser.add_argument("--extra", nargs="+", default=[], metavar="NAME=CHECKPOINT",
+                        help="more checkpoints to score, e.g. a run trained again with another seed")
     parser.add_argument("--keep-original", action="store_true", help="also score the test set's own sequence")
     args = parser.parse_args()
 
@@ -58,9 +60,15 @@ def main() -> None:
         if args.runs and len(runs) != len(args.runs):
             raise SystemExit(f"verdict_spread: unknown runs {sorted(set(args.runs) - {r.name for r in runs})}")
         out = Path(args.out)
-        missing = [r.name for r in runs if not (out / "runs" / r.folder / "last.pt").exists()]
+        checkpoints = {r.name: out / "runs" / r.folder / "last.pt" for r in runs}
+        for item in args.extra:
+            name, sep, path = item.partition("=")
+            if not sep or not name or name in checkpoints:
+                raise SystemExit(f"verdict_spread: --extra takes NAME=CHECKPOINT with a new name, got {item!r}")
+            checkpoints[name] = Path(path)
+        missing = [f"{n} ({p})" for n, p in checkpoints.items() if not p.exists()]
         if missing:
-            raise SystemExit(f"verdict_spread: no finished run in {out}/runs for {', '.join(missing)}")
+            raise SystemExit(f"verdict_spread: no checkpoint for {', '.join(missing)}")
         train_sets = spec.fixed_depth_from.get(args.test_set, tuple(spec.train_sets))
         train_roots = [out / "data" / "train" / ts / sequence_name(s) for ts in train_sets
                        for s in spec.train_sets[ts]]
@@ -74,13 +82,12 @@ def main() -> None:
             base = sequence_baselines(root, spec.max_depth_m, prior)
             row = {"baselines": {k: base[k] for k in ("prior_depth_rmse", "constant_velocity_ate",
                                                        "zero_motion_ate")}, "runs": {}}
-            for run in runs:
-                ev = evaluate(str(out / "runs" / run.folder / "last.pt"), [str(root)],
-                              str(out / "eval_spread" / f"seed_{seed}" / run.folder), max_depth=spec.max_depth_m,
-                              progress=False)["mean"]
+            for name, checkpoint in checkpoints.items():
+                ev = evaluate(str(checkpoint), [str(root)], str(out / "eval_spread" / f"seed_{seed}" / name),
+                              max_depth=spec.max_depth_m, progress=False)["mean"]
                 depth, traj = pct(ev["rmse"], base["prior_depth_rmse"]), pct(ev["ate_rmse"],
                                                                               base["constant_velocity_ate"])
-                row["runs"][run.name] = {"rmse": ev["rmse"], "ate_rmse": ev["ate_rmse"], "vs_fixed_map_pct": depth,
+                row["runs"][name] = {"rmse": ev["rmse"], "ate_rmse": ev["ate_rmse"], "vs_fixed_map_pct": depth,
                                          "vs_constant_velocity_pct": traj, "beats_both": depth > 0 and traj > 0}
             table["sequences"][str(seed)] = row
     except UserError as err:
@@ -88,10 +95,10 @@ def main() -> None:
 
     print(f"| run | {' | '.join(f'seed {s}' for s in table['sequences'])} | beats both |")
     print(f"|---|{'---|' * len(table['sequences'])}---|")
-    for run in runs:
-        cells = [table["sequences"][s]["runs"][run.name] for s in table["sequences"]]
+    for name in checkpoints:
+        cells = [table["sequences"][s]["runs"][name] for s in table["sequences"]]
         text = " | ".join(f"{c['vs_fixed_map_pct']:+.1f}% / {c['vs_constant_velocity_pct']:+.1f}%" for c in cells)
-        print(f"| {run.name} | {text} | {sum(c['beats_both'] for c in cells)} of {len(cells)} |")
+        print(f"| {name} | {text} | {sum(c['beats_both'] for c in cells)} of {len(cells)} |")
     print("(depth RMSE vs the fixed map / ATE vs constant velocity; positive = better)")
     for s, row in table["sequences"].items():
         b = row["baselines"]
