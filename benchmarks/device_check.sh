@@ -22,9 +22,9 @@ OUT=${OUT:-out/device_check}
 mkdir -p "$OUT"
 WORK=$(mktemp -d)
 trap 'rm -rf "$WORK"' EXIT
-exec > >(tee "$OUT/log.txt") 2>&1
-log() { echo "[device_check $(date +%T)] $*"; }
+log() { echo "[device_check $(date +%T)] $*" >&2; }  # stderr: a step's stdout may go to a file
 
+checks() {  # everything below, its output also in $OUT/log.txt
 # Setup, on the GPU machine only (as root there; never unpacks into / elsewhere).
 if [ "$DEVICE" != cpu ] && command -v nvidia-smi >/dev/null && [ "$(id -u)" = 0 ] && [ -d .gl ]; then
   for f in .gl/*.deb; do dpkg -x "$f" /; done
@@ -127,4 +127,8 @@ if f.exists():
 print(json.dumps(summary))
 EOF
 log "done, status $status; results in $OUT"
-exit $status
+return $status
+}
+
+checks 2>&1 | tee "$OUT/log.txt"
+exit "${PIPESTATUS[0]}"
