@@ -42,7 +42,7 @@ def main() -> None:
 
     from learn.baselines import sequence_baselines, training_depth_prior
     from learn.evaluate import evaluate
-    from learn.experiment.cache import render_cached, sequence_name
+    from learn.experiment.cache import render_cached
     from learn.experiment.spec import load_spec
     from synth.errors import UserError
 
@@ -70,13 +70,14 @@ def main() -> None:
         if missing:
             raise SystemExit(f"verdict_spread: no checkpoint for {', '.join(missing)}")
         train_sets = spec.fixed_depth_from.get(args.test_set, tuple(spec.train_sets))
-        train_roots = [out / "data" / "train" / ts / sequence_name(s) for ts in train_sets
+        # the report's own sequence folders, found as `learn experiment` finds them
+        train_roots = [render_cached(s, out / "data" / "train" / ts, False) for ts in train_sets
                        for s in spec.train_sets[ts]]
         prior = training_depth_prior(train_roots)
         seqs = [(seed, render_cached(replace(template, seed=seed), out / "data" / "spread", False))
                 for seed in args.seeds]
         if args.keep_original:
-            seqs.insert(0, (template.seed, out / "data" / "test" / args.test_set / sequence_name(template)))
+            seqs.insert(0, (template.seed, render_cached(template, out / "data" / "test" / args.test_set, False)))
         table: dict = {"test_set": args.test_set, "sequences": {}}
         for seed, root in seqs:
             base = sequence_baselines(root, spec.max_depth_m, prior)
