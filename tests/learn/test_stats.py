@@ -1,0 +1,110 @@
+"""learn.stats: bootstrap intervals, paired comparisons, Holm, verdicts, against hand-computed cases."""
+
+import numpy as np
+import pytest
+from scipy.stats import wilcoxon
+
+from learn.stats import (
+    BETTER,
+    NO_DIFFERENCE,
+    WORSE,
+    hierarchical_bootstrap,
+    holm,
+    paired_comparison,
+    relative_difference,
+    summarize,
+    with_verdicts,
+    wilcoxon_p,
+)
+
+
+def _gains(values: np.ndarray, reference: np.ndarray) -> dict[str, dict[str, float]]:
+    """{run: {sequence: gain}} for a (runs, sequences) table against per-sequence references."""
+    return {f"s{r}": {f"q{j}": float(g) for j, g in enumerate(relative_difference(row, reference))}
+            for r, row in enumerate(values)}
+
+
+def test_a_known_shift_is_found_better_and_its_mirror_worse():
+    rng = np.random.default_rng(3)
+    reference = rng.uniform(0.01, 0.05, 30)  # e.g. constant velocity's ATE on 30 sequences
+    better = reference * (1 - 0.2 + rng.normal(0, 0.05, (2, 30)))  # 20% lower error, two seeds
+    worse = reference * (1 + 0.2 + rng.normal(0, 0.05, (2, 30)))
+    comps = with_verdicts([paired_comparison("a", "cv", "ate", _gains(better, reference)),
+                           paired_comparison("b", "cv", "ate", _gains(worse, reference))])
+    assert [c.verdict for c in comps] == [BETTER, WORSE]
+    assert comps[0].low < 0.2 < comps[0].high and comps[0].wins == 30 and comps[0].n == 30
+    assert comps[1].high < 0 and comps[1].wins == 0
+
+
+def test_identical_samples_give_no_difference_shown():
+    reference = np.linspace(0.01, 0.05, 12)
+    comp = with_verdicts([paired_comparison("a", "b", "rmse", _gains(np.stack([reference, reference]), reference))])[0]
+    assert comp.verdict == NO_DIFFERENCE and comp.p == 1.0 and comp.median == 0 and comp.wins == 0
+
+
+def test_noise_alone_gives_no_difference_shown():
+    rng = np.random.default_rng(4)
+    reference = rng.uniform(0.01, 0.05, 10)
+    noisy = reference * (1 + rng.normal(0, 0.3, (1, 10)))
+    assert with_verdicts([paired_comparison("a", "b", "rmse", _gains(noisy, reference))])[0].verdict == NO_DIFFERENCE
+
+
+def test_the_paired_p_value_is_scipys_wilcoxon_on_the_seed_averaged_gains():
+    rng = np.random.default_rng(5)
+    reference = rng.uniform(0.01, 0.05, 15)
+    values = reference * (1 + rng.normal(-0.05, 0.2, (3, 15)))
+    comp = paired_comparison("a", "b", "ate", _gains(values, reference))
+    units = np.mean([relative_difference(v, reference) for v in values], axis=0)
+    assert comp.p == pytest.approx(wilcoxon(units).pvalue, rel=1e-12)
+    assert comp.wins == int(np.sum(units > 0))
+    assert wilcoxon_p([0.1, -0.2, 0.3, 0.4, 0.5]) == pytest.approx(wilcoxon([0.1, -0.2, 0.3, 0.4, 0.5]).pvalue)
+
+
+def test_relative_difference_signs_and_zero_references():
+    np.testing.assert_allclose(relative_difference([0.8, 1.2], [1.0, 1.0]), [0.2, -0.2])
+    np.testing.assert_allclose(relative_difference([0.9], [0.8], higher_is_better=True), [0.125])
+    out = relative_difference([0.0, 1.0], [0.0, 0.0])
+    assert out[0] == 0 and np.isnan(out[1])
+
+
+def test_holm_matches_a_hand_computed_case():
+    # p sorted: 0.01 (x4 = 0.04), 0.02 (x3 = 0.06), 0.03 (x2 = 0.06), 0.5 (x1 = 0.5)
+    np.testing.assert_allclose(holm([0.03, 0.5, 0.01, 0.02]), [0.06, 0.5, 0.04, 0.06])
+    np.testing.assert_allclose(holm([0.9, 0.9]), [1.0, 1.0])  # 2 x 0.9, capped
+
+
+def test_holm_turns_a_lone_significant_p_into_no_difference_among_many():
+    rng = np.random.default_rng(6)
+    reference = rng.uniform(0.01, 0.05, 8)
+    values = reference * (1 - 0.05 + rng.normal(0, 0.02, (1, 8)))
+    one = paired_comparison("a", "b", "rmse", _gains(values, reference))
+    assert one.p < 0.05 and with_verdicts([one])[0].verdict == BETTER
+    assert with_verdicts([one] * 20)[0].verdict == NO_DIFFERENCE  # 20 x p > 0.05
+
+
+def test_the_bootstrap_interval_covers_the_true_mean_about_95_percent():
+    # 1,000 simulated experiments of the transfer design: 6 training runs (3 seed triples x 2 seeds)
+    # x 10 test sequences, a run effect of sd 0.5 and a sequence noise of sd 1; true mean 0.
+    rng = np.random.default_rng(2026)
+    hits = 0
+    for _ in range(1000):
+        groups = [rng.normal(0, 0.5) + rng.normal(0, 1, 10) for _ in range(6)]
+        _, low, high = hierarchical_bootstrap(groups, "mean", n_boot=1000, rng=rng)
+        hits += low <= 0 <= high
+    assert 0.93 <= hits / 1000 <= 0.97
+
+
+def test_bootstrap_of_groups_of_unequal_size_and_the_median():
+    rng = np.random.default_rng(7)
+    groups = [rng.normal(5, 1, 10), rng.normal(5, 1, 3), [np.nan, 5.0]]
+    est, low, high = hierarchical_bootstrap(groups, "median", rng=rng)
+    assert est == pytest.approx(np.median(np.concatenate([groups[0], groups[1], [5.0]])))
+    assert low <= est <= high
+    s = summarize(groups, rng=rng)
+    assert s.n_runs == 3 and s.n_values == 14 and s.mean_low <= s.mean <= s.mean_high
+    est, low, high = hierarchical_bootstrap([[2.0]])
+    assert est == 2.0 and np.isnan(low) and np.isnan(high)  # one value: no interval
+    with pytest.raises(ValueError, match="no finite values"):
+        hierarchical_bootstrap([[np.nan]])
+    with pytest.raises(ValueError, match="statistic"):
+        hierarchical_bootstrap([[1.0, 2.0]], "mode")
