@@ -151,6 +151,9 @@ def _parser() -> argparse.ArgumentParser:
     x.add_argument("--runs", nargs="+", metavar="RUN",
                    help="only these runs (rows), with the runs their weights start from and the sequences they "
                         "need, e.g. one seed pair of experiments/adaptation.yaml (default: all)")
+    x.add_argument("--replicate", nargs="+", metavar="NAME",
+                   help="only these replicates (seed triples) of a file with a replicates block, e.g. a; "
+                        "finished work stays cached, so a file can be run one replicate at a time (default: all)")
     _add_common(x)
     from learn.metrics.cli import add_arguments
 
@@ -265,7 +268,7 @@ def _run(args: argparse.Namespace, argv: list[str]) -> int:
         from learn.experiment import run_experiment
 
         run_experiment(args.config, args.out, progress=not args.no_progress, ray=args.ray, threads=args.threads,
-                       only=args.runs)
+                       only=args.runs, replicates=args.replicate)
         print(f"{args.out}/report.md")
     elif args.command == "eval":
         from learn.evaluate import evaluate

@@ -102,3 +102,10 @@ def report_markdown(results: dict) -> str:
                                                             "board_distance_mm"]))
     lines.append("Depth: per-image median scaling; trajectories: Sim(3) alignment. Figures under `eval/`.\n")
     return "\n".join(lines)
+
+
+def write_report_files(results: dict, out) -> None:
+    """report.md of `results` in the report folder `out`."""
+    from pathlib import Path
+
+    (Path(out) / "report.md").write_text(report_markdown(results))

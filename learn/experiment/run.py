@@ -5,6 +5,7 @@ baselines, and write one report (report.md, results.json, figures under eval/)."
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -12,9 +13,9 @@ import numpy as np
 from learn.baselines import sequence_baselines, training_depth_prior
 from learn.config import TrainConfig
 from learn.experiment.cache import render_cached, train_cached
-from learn.experiment.report import report_markdown
-from learn.experiment.spec import RunSpec, load_spec, select_runs
+from learn.experiment.spec import ExperimentSpec, RunSpec, load_spec, select_runs
 from learn.health import depth_collapsed, restart_seed
+from synth.errors import ExperimentError
 
 
 def run_health(last: dict, cfg: TrainConfig) -> dict:
@@ -55,35 +56,92 @@ def _waves(runs: tuple[RunSpec, ...]) -> list[list[RunSpec]]:
     return [[r for r in runs if level[r.name] == k] for k in range(max(level.values()) + 1)]
 
 
-def _real_frames(folder: Path, checkpoints: dict[str, str], out: Path) -> dict:
-    """Each model's depth on the real frames in `folder` (figure real_frames.png) and, where the
-    MiroCam checkerboard frames are there, its depth error on the boards; {"missing": folder}
-    when the folder is not there."""
+def _real_frames(folder: Path, checkpoints: dict[str, str], figure: dict[str, str], out: Path) -> dict:
+    """Each model's depth on the real frames in `folder` (figure real_frames.png: the `figure`
+    checkpoints, one per recipe) and, where the MiroCam checkerboard frames are there, every
+    model's depth error on the boards, per frame ({"board_frames": {run: {frame: metrics}}});
+    {"missing": folder} when the folder is not there."""
     from learn.checkerboard import FRAME_GLOB, evaluate_checkerboard
     from learn.real_frames import real_frame_figure
 
     if not folder.is_dir():
         return {"missing": str(folder)}
-    result: dict = {"folder": str(folder), "frames": real_frame_figure(checkpoints, folder, out / "real_frames.png")}
+    result: dict = {"folder": str(folder), "frames": real_frame_figure(figure, folder, out / "real_frames.png")}
     if any(folder.glob(FRAME_GLOB)):
-        result["board"] = {key: evaluate_checkerboard(ckpt, str(folder), str(out / "eval" / "board" / str(i)))["mean"]
-                           for i, (key, ckpt) in enumerate(checkpoints.items())}
+        boards = {key: evaluate_checkerboard(ckpt, str(folder), str(out / "eval" / "board" / key))
+                  for key, ckpt in checkpoints.items()}
+        result["board"] = {key: b["mean"] for key, b in boards.items()}
+        result["board_frames"] = {key: b["frames"] for key, b in boards.items()}
     return result
 
 
+def _eval_key(checkpoint: Path, roots: list[Path], max_depth: float | None) -> dict:
+    """What an evaluation's numbers depend on: the checkpoint file (size, time) and the sequences."""
+    st = checkpoint.stat()
+    return {"checkpoint_size": st.st_size, "checkpoint_mtime_ns": st.st_mtime_ns,
+            "sequences": [r.name for r in roots], "max_depth_m": max_depth}
+
+
+def evaluate_cached(checkpoint: Path, roots: list[Path], out: Path, max_depth: float | None, progress: bool) -> dict:
+    """learn eval of `checkpoint` on `roots` into `out`, or the earlier result there when it was
+    made from the same checkpoint file and sequences (eval_key.json, written after metrics.json)."""
+    from learn.evaluate import evaluate
+
+    key = _eval_key(checkpoint, roots, max_depth)
+    try:
+        if json.loads((out / "eval_key.json").read_text()) == key:
+            return json.loads((out / "metrics.json").read_text())
+    except (OSError, ValueError):
+        pass
+    (out / "eval_key.json").unlink(missing_ok=True)
+    ev = evaluate(str(checkpoint), [str(r) for r in roots], str(out), max_depth=max_depth, progress=progress)
+    (out / "eval_key.json").write_text(json.dumps(key) + "\n")
+    return ev
+
+
+def environment(spec: ExperimentSpec) -> dict:
+    """What a re-run needs to reproduce the trainings: torch version and threads, devices, the commit."""
+    import platform
+    import subprocess
+
+    import torch
+
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=10,
+                                cwd=Path(__file__).parent).stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        commit = None
+    return {"torch": torch.__version__, "torch_threads": torch.get_num_threads(), "python": platform.python_version(),
+            "machine": platform.machine(), "processors": os.cpu_count(),
+            "devices": sorted({str(r.train.get("device", "cpu")) for r in spec.runs}), "commit": commit}
+
+
+def select_replicates(spec: ExperimentSpec, names: list[str]) -> list[str]:
+    """The runs of the replicates `names` (an ExperimentError naming the declared ones otherwise)."""
+    declared = sorted({lab["replicate"] for lab in spec.run_labels.values() if lab["replicate"]})
+    unknown = [n for n in names if n not in declared]
+    if unknown or not names:
+        raise ExperimentError(f"--replicate names {', '.join(map(repr, unknown)) or 'none'}; "
+                              f"declared: {', '.join(declared) or '(the file has no replicates block)'}")
+    return [r.name for r in spec.runs if spec.run_labels[r.name]["replicate"] in names]
+
+
 def run_experiment(config: str | Path, out: str | Path, progress: bool = True, ray: str | None = None,
-                   threads: int | None = None, only: list[str] | None = None) -> dict:
+                   threads: int | None = None, only: list[str] | None = None,
+                   replicates: list[str] | None = None) -> dict:
     """Run the experiment file `config` into the report folder `out`; returns results.json's content.
 
     only: the names of the runs to do (with the runs their weights start from and the sequences
-    they need; see spec.select_runs); None: all.
+    they need; see spec.select_runs); replicates: the replicates to do (their runs); None: all.
+    Renders, trainings and evaluations already in `out` are reused, so a file can be run one
+    replicate at a time and the whole report made at the end.
 
     ray: None (here, one thing after another) or a Ray address ("local": a Ray on this machine)
     to render the sequences and run the trainings as Ray tasks (each with `threads` CPUs); the
     results are the same (each render and training is deterministic); evaluation runs here."""
-    from learn.evaluate import evaluate
-
     spec = load_spec(config)
+    if replicates is not None:
+        only = sorted(set(only or []) | set(select_replicates(spec, replicates)))
     if only is not None:
         spec = select_runs(spec, only)
     out = Path(out)
@@ -94,14 +152,18 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True, r
     train_roots = {ts: [next(roots) for _ in specs] for ts, specs in spec.train_sets.items()}
     tests = {name: [next(roots) for _ in specs] for name, specs in spec.test_sets.items()}
     max_depth = spec.max_depth_m
-    results: dict = {"name": spec.name, "config": spec.raw, "variants": {}, "baselines": {}, "training": {}}
+    results: dict = {"name": spec.name, "config": spec.raw, "format": 2, "variants": {},
+                     "baselines": {}, "training": {}, "sequences": {}, "runs": {},
+                     "test_sets": {t: spec.test_labels.get(t, {"test_set": t, "replicate": ""}) for t in tests},
+                     "controls": list(spec.controls)}
     priors: dict[tuple[str, ...], object] = {}
     for name, roots in tests.items():
         sets = spec.fixed_depth_from.get(name, tuple(train_roots))
         if sets not in priors:
             priors[sets] = training_depth_prior([r for ts in sets for r in train_roots[ts]])
-        per = [sequence_baselines(r, max_depth, priors[sets]) for r in roots]
-        results["baselines"][name] = {k: float(np.mean([p[k] for p in per])) for k in per[0]}
+        per = {r.name: sequence_baselines(r, max_depth, priors[sets]) for r in roots}
+        results["sequences"][name] = per
+        results["baselines"][name] = {k: float(np.mean([p[k] for p in per.values()])) for k in next(iter(per.values()))}
     runs = {}
     for run in spec.runs:
         run_dir = out / "runs" / run.folder
@@ -118,18 +180,31 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True, r
         else:
             done = _map(_train_task, [(runs[r.name][1], str(config), threads) for r in wave], ray, threads)
         lasts |= {r.name: last for r, last in zip(wave, done, strict=True)}
+    results["environment"] = environment(spec)
     for run in spec.runs:
         run_dir, tcfg = runs[run.name]
         results["training"][run.name] = (run_health(lasts[run.name], tcfg) | {"train_set": run.train_set}
                                          | ({"init": run.init} if run.init else {}))
         results["variants"][run.name] = {}
+        results["runs"][run.name] = dict(spec.run_labels[run.name]) | {"tests": {}}
         for name in run.tests:
-            ev = evaluate(str(run_dir / "last.pt"), [str(r) for r in tests[name]],
-                          str(out / "eval" / run_dir.name / name), max_depth=max_depth, progress=progress)
+            ev = evaluate_cached(run_dir / "last.pt", tests[name], out / "eval" / run_dir.name / name, max_depth,
+                                 progress)
             results["variants"][run.name][name] = ev["mean"]
+            results["runs"][run.name]["tests"][name] = ev["sequences"]
     if spec.real_frames is not None:
+        figure: dict[str, str] = {}
+        for key, (run_dir, _) in runs.items():
+            figure.setdefault(spec.run_labels[key]["recipe"], str(run_dir / "last.pt"))
         results["real_frames"] = _real_frames(spec.real_frames, {key: str(run_dir / "last.pt")
-                                                                  for key, (run_dir, _) in runs.items()}, out)
-    (out / "results.json").write_text(json.dumps(results, indent=2, default=str) + "\n")
-    (out / "report.md").write_text(report_markdown(results))
+                                                                  for key, (run_dir, _) in runs.items()}, figure, out)
+    write_report(results, out)
     return results
+
+
+def write_report(results: dict, out: Path) -> None:
+    """results.json, then report.md and its figures, in the report folder `out`."""
+    from learn.experiment.report import write_report_files
+
+    (out / "results.json").write_text(json.dumps(results, indent=2, default=str) + "\n")
+    write_report_files(results, out)

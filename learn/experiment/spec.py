@@ -35,7 +35,7 @@ from synth.resources import load_yaml, read_config_text
 
 SPEC_KEYS = {"organ", "domain", "camera", "seed", "frames", "set"}
 TOP_KEYS = {"name", "render", "train", "variants", "variant_train", "runs", "fixed_depth_from", "max_depth_m",
-            "description", "real_frames"}
+            "description", "real_frames", "replicates", "controls"}
 RUN_KEYS = {"variant", "train_set", "train", "init", "test", "anchor_set"}
 # TrainConfig fields an experiment may set (data, out and variant are the experiment's own).
 TRAIN_KEYS = {f.name for f in fields(TrainConfig)} - {"data", "out", "variant", "anchor_data"}
@@ -103,6 +103,11 @@ class ExperimentSpec:
     real_frames: Path | None = None  # folder of real reference frames (relative paths: to the file's folder)
     runs: tuple[RunSpec, ...] = ()  # every training, in the file's order but each init before its user
     fixed_depth_from: dict[str, tuple[str, ...]] = field(default_factory=dict)  # test set -> training sets
+    # {run name: {recipe, replicate, train_seed}}: which recipe (a row of the report) each run replicates
+    run_labels: dict[str, dict] = field(default_factory=dict)
+    # {test set name: {test_set, replicate}}: the replicate form's per-replicate test sets
+    test_labels: dict[str, dict] = field(default_factory=dict)
+    controls: tuple[str, ...] = ()  # recipes every other row is compared with, as with a baseline
 
     def train_settings(self, variant: str) -> dict[str, Any]:
         """TrainConfig keyword arguments of `variant`: `train`, updated by `variant_train[variant]`."""
@@ -151,6 +156,29 @@ def parse_experiment(cfg: dict, path: str | Path) -> ExperimentSpec:
     unknown = set(cfg) - TOP_KEYS
     if unknown:
         raise ExperimentError(f"{path}: unknown keys {sorted(unknown)}; allowed: {', '.join(sorted(TOP_KEYS))}")
+    if "replicates" in cfg:
+        from learn.experiment.replicates import expand_replicates
+
+        flat, run_labels, test_labels = expand_replicates(cfg, path)
+        spec = _parse_flat({k: v for k, v in flat.items() if k != "controls"}, path)
+        return replace(spec, raw=cfg, run_labels=run_labels, test_labels=test_labels,
+                       controls=_controls(path, cfg.get("controls"), {v["recipe"] for v in run_labels.values()}))
+    spec = _parse_flat({k: v for k, v in cfg.items() if k != "controls"}, path)
+    labels = {r.name: {"recipe": r.name, "replicate": "", "train_seed": int(r.train.get("seed", 0))} for r in spec.runs}
+    return replace(spec, raw=cfg, run_labels=labels, test_labels={t: {"test_set": t, "replicate": ""}
+                                                                  for t in spec.test_sets},
+                   controls=_controls(path, cfg.get("controls"), set(labels)))
+
+
+def _controls(path: Path, value: object, recipes: set[str]) -> tuple[str, ...]:
+    """controls: the recipes (runs) every other row is compared with."""
+    if value is None:
+        return ()
+    return _names(path, "controls", value, recipes, "run")
+
+
+def _parse_flat(cfg: dict, path: Path) -> ExperimentSpec:
+    """Validate an experiment mapping in the flat form (every run and sequence written out)."""
     if "variants" in cfg and "runs" in cfg:
         raise ExperimentError(f"{path}: give either variants (each on every training set) or runs, not both")
     variants = cfg.get("variants") or []

@@ -13,8 +13,8 @@ from learn.stats import (
     paired_comparison,
     relative_difference,
     summarize,
-    with_verdicts,
     wilcoxon_p,
+    with_verdicts,
 )
 
 

@@ -1,0 +1,54 @@
+# Does training on synthetic data transfer? The recipes experiments/adaptation.yaml showed to
+# matter, declared once and replicated over three seed triples (source train, target train,
+# target test) and, for the adapted rows, two training seeds; every row is scored on ten target
+# test sequences per triple (30 in all) and on the ten real MiroCam checkerboard frames.
+#   source             supervised on randomized synthetic in-vivo colons (MiroCam), tested on the target as it is
+#   stats_only         source's weights with the target's batch-norm statistics (AdaBN; no weight
+#                      trained): the control every other row is compared with
+#   pose_prior         from stats_only, depth frozen, the pose network trained self-supervised on the
+#                      target with rotation and translation-length priors toward stats_only (1.0 each)
+#   target_scratch     Endo-SfMLearner self-supervised on the target from random weights
+#   target_supervised  supervised on the target's ground truth: the upper bound
+# Target: the ex-vivo bench (opened colon on a foam scaffold, robot-arm motion) seen by the
+# PillCam COLON2 camera; its ground truth is used only to score (and by target_supervised).
+# Sized for a 2-core CPU: 8 epochs of 60 steps at 64 x 64 (adaptation.yaml: 12 of 95). Measured
+# cost per seed triple: see docs/results.md (the run's wall time per replicate).
+# Seed triples and test seeds declared 2026-12-24 before any run of this file; the report is
+# shipped as it comes.
+#   One replicate: learn experiment experiments/transfer.yaml --out reports/transfer --replicate a
+#   The report (everything cached): learn experiment experiments/transfer.yaml --out reports/transfer
+name: transfer
+description: synthetic (randomized, MiroCam) -> ex-vivo (PillCam) depth and pose transfer, replicated
+render:
+  train:
+    source:
+      - {organ: colon, camera: mirocam, frames: 480, set: {
+          randomize.enabled: true, randomize.texture_families: [colon, small-intestine, stomach],
+          effects.vignetting.enabled: true, effects.noise.enabled: true, effects.exposure.enabled: true,
+          effects.motion_blur.enabled: true, effects.chromatic_aberration.enabled: true}}
+    target:
+      - {organ: colon, domain: ex-vivo, camera: pillcam, frames: 480}
+  test:
+    target_test:
+      - {organ: colon, domain: ex-vivo, camera: pillcam, frames: 60}
+replicates:
+  seeds:
+    a: {source: 3101, target: 3102, target_test: 3110}  # test seeds 3110-3119
+    b: {source: 3201, target: 3202, target_test: 3210}  # 3210-3219
+    c: {source: 3301, target: 3302, target_test: 3310}  # 3310-3319
+  test_count: 10
+  train_seeds: [0]
+fixed_depth_from: {target_test: [target]}
+train: {epochs: 8, max_steps_per_epoch: 60, size: [64, 64], batch_size: 4, lr: 3.0e-4}
+runs:
+  source: {variant: supervised, train_set: source}
+  stats_only: {variant: endosfm, train_set: target, init: source, train_seeds: [0, 1],
+               train: {epochs: 1, bn_stats_only: true, smooth_weight: 0.01}}
+  pose_prior: {variant: endosfm, train_set: target, init: stats_only, train_seeds: [0, 1],
+               train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, rotation_prior_weight: 1.0,
+                       translation_length_prior_weight: 1.0}}
+  target_scratch: {variant: endosfm, train_set: target, train: {smooth_weight: 0.01}}
+  target_supervised: {variant: supervised, train_set: target, train: {epochs: 4}}
+controls: [stats_only]
+max_depth_m: 0.2
+real_frames: ../../shared/reference_frames
