@@ -115,6 +115,7 @@ def sequence_baselines(seq_root: Path, max_depth: float | None, prior: np.ndarra
     zero, const_vel = zero_motion_baseline(gt_poses), constant_velocity_baseline(gt_poses)
     out = {
         "constant_depth_rmse": const["rmse"], "constant_depth_abs_rel": const["abs_rel"],
+        "constant_depth_a1": const["a1"],
         "zero_motion_ate": ate(gt_poses, zero)["rmse"],
         "constant_velocity_ate": ate(gt_poses, const_vel)["rmse"],
     }
@@ -124,5 +125,5 @@ def sequence_baselines(seq_root: Path, max_depth: float | None, prior: np.ndarra
         fixed = prior if prior.shape == (h, w) else cv2.resize(prior.astype(np.float32), (w, h),
                                                                 interpolation=cv2.INTER_LINEAR)
         m = depth_metrics(np.broadcast_to(fixed, gts.shape), gts, max_depth=max_depth, scaling="median")
-        out.update(prior_depth_rmse=m["rmse"], prior_depth_abs_rel=m["abs_rel"])
+        out.update(prior_depth_rmse=m["rmse"], prior_depth_abs_rel=m["abs_rel"], prior_depth_a1=m["a1"])
     return out
