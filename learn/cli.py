@@ -8,7 +8,7 @@ Exit status (also in `learn --help`): 0 done; 1 training stopped on a NaN or inf
 141 stdout closed early (`| head`: the output ends quietly).
 
 `train`, `infer`, `eval` and `experiment` need PyTorch (the `learn` extra); without it they
-say so in one line. `metrics` is numpy only. Torch's CPU thread count is set deliberately
+say so in one line. `metrics` and `report` need no PyTorch. Torch's CPU thread count is set deliberately
 (--threads, default `default_threads()`: the cores not already busy), because torch's default
 of one thread per core runs ~8x slower on a loaded machine (0.34 vs 2.68 images/s measured on
 a busy 2-core CPU).
@@ -155,6 +155,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="only these replicates (seed triples) of a file with a replicates block, e.g. a; "
                         "finished work stays cached, so a file can be run one replicate at a time (default: all)")
     _add_common(x)
+    r = _subparser(sub, "report", "docs/results.md from experiment reports' results.json (no hand-typed figure)")
+    r.add_argument("reports", nargs="+", metavar="REPORT", help="report folders of learn experiment (results.json)")
+    r.add_argument("--out", required=True, metavar="FILE", help="the Markdown file to write, e.g. docs/results.md")
     from learn.metrics.cli import add_arguments
 
     add_arguments(_subparser(sub, "metrics", "ATE / RPE of a trajectory file against ground truth (JSON)"))
@@ -292,6 +295,16 @@ def main(argv: list[str] | None = None) -> int:
             from learn.metrics.cli import run
 
             return run(args)
+        if args.command == "report":
+            from learn.experiment.report import write_results_document
+
+            try:
+                write_results_document(args.reports, args.out, "learn " + " ".join(argv))
+            except UserError as exc:
+                report_error(f"learn: error: {' '.join(str(exc).split())}")
+                return 2
+            print(args.out)
+            return 0
         try:
             return _run(args, argv)
         except UserError as exc:

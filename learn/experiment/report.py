@@ -1,8 +1,14 @@
-"""The experiment report (report.md): per test set a table of every variant next to the
-baselines, the relative depth gains, and notes on collapsed or restarted runs."""
+"""The experiment report (report.md). Results with per-sequence numbers (every file since the
+replicate form) open with one table, rows x references, each cell the median per-sequence gain
+[95% interval] and a verdict word; then each row's metrics with intervals, every comparison,
+the figures and notes on collapsed or restarted runs. Older results.json files (means only)
+keep their per-test-set tables."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
+from learn.experiment.analysis import CONTROL_PRIMARY, METRICS, PRIMARY, analyse, interval
 from learn.health import COLLAPSED_DISP_SPREAD
 from learn.report import markdown_table
 
@@ -40,9 +46,122 @@ def own_pair_summary(results: dict) -> list[str]:
     return lines
 
 
-def report_markdown(results: dict) -> str:
+def _cell(c, bold: bool = True) -> str:
+    """'+12.3% [+8.1, +15.0] better (27/30)': the median gain, its interval, verdict and wins."""
+    verdict = f"**{c.verdict}**" if bold and c.verdict != "no difference shown" else c.verdict
+    return f"{100 * c.median:+.1f}% {interval(c.low, c.high, 100, '+.1f')} {verdict} ({c.wins}/{c.n})"
+
+
+def environment_lines(results: dict) -> list[str]:
+    """What a re-run reproduces, from results.json's environment record."""
+    env = results.get("environment")
+    if not env:
+        return []
+    return [f"Made with torch {env['torch']} on {', '.join(env['devices'])} ({env['torch_threads']} torch threads, "
+            f"{env['processors']} processors, Python {env['python']}, commit {env.get('commit') or 'unknown'}). "
+            "A re-run reproduces the rendered sequences exactly on any machine, and the trainings only with the same "
+            "thread count, torch version and device: CPU training is not bit-reproducible across thread counts "
+            "(the order of floating-point reductions changes), so the training-seed replicates carry that variance.\n"]
+
+
+def opening_table(analysis: dict, test: str) -> list[str]:
+    """rows x references: each cell the primary metric's comparison."""
+    refs = [(b, m) for b, ms in PRIMARY.items() for m in ms]
+    refs += [(c, m) for c in analysis["controls"] for m in CONTROL_PRIMARY]
+    by = {(i["comparison"].row, i["comparison"].reference, i["comparison"].metric): i["comparison"]
+          for i in analysis["comparisons"] if i["test_set"] == test}
+    real = {i["comparison"].row: i["comparison"] for i in (analysis.get("real") or {}).get("comparisons", [])}
+    refs = [r for r in refs if any((row, *r) in by for row in analysis["recipes"])]
+    head = ["row"] + [f"vs {ref} ({METRICS[m][0]})" for ref, m in refs] + (["real boards: AbsRel vs constant depth"]
+                                                                           if real else [])
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for row in analysis["recipes"]:
+        if row not in analysis["rows"] or test not in analysis["rows"][row]:
+            continue
+        cells = [_cell(by[(row, *r)]) if (row, *r) in by else "-" for r in refs]
+        cells += [_cell(real[row]) if row in real else "-"] if real else []
+        lines.append(f"| {row} | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
+def _summary_table(rows: dict, test: str) -> list[str]:
+    lines = ["| row | metric | runs | values | mean [95% CI] | median [95% CI] |", "|---|---|---|---|---|---|"]
+    for row, per_test in rows.items():
+        for metric, s in per_test.get(test, {}).items():
+            lines.append(f"| {row} | {METRICS[metric][0]} | {s['n_runs']} | {s['n_values']} | {s['mean']:.4g} "
+                         f"{interval(s['mean_low'], s['mean_high'])} | {s['median']:.4g} "
+                         f"{interval(s['median_low'], s['median_high'])} |")
+    return lines + [""]
+
+
+def _comparison_table(items: list[dict]) -> list[str]:
+    lines = ["| row | reference | metric | n | wins | median gain [95% CI] | p (Wilcoxon) | p (Holm) | verdict |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for item in items:
+        c = item["comparison"]
+        lines.append(f"| {c.row} | {c.reference} | {METRICS[c.metric][0]} | {c.n} | {c.wins} | {100 * c.median:+.1f}% "
+                     f"{interval(c.low, c.high, 100, '+.1f')} | {c.p:.3g} | {c.p_holm:.3g} | {c.verdict} |")
+    return lines + [""]
+
+
+def _replicate_lines(results: dict, analysis: dict) -> list[str]:
+    runs = results["runs"]
+    reps = sorted({r["replicate"] for r in runs.values()})
+    seeds = {row: sorted({runs[n]["train_seed"] for n in names}) for row, names in analysis["recipes"].items()}
+    n_seq = {t: sum(len(s) for flat, s in results["sequences"].items() if results["test_sets"][flat]["test_set"] == t)
+             for t in analysis["tests"]}
+    seq_text = ", ".join(f"`{t}`: {n} sequences" for t, n in n_seq.items())
+    seed_text = "; ".join(f"{row} {', '.join(map(str, s))}" for row, s in seeds.items())
+    return [f"Replicates (seed triples): {', '.join(r or '(one)' for r in reps)}; test sets: {seq_text}; training "
+            f"seeds per row: {seed_text}.\n"]
+
+
+def statistics_markdown(results: dict, analysis: dict, figures: dict[str, dict[str, str]] | None = None) -> list[str]:
+    """The statistics part of report.md (also the body of docs/results.md per report)."""
+    lines = _replicate_lines(results, analysis) + environment_lines(results)
+    for test in analysis["tests"]:
+        lines.append(f"## Verdicts on `{test}`\n")
+        lines.append("Each cell: the median per-sequence gain of the row over the reference (positive = better), its "
+                     "95% interval, the verdict and the sequences won (k/n).\n")
+        lines += opening_table(analysis, test)
+    lines.append(f"Method: {analysis['method']}.\n")
+    if analysis.get("real"):
+        lines.append(f"Real frames: {analysis['real']['method']}.\n")
+    for test in analysis["tests"]:
+        lines.append(f"## Every row on `{test}`: mean and median with 95% intervals\n")
+        lines += _summary_table(analysis["rows"], test)
+    lines.append("## Every comparison\n")
+    lines += _comparison_table(analysis["comparisons"])
+    if analysis.get("real"):
+        lines.append("## Real checkerboard frames\n")
+        real_rows = {row: {"abs_rel": v["abs_rel"]} for row, v in analysis["real"]["rows"].items()}
+        lines += _summary_table({r: {"real": v} for r, v in real_rows.items()}, "real")
+        lines += _comparison_table(analysis["real"]["comparisons"])
+    if figures:
+        lines.append("## Figures\n")
+        for row, fig in figures.items():
+            if "paired" in fig:
+                lines.append(f"{row}: paired plot (per-sequence gains, grey: each training seed, blue: their mean; "
+                             f"orange: the median and its interval)\n\n![{row} paired]({fig['paired']})\n")
+            for kind in ("depth", "trajectory"):
+                if kind in fig:
+                    lines.append(f"{row}: {kind} of its median sequence (by ATE)\n\n![{row} {kind}]({fig[kind]})\n")
+    return lines
+
+
+def report_markdown(results: dict, analysis: dict | None = None, figures: dict[str, dict[str, str]] | None = None
+                    ) -> str:
     """report.md of an experiment's results (the content of results.json)."""
     lines = [f"# Experiment: {results['name']}\n"]
+    description = (results.get("config") or {}).get("description")
+    if description:
+        lines.append(f"{description}\n")
+    analysis = analyse(results) if analysis is None else analysis
+    if analysis is not None:
+        lines += statistics_markdown(results, analysis, figures)
+        lines += health_lines(results)
+        lines += real_frame_picture(results)
+        return "\n".join(lines)
     lines += own_pair_summary(results)
     cols = ["rmse", "abs_rel", "a1", "ate_rmse", "rpe_trans_mean", "rpe_rot_mean_deg"]
     for test, base in results["baselines"].items():
@@ -74,6 +193,15 @@ def report_markdown(results: dict) -> str:
     if inits:
         lines.append("Initialisation: " + "; ".join(f"{v} started from {i}'s last weights" for v, i in inits.items())
                      + " (weights only; its own optimiser and schedule).\n")
+    lines += health_lines(results)
+    lines += real_frame_picture(results, board_table=True)
+    lines.append("Depth: per-image median scaling; trajectories: Sim(3) alignment. Figures under `eval/`.\n")
+    return "\n".join(lines)
+
+
+def health_lines(results: dict) -> list[str]:
+    """Notes on restarted and collapsed depth networks."""
+    lines = []
     for v, health in results.get("training", {}).items():
         if health.get("restarts"):
             lines.append(f"Note: {v}'s depth network collapsed to a constant depth {health['restarts']} time(s) "
@@ -85,6 +213,12 @@ def report_markdown(results: dict) -> str:
         lines.append(f"**Warning: {v}'s depth network collapsed to a constant depth** (validation disparity "
                      f"spread {spread:.2e} < {COLLAPSED_DISP_SPREAD:g} after its last epoch): its depth errors "
                      "equal the constant baseline's by construction; retrain it with another seed.\n")
+    return lines
+
+
+def real_frame_picture(results: dict, board_table: bool = False) -> list[str]:
+    """The real-frames section: the picture, and (older reports) the board table of means."""
+    lines = []
     real = results.get("real_frames")
     if real is not None:
         lines.append("## Real frames (no ground truth but the checkerboards)\n")
@@ -95,17 +229,79 @@ def report_markdown(results: dict) -> str:
                 lines.append("Each model's depth on real frames (near = bright), resized as they are "
                              "(their distortion not removed): a picture, not a measurement.\n")
                 lines.append("![real frames](real_frames.png)\n")
-            if real.get("board"):
+            if real.get("board") and board_table:
                 lines.append("Depth error on the board of the ten real MiroCam checkerboard frames (median-scaled "
                              "per frame; board pose by PnP, see `learn eval --layout checkerboard`):\n")
                 lines.append(markdown_table(real["board"], ["abs_rel", "constant_abs_rel", "rmse",
                                                             "board_distance_mm"]))
-    lines.append("Depth: per-image median scaling; trajectories: Sim(3) alignment. Figures under `eval/`.\n")
+    return lines
+
+
+def write_report_files(results: dict, out: str | Path) -> None:
+    """report.md of `results` and its figures in the report folder `out`."""
+    from learn.experiment.figures import comparison_figures
+
+    out = Path(out)
+    analysis = analyse(results)
+    figures = comparison_figures(analysis, results, out) if analysis is not None else None
+    (out / "report.md").write_text(report_markdown(results, analysis, figures))
+
+
+def results_document(reports: list[tuple[Path, dict]], out: Path, command: str) -> str:
+    """docs/results.md: each report's statistics from its results.json (figures linked where the
+    report folder has them), made by `command`; nothing in it is typed by hand."""
+    from learn.experiment.figures import expected_figures
+
+    lines = ["# Results\n", f"Generated from the reports' results.json by `{command}`: do not edit by hand; run it "
+             "again after a report changes (a test checks that this page matches the committed results).\n"]
+    for folder, results in reports:
+        analysis = analyse(results)
+        lines.append(f"# `{folder.name}`: {results['name']}\n")
+        description = (results.get("config") or {}).get("description")
+        if description:
+            lines.append(f"{description}\n")
+        if analysis is None:
+            lines.append("(results.json from before the replicate form: means only, no statistics; see its "
+                         "report.md.)\n")
+            continue
+        rel = Path(_relative(folder, out.parent))
+        figures = {row: {k: (rel / v).as_posix() for k, v in fig.items()}
+                   for row, fig in expected_figures(analysis, folder).items()}
+        body = statistics_markdown(results, analysis, figures)
+        lines += [line.replace("## ", "### ", 1) if line.startswith("## ") else line for line in body]
     return "\n".join(lines)
 
 
-def write_report_files(results: dict, out) -> None:
-    """report.md of `results` in the report folder `out`."""
-    from pathlib import Path
+def _relative(path: Path, start: Path) -> str:
+    import os
 
-    (Path(out) / "report.md").write_text(report_markdown(results))
+    return os.path.relpath(path.resolve(), start.resolve())
+
+
+def write_results_document(reports: list[str], out: str, command: str) -> None:
+    """Read each report folder's results.json and write results_document to `out` (atomically);
+    a missing or unreadable results.json is a ConfigError naming it."""
+    import json
+    import os
+
+    from synth.errors import ConfigError
+
+    loaded = []
+    for folder in map(Path, reports):
+        try:
+            loaded.append((folder, json.loads((folder / "results.json").read_text())))
+        except (OSError, ValueError) as exc:
+            raise ConfigError(f"{folder}: no readable results.json ({exc})") from None
+        if not isinstance(loaded[-1][1], dict) or "name" not in loaded[-1][1]:
+            raise ConfigError(f"{folder}/results.json: not the results of learn experiment")
+    path = Path(out)
+    if path.is_dir():
+        raise ConfigError(f"--out {out}: is a folder; give a Markdown file, e.g. docs/results.md")
+    text = results_document(loaded, path, command)
+    tmp = path.with_name(f".{path.name}.partial-{os.getpid()}")
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise ConfigError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
