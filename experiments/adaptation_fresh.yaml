@@ -16,67 +16,44 @@
 #                           priors toward the frozen starting network (1.0 each)
 #   target_full_prior_long  the same with stored batch-norm statistics (freeze_bn_stats) and a
 #                           translation-direction prior (1.0) as well
-# One pair: learn experiment experiments/adaptation_fresh.yaml --out reports/fresh_d --runs
-# source_long_d target_bn_stats_long_d target_pose_prior_long_d target_full_prior_long_d
+# Converted 2026-12-24 to the replicate form (the same runs, settings, sequences and seeds; the
+# runs' folders are now NAME@PAIR.s0, e.g. target_pose_prior_long@d.s0). One pair:
+#   learn experiment experiments/adaptation_fresh.yaml --out reports/fresh --replicate d
+# One test sequence per pair is a single draw: experiments/transfer.yaml replicates the recipes
+# on ten test sequences per triple and two training seeds.
 name: adaptation_fresh
 description: adaptation.yaml's chosen recipes on three fresh seed pairs declared before any run
 render:
   train:
-    source_d:
-      - {organ: colon, camera: mirocam, seed: 51, frames: 480, set: &randomized {
+    source:
+      - {organ: colon, camera: mirocam, frames: 480, set: {
           randomize.enabled: true, randomize.texture_families: [colon, small-intestine, stomach],
           effects.vignetting.enabled: true, effects.noise.enabled: true, effects.exposure.enabled: true,
           effects.motion_blur.enabled: true, effects.chromatic_aberration.enabled: true}}
-    target_d:
-      - {organ: colon, domain: ex-vivo, camera: pillcam, seed: 52, frames: 480}
-    source_e:
-      - {organ: colon, camera: mirocam, seed: 61, frames: 480, set: *randomized}
-    target_e:
-      - {organ: colon, domain: ex-vivo, camera: pillcam, seed: 62, frames: 480}
-    source_f:
-      - {organ: colon, camera: mirocam, seed: 71, frames: 480, set: *randomized}
-    target_f:
-      - {organ: colon, domain: ex-vivo, camera: pillcam, seed: 72, frames: 480}
+    target:
+      - {organ: colon, domain: ex-vivo, camera: pillcam, frames: 480}
   test:
-    target_test_d:
-      - {organ: colon, domain: ex-vivo, camera: pillcam, seed: 53, frames: 60}
-    target_test_e:
-      - {organ: colon, domain: ex-vivo, camera: pillcam, seed: 63, frames: 60}
-    target_test_f:
-      - {organ: colon, domain: ex-vivo, camera: pillcam, seed: 73, frames: 60}
-fixed_depth_from: {target_test_d: [target_d], target_test_e: [target_e], target_test_f: [target_f]}
+    target_test:
+      - {organ: colon, domain: ex-vivo, camera: pillcam, frames: 60}
+replicates:
+  seeds:
+    d: {source: 51, target: 52, target_test: [53]}
+    e: {source: 61, target: 62, target_test: [63]}
+    f: {source: 71, target: 72, target_test: [73]}
+fixed_depth_from: {target_test: [target]}
 train: {epochs: 12, max_steps_per_epoch: 95, size: [64, 64], batch_size: 4, lr: 3.0e-4}
 runs:
-  source_long_d: {variant: supervised, train_set: source_d, test: [target_test_d]}
-  target_bn_stats_long_d: {variant: endosfm, train_set: target_d, init: source_long_d,
-                            train: {epochs: 1, bn_stats_only: true, smooth_weight: 0.01}, test: [target_test_d]}
-  target_pose_prior_long_d: {variant: endosfm, train_set: target_d, init: target_bn_stats_long_d,
-                               train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, rotation_prior_weight: 1.0,
-                                       translation_length_prior_weight: 1.0}, test: [target_test_d]}
-  target_full_prior_long_d: {variant: endosfm, train_set: target_d, init: target_bn_stats_long_d,
-                               train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, freeze_bn_stats: true,
-                                       rotation_prior_weight: 1.0, translation_length_prior_weight: 1.0,
-                                       translation_direction_prior_weight: 1.0}, test: [target_test_d]}
-  source_long_e: {variant: supervised, train_set: source_e, test: [target_test_e]}
-  target_bn_stats_long_e: {variant: endosfm, train_set: target_e, init: source_long_e,
-                            train: {epochs: 1, bn_stats_only: true, smooth_weight: 0.01}, test: [target_test_e]}
-  target_pose_prior_long_e: {variant: endosfm, train_set: target_e, init: target_bn_stats_long_e,
-                               train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, rotation_prior_weight: 1.0,
-                                       translation_length_prior_weight: 1.0}, test: [target_test_e]}
-  target_full_prior_long_e: {variant: endosfm, train_set: target_e, init: target_bn_stats_long_e,
-                               train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, freeze_bn_stats: true,
-                                       rotation_prior_weight: 1.0, translation_length_prior_weight: 1.0,
-                                       translation_direction_prior_weight: 1.0}, test: [target_test_e]}
-  source_long_f: {variant: supervised, train_set: source_f, test: [target_test_f]}
-  target_bn_stats_long_f: {variant: endosfm, train_set: target_f, init: source_long_f,
-                            train: {epochs: 1, bn_stats_only: true, smooth_weight: 0.01}, test: [target_test_f]}
-  target_pose_prior_long_f: {variant: endosfm, train_set: target_f, init: target_bn_stats_long_f,
-                               train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, rotation_prior_weight: 1.0,
-                                       translation_length_prior_weight: 1.0}, test: [target_test_f]}
-  target_full_prior_long_f: {variant: endosfm, train_set: target_f, init: target_bn_stats_long_f,
-                               train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, freeze_bn_stats: true,
-                                       rotation_prior_weight: 1.0, translation_length_prior_weight: 1.0,
-                                       translation_direction_prior_weight: 1.0}, test: [target_test_f]}
+  source_long: {variant: supervised, train_set: source}
+  target_bn_stats_long: {variant: endosfm, train_set: target, init: source_long,
+                         train: {epochs: 1, bn_stats_only: true, smooth_weight: 0.01}}
+  target_pose_prior_long: {variant: endosfm, train_set: target, init: target_bn_stats_long,
+                           train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, rotation_prior_weight: 1.0,
+                                   translation_length_prior_weight: 1.0}}
+  target_full_prior_long: {variant: endosfm, train_set: target, init: target_bn_stats_long,
+                           train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, freeze_bn_stats: true,
+                                   rotation_prior_weight: 1.0, translation_length_prior_weight: 1.0,
+                                   translation_direction_prior_weight: 1.0}}
+controls: [target_bn_stats_long]
 max_depth_m: 0.2
 # Each model's depth on the real reference frames (a picture) and on the real checkerboards (numbers).
 real_frames: ../../shared/reference_frames

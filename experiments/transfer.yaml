@@ -11,8 +11,11 @@
 #   target_supervised  supervised on the target's ground truth: the upper bound
 # Target: the ex-vivo bench (opened colon on a foam scaffold, robot-arm motion) seen by the
 # PillCam COLON2 camera; its ground truth is used only to score (and by target_supervised).
-# Sized for a 2-core CPU: 8 epochs of 60 steps at 64 x 64 (adaptation.yaml: 12 of 95). Measured
-# cost per seed triple: see docs/results.md (the run's wall time per replicate).
+# Sized for a 2-core CPU: 6 epochs of 40 steps at 64 x 64 (adaptation.yaml: 12 of 95), the
+# target's supervised upper bound 3. Changed from 8 of 60 (4 for the upper bound) on 2026-12-24
+# after the first training of triple a had run two epochs (about 60-110 s each, which would have
+# taken about 45 minutes per triple), before any evaluation. Measured wall time per seed triple:
+# in the issue note and docs/results.md.
 # Seed triples and test seeds declared 2026-12-24 before any run of this file; the report is
 # shipped as it comes.
 #   One replicate: learn experiment experiments/transfer.yaml --out reports/transfer --replicate a
@@ -39,7 +42,7 @@ replicates:
   test_count: 10
   train_seeds: [0]
 fixed_depth_from: {target_test: [target]}
-train: {epochs: 8, max_steps_per_epoch: 60, size: [64, 64], batch_size: 4, lr: 3.0e-4}
+train: {epochs: 6, max_steps_per_epoch: 40, size: [64, 64], batch_size: 4, lr: 3.0e-4}
 runs:
   source: {variant: supervised, train_set: source}
   stats_only: {variant: endosfm, train_set: target, init: source, train_seeds: [0, 1],
@@ -48,7 +51,7 @@ runs:
                train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, rotation_prior_weight: 1.0,
                        translation_length_prior_weight: 1.0}}
   target_scratch: {variant: endosfm, train_set: target, train: {smooth_weight: 0.01}}
-  target_supervised: {variant: supervised, train_set: target, train: {epochs: 4}}
+  target_supervised: {variant: supervised, train_set: target, train: {epochs: 3}}
 controls: [stats_only]
 max_depth_m: 0.2
 real_frames: ../../shared/reference_frames

@@ -12,6 +12,8 @@ from learn.experiment.analysis import CONTROL_PRIMARY, METRICS, PRIMARY, analyse
 from learn.health import COLLAPSED_DISP_SPREAD
 from learn.report import markdown_table
 
+MIN_SEQUENCES = 10  # test sequences per test set below which the report says the verdicts rest on few draws
+
 
 def _pct(value: float | None, reference: float | None) -> str:
     """`value`'s gain over `reference` in percent (positive = lower = better), or '-'."""
@@ -112,8 +114,14 @@ def _replicate_lines(results: dict, analysis: dict) -> list[str]:
              for t in analysis["tests"]}
     seq_text = ", ".join(f"`{t}`: {n} sequences" for t, n in n_seq.items())
     seed_text = "; ".join(f"{row} {', '.join(map(str, s))}" for row, s in seeds.items())
-    return [f"Replicates (seed triples): {', '.join(r or '(one)' for r in reps)}; test sets: {seq_text}; training "
-            f"seeds per row: {seed_text}.\n"]
+    lines = [f"Replicates (seed triples): {', '.join(r or '(one)' for r in reps)}; test sets: {seq_text}; training "
+             f"seeds per row: {seed_text}.\n"]
+    few = [t for t, n in n_seq.items() if n < MIN_SEQUENCES]
+    if few:
+        lines.append(f"**Few test sequences** in {', '.join(f'`{t}`' for t in few)} (fewer than {MIN_SEQUENCES}): "
+                     "these verdicts rest on single draws and can rarely show a difference; declare a replicates "
+                     "block (docs/statistics.md).\n")
+    return lines
 
 
 def statistics_markdown(results: dict, analysis: dict, figures: dict[str, dict[str, str]] | None = None) -> list[str]:

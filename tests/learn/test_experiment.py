@@ -41,8 +41,10 @@ def test_tiny_experiment_writes_one_report(tmp_path, monkeypatch):
     assert health["epochs"] == 1 and health["val_disp_spread"] > 0 and health["depth_collapsed"] is False
     assert health["restarts"] == 0 and health["seed"] == 0
     report = (out / "report.md").read_text()
-    assert "baseline: best constant depth" in report and "sc-sfmlearner" in report
-    assert "baseline: fixed depth map (training median)" in report and "vs the fixed depth map" in report
+    assert "## Verdicts on `held_out`" in report and "| sc-sfmlearner | " in report
+    assert "vs fixed depth map (depth RMSE [m])" in report and "vs best constant depth" in report
+    seqs = results["runs"]["sc-sfmlearner"]["tests"]["held_out"]
+    assert list(seqs) == list(results["sequences"]["held_out"]) and "rmse" in next(iter(seqs.values()))
     # A second call (the same folder spelled differently) reuses the rendered data and the finished run ...
     monkeypatch.chdir(tmp_path)
     assert learn_main(["experiment", str(write(tmp_path, cfg)), "--out", "report", "--no-progress"]) == 0
@@ -411,7 +413,7 @@ def test_select_runs_keeps_the_named_runs_their_inits_and_their_sequences(tmp_pa
 def test_fresh_pair_adaptation_runs_adaptation_yaml_recipes_unchanged_on_new_seeds():
     """experiments/adaptation_fresh.yaml claims to test adaptation.yaml's chosen rows unchanged on
     seed triples none of adaptation.yaml's sequences use: every run's settings, init chain and
-    sequence settings equal pair a's, only the seeds differ."""
+    sequence settings equal pair a's, only the seeds differ (the replicate form: run NAME@PAIR.s0)."""
     from dataclasses import replace
 
     from learn.experiment.spec import load_spec
@@ -421,12 +423,13 @@ def test_fresh_pair_adaptation_runs_adaptation_yaml_recipes_unchanged_on_new_see
     old_runs = {r.name: r for r in old.runs}
     assert len(new.runs) == 12
     for run in new.runs:
-        base, pair = run.name.rsplit("_", 1)
+        label = new.run_labels[run.name]
+        base, pair = label["recipe"], label["replicate"]
         ref = old_runs[f"{base}_a"]
-        assert run.variant == ref.variant and run.train == ref.train, run.name
-        assert run.train_set.replace(f"_{pair}", "_a") == ref.train_set
-        assert (run.init or "").replace(f"_{pair}", "_a") == (ref.init or "")
-        assert run.tests == (f"target_test_{pair}",)
+        assert run.variant == ref.variant and run.train == ref.train | {"seed": 0}, run.name
+        assert run.train_set.replace(f"@{pair}", "_a") == ref.train_set
+        assert (run.init or "").replace(f"@{pair}.s0", "_a") == (ref.init or "")
+        assert run.tests == (f"target_test@{pair}",)
 
     def unseeded(spec):
         return {name: [replace(s, seed=None) for s in seqs]
@@ -434,10 +437,10 @@ def test_fresh_pair_adaptation_runs_adaptation_yaml_recipes_unchanged_on_new_see
 
     old_seqs, new_seqs = unseeded(old), unseeded(new)
     for name, seqs in new_seqs.items():
-        assert seqs == old_seqs[name.rsplit("_", 1)[0] + "_a"], name
+        assert seqs == old_seqs[name.split("@")[0] + "_a"], name
 
     def seeds(spec):
         return {s.seed for seqs in {**spec.train_sets, **spec.test_sets}.values() for s in seqs}
 
-    assert len(seeds(new)) == 9 and not seeds(new) & seeds(old)
+    assert seeds(new) == {51, 52, 53, 61, 62, 63, 71, 72, 73} and not seeds(new) & seeds(old)
     assert new.max_depth_m == old.max_depth_m and new.real_frames == old.real_frames
