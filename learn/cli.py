@@ -102,6 +102,13 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
+def _add_deterministic(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--deterministic", action="store_true",
+                   help="the same weights whatever the machine's core count: train on one torch thread (CPU "
+                        "training is bit-reproducible at a fixed thread count, and differs between thread counts: "
+                        "docs/statistics.md); overrides --threads")
+
+
 def _subparser(sub, name: str, help: str) -> argparse.ArgumentParser:
     return sub.add_parser(name, help=help, description=help[:1].upper() + help[1:] + ".",
                           formatter_class=HelpFormatter, epilog=EXIT_CODES)
@@ -120,6 +127,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="train in N processes with DistributedDataParallel (gloo on the CPU, one GPU each with "
                         "--device cuda); --batch-size stays the global batch (as torchrun --nproc-per-node N)")
     _add_common(t)
+    _add_deterministic(t)
     i = _subparser(sub, "infer", "depth maps and trajectory of a sequence")
     i.add_argument("--checkpoint", required=True, metavar="PT", help="a learn checkpoint (last.pt or best.pt of a run)")
     i.add_argument("--data", required=True, metavar="SEQ", help="one sequence folder (written by synth render)")
@@ -151,6 +159,7 @@ def _parser() -> argparse.ArgumentParser:
     x.add_argument("--runs", nargs="+", metavar="RUN",
                    help="only these runs (rows), with the runs their weights start from and the sequences they "
                         "need, e.g. one seed pair of experiments/adaptation.yaml (default: all)")
+    _add_deterministic(x)
     x.add_argument("--replicate", nargs="+", metavar="NAME",
                    help="only these replicates (seed triples) of a file with a replicates block, e.g. a; "
                         "finished work stays cached, so a file can be run one replicate at a time (default: all)")
@@ -253,6 +262,10 @@ def _launch_training(args: argparse.Namespace, argv: list[str]) -> int:
 
 def _run(args: argparse.Namespace, argv: list[str]) -> int:
     require_torch(args.command)
+    if getattr(args, "deterministic", False):
+        if getattr(args, "nproc", 1) > 1 or getattr(args, "ray", None):
+            raise ConfigError("--deterministic trains in one process on one thread: leave out --nproc / --ray")
+        args.threads = 1
     _set_threads(args.threads)
     if getattr(args, "device", None) is not None:
         check_device(args.device)

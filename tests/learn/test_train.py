@@ -723,3 +723,24 @@ def test_a_run_with_a_supervised_anchor_trains_logs_it_and_resumes_exactly(two_s
     code = learn_main(["train", "--data", str(two_sequences), "--out", str(tmp_path / "n"), "--nproc", "2",
                        "--anchor-data", str(two_sequences / "a")])
     assert code == 2 and not (tmp_path / "n").exists()
+
+
+def test_deterministic_gives_the_same_weights_for_any_thread_count(two_sequences, tmp_path):
+    """--deterministic trains on one thread whatever --threads says: bit-identical weights; plain
+    runs at different thread counts are not (CPU reductions in another order)."""
+    args = ["train", "--data", str(two_sequences), "--epochs", "1", "--steps-per-epoch", "2", "--batch-size", "2",
+            "--size", "64", "64", "--no-progress"]
+    threads = torch.get_num_threads()
+    try:
+        assert learn_main([*args, "--out", str(tmp_path / "one"), "--threads", "1"]) == 0
+        assert learn_main([*args, "--out", str(tmp_path / "det"), "--threads", "2", "--deterministic"]) == 0
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(threads)
+    a = torch.load(tmp_path / "one" / "last.pt", weights_only=True)
+    b = torch.load(tmp_path / "det" / "last.pt", weights_only=True)
+    for net in ("disp_net", "pose_net"):
+        for key in a[net]:
+            assert torch.equal(a[net][key], b[net][key]), key
+    assert learn_main([*args, "--out", str(tmp_path / "x"), "--deterministic", "--nproc", "2"]) == 2
+    assert not (tmp_path / "x").exists()
