@@ -17,7 +17,7 @@ import numpy as np
 from learn.stats import hierarchical_bootstrap
 
 DESIGNS = [  # (runs, sequences per run, run-effect sd)
-    (6, 10, 0.0), (6, 10, 0.25), (6, 10, 0.5), (6, 10, 1.0), (3, 10, 0.0), (3, 10, 0.5), (30, 1, 0.0),
+    (6, 10, 0.0), (6, 10, 0.25), (6, 10, 0.35), (6, 10, 0.5), (6, 10, 1.0), (3, 10, 0.0), (3, 10, 0.5), (30, 1, 0.0),
     (20, 10, 0.5),
 ]
 
