@@ -181,3 +181,15 @@ def test_a_replicated_experiment_runs_one_replicate_then_reports_all(tmp_path):
     doc = tmp_path / "results.md"
     assert learn_main(["report", str(out), "--out", str(doc)]) == 0
     assert "### Verdicts on `tst`" in doc.read_text() and "figures/ft_tst_paired.png" in doc.read_text()
+
+
+def test_learn_report_errors_are_one_line(tmp_path, capsys):
+    assert learn_main(["report", str(tmp_path / "nope"), "--out", str(tmp_path / "r.md")]) == 2
+    err = capsys.readouterr().err
+    assert "no readable results.json" in err and len(err.strip().splitlines()) == 1
+    (tmp_path / "rep").mkdir()
+    (tmp_path / "rep" / "results.json").write_text(json.dumps(_results(0.2)))
+    assert learn_main(["report", str(tmp_path / "rep"), "--out", str(tmp_path)]) == 2
+    assert "is a folder" in capsys.readouterr().err
+    assert learn_main(["report", str(tmp_path / "rep"), "--out", str(tmp_path / "r.md")]) == 0
+    assert "### Verdicts on `t`" in (tmp_path / "r.md").read_text() and not list(tmp_path.glob(".r.md.partial*"))
