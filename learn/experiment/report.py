@@ -59,7 +59,7 @@ def environment_lines(results: dict) -> list[str]:
     env = results.get("environment")
     if not env:
         return []
-    return [f"Made with torch {env['torch']} on {', '.join(env['devices'])} ({env['torch_threads']} torch threads, "
+    return [f"Made with torch {env['torch']} on {', '.join(env['devices'])} (torch threads: {env['torch_threads']}, "
             f"{env['processors']} processors, Python {env['python']}, commit {env.get('commit') or 'unknown'}). "
             "A re-run reproduces the rendered sequences exactly on any machine, and the trainings only with the same "
             "thread count, torch version and device: CPU training is not bit-reproducible across thread counts "
