@@ -167,6 +167,7 @@ def report_markdown(results: dict, analysis: dict | None = None, figures: dict[s
     analysis = analyse(results) if analysis is None else analysis
     if analysis is not None:
         lines += statistics_markdown(results, analysis, figures)
+        lines += init_lines(results)
         lines += health_lines(results)
         lines += real_frame_picture(results)
         return "\n".join(lines)
@@ -197,14 +198,25 @@ def report_markdown(results: dict, analysis: dict | None = None, figures: dict[s
                 line += f"; rotation RPE {_pct(r['rpe_rot_mean_deg'], zero_rot)} vs zero motion"
             lines.append(line + " (positive = better)")
         lines.append("")
-    inits = {v: h["init"] for v, h in results.get("training", {}).items() if h.get("init")}
-    if inits:
-        lines.append("Initialisation: " + "; ".join(f"{v} started from {i}'s last weights" for v, i in inits.items())
-                     + " (weights only; its own optimiser and schedule).\n")
+    lines += init_lines(results)
     lines += health_lines(results)
     lines += real_frame_picture(results, board_table=True)
     lines.append("Depth: per-image median scaling; trajectories: Sim(3) alignment. Figures under `eval/`.\n")
     return "\n".join(lines)
+
+
+def init_lines(results: dict) -> list[str]:
+    """Which row started from which row's weights (per recipe where the runs have recipes)."""
+    runs = results.get("runs") or {}
+
+    def recipe(name: str) -> str:
+        return runs.get(name, {}).get("recipe", name)
+
+    inits = {recipe(v): recipe(h["init"]) for v, h in results.get("training", {}).items() if h.get("init")}
+    if not inits:
+        return []
+    return ["Initialisation: " + "; ".join(f"{v} started from {i}'s last weights" for v, i in inits.items())
+            + " (weights only; its own optimiser and schedule; the same training seed where it has one).\n"]
 
 
 def health_lines(results: dict) -> list[str]:

@@ -104,13 +104,14 @@ def test_named_training_sets_train_each_variant_on_each(tmp_path):
     results = json.loads((out / "results.json").read_text())
     assert set(results["variants"]) == {"sc-sfmlearner [train: fixed]", "sc-sfmlearner [train: randomized]"}
     assert results["training"]["sc-sfmlearner [train: randomized]"]["train_set"] == "randomized"
-    # Each run is tested on both pairs' test sets; the summary reads each against its own pair's.
-    summary = (out / "report.md").read_text().split("## Each training set on its own pair's test set")[1]
-    summary = summary.split("## Test set")[0]
-    assert "| held_out | sc-sfmlearner [train: fixed] |" in summary
-    assert "| held_out_2 | sc-sfmlearner [train: randomized] |" in summary
-    assert "| held_out | sc-sfmlearner [train: randomized] |" not in summary
-    assert "| held_out_2 | sc-sfmlearner [train: fixed] |" not in summary
+    # Each run is tested on both pairs' test sets, each beside that test set's own baselines; one
+    # sequence per test set is a single draw, and the report says so.
+    report = (out / "report.md").read_text()
+    for test in ("held_out", "held_out_2"):
+        table = report.split(f"## Verdicts on `{test}`")[1].split("##")[0]
+        assert "| sc-sfmlearner [train: fixed] |" in table and "| sc-sfmlearner [train: randomized] |" in table
+    assert "**Few test sequences** in `held_out`, `held_out_2`" in report
+    assert results["sequences"]["held_out"] != results["sequences"]["held_out_2"]
     assert len(list((out / "data" / "train" / "fixed").iterdir())) == 1
     meta = json.loads((next((out / "data" / "train" / "randomized").iterdir()) / "meta.json").read_text())
     assert meta["randomization"] and meta["config"]["effects"]["noise"]["enabled"] is True
