@@ -10,10 +10,11 @@ draws the training runs with replacement, then, within each drawn run, its test 
 replacement, and takes the statistic (mean or median) of the pooled drawn values; the 2.5th and
 97.5th percentiles of B resamples give the 95% interval.
 
-The paired test: Wilcoxon signed-rank (scipy.stats.wilcoxon, two-sided) on the per-sequence
-relative differences, each averaged over the training seeds that share the sequence (the test
-sequences are the independent units). Verdicts: Holm-adjusted p < alpha, and the sign of the
-median difference.
+Paired comparisons: the test sequences are the units. Each sequence's relative difference is
+averaged over the training seeds that share it; the effect is the median of those per-sequence
+differences with a percentile bootstrap interval over the sequences, and the test is Wilcoxon
+signed-rank (scipy.stats.wilcoxon, two-sided) on the same values. Verdicts: Holm-adjusted
+p < alpha, and the direction of the signed ranks.
 """
 
 from __future__ import annotations
@@ -27,11 +28,12 @@ ALPHA = 0.05
 N_BOOT = 2000
 CONFIDENCE = 0.95
 BETTER, WORSE, NO_DIFFERENCE = "better", "worse", "no difference shown"
-METHOD = ("two-stage percentile bootstrap (training runs drawn with replacement, then each drawn run's test "
-          f"sequences with replacement; {N_BOOT} resamples, {CONFIDENCE:.0%} interval); paired test: Wilcoxon "
-          "signed-rank, two-sided, on the per-sequence relative differences averaged over the training seeds "
-          f"that share a sequence; verdicts at alpha = {ALPHA} after Holm's correction over every comparison "
-          "of the report")
+METHOD = ("row metrics: two-stage percentile bootstrap (training runs drawn with replacement, then each drawn "
+          f"run's test sequences with replacement; {N_BOOT} resamples, {CONFIDENCE:.0%} interval); comparisons: the "
+          "per-sequence relative gains averaged over the training seeds that share a sequence, their median "
+          "with a percentile bootstrap interval over the sequences, and a Wilcoxon signed-rank test, two-sided, "
+          f"on the same gains; verdicts at alpha = {ALPHA} after Holm's correction over every comparison of the "
+          "report")
 
 
 def _groups(groups: Sequence[Sequence[float]]) -> list[np.ndarray]:
@@ -149,19 +151,20 @@ class Comparison:
 
 def paired_comparison(row: str, reference: str, metric: str, gains: dict[str, dict[str, float]],
                       rng: np.random.Generator | None = None) -> Comparison:
-    """Compare from per-sequence relative gains `gains` {training run: {sequence: gain}}: the
-    median gain over every (run, sequence) with its hierarchical interval, the win count and the
-    Wilcoxon p-value over the sequences (each sequence's gain averaged over the runs that share it)."""
+    """Compare from per-sequence relative gains `gains` {training run: {sequence: gain}}. The test
+    sequences are the paired units: each sequence's gain is averaged over the runs (training
+    seeds) that share it; the comparison gives the median of those per-sequence gains with its
+    bootstrap interval (sequences drawn with replacement), the win count and the Wilcoxon
+    signed-rank p-value of the same per-sequence gains."""
     per_seq: dict[str, list[float]] = {}
     for values in gains.values():
         for seq, g in values.items():
             if np.isfinite(g):
                 per_seq.setdefault(seq, []).append(g)
     units = np.array([np.mean(v) for v in per_seq.values()])
-    groups = [[g for g in v.values() if np.isfinite(g)] for v in gains.values()]
     if not units.size:
         raise ValueError(f"{row} vs {reference} ({metric}): no paired values")
-    median, low, high = hierarchical_bootstrap(groups, "median", rng=rng)
+    median, low, high = hierarchical_bootstrap([[u] for u in units], "median", rng=rng)
     return Comparison(row, reference, metric, int(units.size), int(np.sum(units > 0)), median, low, high,
                       wilcoxon_p(units), signed_rank_direction(units))
 
