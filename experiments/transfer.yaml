@@ -17,7 +17,12 @@
 # taken about 45 minutes per triple), before any evaluation. Measured wall time per seed triple:
 # in the issue note and docs/results.md.
 # Seed triples and test seeds declared 2026-12-24 before any run of this file; the report is
-# shipped as it comes.
+# shipped as it comes. Measured wall time per seed triple (from a clean checkout, 2-core CPU, 2
+# torch threads): a 2753 s and b 2077 s while tests ran beside them, c 1364 s alone.
+# Thread-count check (2026-12-24): target_supervised (one training seed) retrained on one torch
+# thread changed 3 of its 19 verdict words (RPE-r against both motion baselines, RPE-t against
+# stats_only; none of the opening table's), so the row is widened to training seeds [0, 1],
+# declared here before any run of seed 1; the check is repeated on the widened row.
 #   One replicate: learn experiment experiments/transfer.yaml --out reports/transfer --replicate a
 #   The report (everything cached): learn experiment experiments/transfer.yaml --out reports/transfer
 name: transfer
@@ -51,7 +56,7 @@ runs:
                train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, rotation_prior_weight: 1.0,
                        translation_length_prior_weight: 1.0}}
   target_scratch: {variant: endosfm, train_set: target, train: {smooth_weight: 0.01}}
-  target_supervised: {variant: supervised, train_set: target, train: {epochs: 3}}
+  target_supervised: {variant: supervised, train_set: target, train: {epochs: 3}, train_seeds: [0, 1]}
 controls: [stats_only]
 max_depth_m: 0.2
 real_frames: ../../shared/reference_frames
