@@ -22,7 +22,12 @@
 # Thread-count check (2026-12-24): target_supervised (one training seed) retrained on one torch
 # thread changed 3 of its 19 verdict words (RPE-r against both motion baselines, RPE-t against
 # stats_only; none of the opening table's), so the row is widened to training seeds [0, 1],
-# declared here before any run of seed 1; the check is repeated on the widened row.
+# declared here before any run of seed 1; the check is repeated on the widened row. Result (both
+# seeds retrained on one thread, benchmarks/verdict_stability.py): still 4 of its 19 verdict words
+# change (one in the opening table: depth RMSE against stats_only, better -> no difference shown;
+# Holm p 0.044 -> 0.33), and one of source's (depth RMSE against stats_only, Holm p 0.049 ->
+# 0.052). Two training seeds do not yet make this row's verdicts thread-proof: more seeds, or
+# --deterministic, are the next step.
 #   One replicate: learn experiment experiments/transfer.yaml --out reports/transfer --replicate a
 #   The report (everything cached): learn experiment experiments/transfer.yaml --out reports/transfer
 name: transfer
