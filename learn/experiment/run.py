@@ -4,6 +4,7 @@ baselines, and write one report (report.md, results.json, figures under eval/)."
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from pathlib import Path
@@ -88,11 +89,9 @@ def evaluate_cached(checkpoint: Path, roots: list[Path], out: Path, max_depth: f
     from learn.evaluate import evaluate
 
     key = _eval_key(checkpoint, roots, max_depth)
-    try:
+    with contextlib.suppress(OSError, ValueError):  # no earlier result, or an unreadable one
         if json.loads((out / "eval_key.json").read_text()) == key:
             return json.loads((out / "metrics.json").read_text())
-    except (OSError, ValueError):
-        pass
     (out / "eval_key.json").unlink(missing_ok=True)
     ev = evaluate(str(checkpoint), [str(r) for r in roots], str(out), max_depth=max_depth, progress=progress)
     (out / "eval_key.json").write_text(json.dumps(key) + "\n")
