@@ -1,6 +1,6 @@
 """`learn experiment CONFIG.yaml --out reports/NAME`: render the listed sequences (cached),
 train the listed variants (cached), evaluate each on each test set next to the trivial
-baselines, and write one report (report.md, results.json, figures under eval/)."""
+baselines, and write one report (report.md, results.json, figures/; evaluations under eval/)."""
 
 from __future__ import annotations
 
