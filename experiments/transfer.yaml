@@ -26,8 +26,9 @@
 # seeds retrained on one thread, benchmarks/verdict_stability.py): still 4 of its 19 verdict words
 # change (one in the opening table: depth RMSE against stats_only, better -> no difference shown;
 # Holm p 0.044 -> 0.33), and one of source's (depth RMSE against stats_only, Holm p 0.049 ->
-# 0.052). Two training seeds do not yet make this row's verdicts thread-proof: more seeds, or
-# --deterministic, are the next step.
+# 0.052). Two training seeds do not yet make this row's verdicts thread-proof, so the row is
+# widened again to training seeds [0, 1, 2, 3, 4, 5] (2026-12-24, declared here before any run of
+# seeds 2-5), and the check is repeated with all six retrained on one thread.
 #   One replicate: learn experiment experiments/transfer.yaml --out reports/transfer --replicate a
 #   The report (everything cached): learn experiment experiments/transfer.yaml --out reports/transfer
 name: transfer
@@ -61,7 +62,8 @@ runs:
                train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, rotation_prior_weight: 1.0,
                        translation_length_prior_weight: 1.0}}
   target_scratch: {variant: endosfm, train_set: target, train: {smooth_weight: 0.01}}
-  target_supervised: {variant: supervised, train_set: target, train: {epochs: 3}, train_seeds: [0, 1]}
+  target_supervised: {variant: supervised, train_set: target, train: {epochs: 3},
+                      train_seeds: [0, 1, 2, 3, 4, 5]}
 controls: [stats_only]
 max_depth_m: 0.2
 real_frames: ../../shared/reference_frames

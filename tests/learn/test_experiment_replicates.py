@@ -36,7 +36,7 @@ def write(tmp_path, cfg):
 def test_transfer_yaml_expands_to_every_recipe_on_every_seed_triple():
     spec = load_spec(REPO / "experiments" / "transfer.yaml")
     names = [r.name for r in spec.runs]
-    assert len(names) == 3 * (1 + 2 + 2 + 1 + 2) and len(set(names)) == len(names)
+    assert len(names) == 3 * (1 + 2 + 2 + 1 + 6) and len(set(names)) == len(names)
     runs = {r.name: r for r in spec.runs}
     assert runs["pose_prior@b.s1"].init == "stats_only@b.s1" and runs["pose_prior@b.s1"].train["seed"] == 1
     assert runs["stats_only@a.s1"].init == "source@a.s0"  # the source has one seed: every seed starts from it
