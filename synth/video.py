@@ -111,23 +111,26 @@ def video_frame(seq: Sequence, index: int, near: float, far: float) -> np.ndarra
     return np.pad(out, ((0, out.shape[0] % 2), (0, out.shape[1] % 2), (0, 0)), constant_values=BACKGROUND[0])
 
 
+MAX_FPS = 240.0  # video frame rate (players and encoders handle far less reliably above)
+
+
 def write_video(seq_dir: str | Path, out_mp4: str | Path | None = None, fps: float | None = None,
-                progress: bool = True, codec: str = "auto") -> Path:
+                progress: bool = True, codec: str = "auto", allow_partial: bool = False) -> Path:
     """Write an MP4 of every frame of the sequence in `seq_dir` beside its depth; returns its path.
 
-    out_mp4: default <seq_dir>/preview.mp4. fps: frames per second of the video (default: the
+    out_mp4: default <seq_dir's parent>/<name>.preview.mp4. fps: frames per second of the video (default: the
     camera's frame rate from meta.json). codec: one of CODECS (see the module doc). The depth
     colour scale (1st-99th percentile of depth over up to 16 frames spread over the sequence)
-    is shared by all frames. Raises
+    is shared by all frames. allow_partial: also an unfinished folder. Raises
     DataError for a folder that is not a sequence, ConfigError for bad arguments, OSError if
     the video cannot be encoded.
     """
+    if fps is not None and not (np.isfinite(fps) and 0 < fps <= MAX_FPS):
+        raise ConfigError(f"--fps must be in (0, {MAX_FPS:g}] frames per second, got {fps}")
     codec = resolve_codec(codec)
-    seq = open_sequence(seq_dir)
+    seq = open_sequence(seq_dir, allow_partial=allow_partial)
     out = output_path(seq, out_mp4, "preview.mp4", "video")
     fps = seq.fps if fps is None else float(fps)
-    if not (np.isfinite(fps) and fps > 0):
-        raise ConfigError(f"--fps must be a positive number, got {fps}")
     samples = [seq.depth(i) for i in pick_frames(seq.indices, DEPTH_RANGE_SAMPLES)]
     near, far = depth_range([d for d in samples if d is not None])
     first = video_frame(seq, seq.indices[0], near, far)
@@ -153,8 +156,11 @@ def write_video(seq_dir: str | Path, out_mp4: str | Path | None = None, fps: flo
 def add_video_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of `synth video SEQ [--out MP4] [--fps N] [--codec C] [--no-progress]`."""
     parser.add_argument("seq", metavar="SEQ", help="sequence folder written by synth render")
-    parser.add_argument("--out", metavar="MP4", help="output MP4 (default SEQ/preview.mp4)")
-    parser.add_argument("--fps", type=float, help="video frame rate (default: the camera's fps)")
+    parser.add_argument("--out", metavar="MP4", help="output MP4, outside the sequence folder "
+                                                     "(default SEQ.preview.mp4 beside it)")
+    parser.add_argument("--fps", type=float, help=f"video frame rate, (0, {MAX_FPS:g}] (default: the camera's fps)")
+    parser.add_argument("--allow-partial", action="store_true",
+                        help="also an unfinished folder (a render or augment in progress or interrupted)")
     parser.add_argument("--codec", default="auto", choices=CODECS,
                         help="h264 (PyAV, plays in browsers), mp4v (OpenCV) or auto: h264 when PyAV is installed "
                              "(default: %(default)s)")
@@ -163,4 +169,5 @@ def add_video_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_video(args: argparse.Namespace) -> Path:
     """Run `synth video` from parsed arguments; returns the MP4 path. Raises ConfigError / DataError."""
-    return write_video(args.seq, args.out, fps=args.fps, progress=not args.no_progress, codec=args.codec)
+    return write_video(args.seq, args.out, fps=args.fps, progress=not args.no_progress, codec=args.codec,
+                       allow_partial=args.allow_partial)

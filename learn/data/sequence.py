@@ -99,7 +99,13 @@ def load_sequence(root: str | Path) -> SequenceInfo:
     _check_cam_txt(seq)
     frames = _check_frames(seq)
     depths = [seq.path("depth_exr", i) for i in seq.indices]
-    if not all(d.is_file() for d in depths):
+    missing = [d for d in depths if not d.is_file()]
+    if missing and (len(missing) < len(depths) or seq.written("depth_exr")):
+        # a folder whose render wrote depth must have all of it: without one frame the depth
+        # validation would silently drop every depth metric
+        raise DataError(f"{missing[0]}: missing depth frame ({len(missing)} of {len(depths)} missing); "
+                        f"finish the render with synth render --resume, or render it again")
+    if missing:
         depths = None
     poses = sorted((root / POSES_DIR).glob("*_position_rotation.csv")) if (root / POSES_DIR).is_dir() else []
     poses_csv = poses[0] if poses else None

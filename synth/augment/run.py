@@ -50,9 +50,7 @@ def open_source(path: str | Path) -> Source:
     """Open and check a complete source sequence: every file of each carried stream and the
     pose files present, one pose row per frame. Raises DataError (one line)."""
     seq = open_sequence(path)
-    root, meta = seq.root, seq.meta
-    if meta.get("status") != "complete":
-        raise DataError(f"source sequence {str(root)!r} is not complete (status {meta.get('status')!r})")
+    root, meta = seq.root, seq.meta  # open_sequence refuses an unfinished or newer-format folder
     try:
         frames, unit = int(meta["frames"]), float(meta["depth_png"]["unit_m"])
     except (KeyError, TypeError, ValueError) as exc:

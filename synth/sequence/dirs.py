@@ -14,6 +14,7 @@ from typing import Any
 from synth.errors import ConfigError, short
 from synth.io.atomic import TMP_PREFIX
 from synth.io.camera_files import read_meta_json
+from synth.sequence.guard import check_output, resolve_path
 from synth.sequence.layout import (
     BACK_STREAM_DIR,
     CAM_TXT,
@@ -35,8 +36,9 @@ STATES = ("absent", "complete", "partial", "stale")
 def check_writable(out: Path, what: str = "output folder") -> None:
     """Raise ConfigError unless `out` is (or can be created as) a writable folder. Permissions
     alone do not tell (e.g. /proc accepts no new folders, even for root), so this creates and
-    at once removes an empty folder in the nearest existing parent; it leaves nothing."""
-    probe = out
+    at once removes an empty folder in the nearest existing parent; it leaves nothing. A
+    dangling symlink, a symlink loop or a pseudo file system is refused first (guard)."""
+    probe = out = resolve_path(out, what)
     while not probe.exists():
         if probe.parent == probe:
             break
@@ -117,9 +119,9 @@ def prepare_render_dir(cfg: Any, overwrite: bool, resume: bool) -> SequenceLayou
     names of this layout without meta.json (--overwrite; --resume while it holds no frame)."""
     if overwrite and resume:
         raise ConfigError("--overwrite and --resume exclude each other; choose one")
-    out = Path(cfg.out)
+    out = check_output(cfg.out, what="output folder")  # not inside a sequence or run folder
     check_writable(out)
-    layout = SequenceLayout(out / cfg.sequence_name, cfg.organ)
+    layout = SequenceLayout(Path(cfg.out) / cfg.sequence_name, cfg.organ)
     root = layout.root
     if root.exists() and not root.is_dir():
         raise ConfigError(f"sequence path {str(root)!r} exists and is not a folder")
@@ -153,6 +155,7 @@ def prepare_render_dir(cfg: Any, overwrite: bool, resume: bool) -> SequenceLayou
 def prepare_derived_dir(source: Path, out: Path, overwrite: bool) -> None:
     """Validate the folder of a sequence derived from `source` (synth augment) without writing:
     outside the source, empty or (with `overwrite`) a synth sequence, writable."""
+    check_output(out, inputs=[source], what="output folder", may_be=("sequence",))
     src_r, out_r = source.resolve(), out.resolve()
     if out_r == src_r or src_r in out_r.parents or out_r in src_r.parents:
         raise ConfigError(f"output folder {str(out)!r} must lie outside the source sequence (and not contain it)")

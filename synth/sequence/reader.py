@@ -20,7 +20,15 @@ from synth.errors import DataError
 from synth.io.camera_files import camera_from_meta, read_cam_txt
 from synth.io.frame_table import read_frame_table
 from synth.io.poses import read_tum, read_vrcaps_csv
-from synth.sequence.layout import CAM_TXT, FRAMES_CSV, POSES_DIR, TUM_FILE, SequenceLayout, poses_csv_name
+from synth.sequence.layout import (
+    CAM_TXT,
+    FORMAT_VERSION,
+    FRAMES_CSV,
+    POSES_DIR,
+    TUM_FILE,
+    SequenceLayout,
+    poses_csv_name,
+)
 from synth.sequence.meta import read_meta
 from synth.sequence.streams import STREAM_NAMES, StreamOptions, stream
 
@@ -173,14 +181,39 @@ def _scan_frames(root: Path) -> list[int]:
     return sorted(int(m.group(1)) for p in frames_dir.iterdir() if (m := FRAME_RE.match(p.name)))
 
 
-def open_sequence(path: str | Path, require_meta: bool = True) -> Sequence:
+# What an unfinished folder's status means, and how to finish it.
+UNFINISHED = {
+    "rendering": "a render in progress or interrupted: finish it with synth render --resume",
+    "augmenting": "an augment in progress or interrupted: run synth augment again with --overwrite",
+}
+
+
+def check_readable(root: Path, meta: dict, allow_partial: bool = False) -> None:
+    """The reader rule: a folder written by a newer synth (format_version above this one's) or
+    not finished (status other than 'complete', unless `allow_partial`) is refused in one
+    line (DataError). Every command that reads a sequence goes through it (open_sequence)."""
+    version = meta.get("format_version")
+    if not isinstance(version, int) or isinstance(version, bool) or not 1 <= version <= FORMAT_VERSION:
+        raise DataError(f"{str(root)!r}: format_version {version!r} is not one this synth reads "
+                        f"(1..{FORMAT_VERSION}); read it with the synth that wrote it")
+    status = meta.get("status")
+    if status != "complete" and not allow_partial:
+        why = UNFINISHED.get(status, "not written by a finished synth command")
+        raise DataError(f"{str(root)!r} is not complete (status {status!r}: {why}); "
+                        f"--allow-partial reads it as it is where a command offers it")
+
+
+def open_sequence(path: str | Path, require_meta: bool = True, allow_partial: bool = False) -> Sequence:
     """Open the sequence folder `path`. Raises DataError (one line) when it is not a folder,
-    has no (valid) meta.json (unless `require_meta` is False), no frames, or a bad camera."""
+    has no (valid) meta.json (unless `require_meta` is False), is unfinished or of a newer
+    format (check_readable; `allow_partial` reads an unfinished one), has no frames, or a bad
+    camera."""
     root = Path(path)
     if not root.is_dir():
         raise DataError(f"{str(root)!r} is not a folder (expected a sequence folder from synth render)")
     meta = read_meta(root) if require_meta or (root / "meta.json").is_file() else None
     if meta is not None:
+        check_readable(root, meta, allow_partial)
         try:
             n = int(meta.get("frames", 0))
         except (TypeError, ValueError):

@@ -184,7 +184,7 @@ def test_invalid_input_writes_nothing(small_sequence, tmp_path):
             augment_sequence(src, out, ops, progress=False)
         assert "\n" not in str(err.value)
         assert not out.exists()
-    with pytest.raises(ConfigError, match="outside the source"):
+    with pytest.raises(ConfigError, match="lies inside the input"):
         augment_sequence(small_sequence, small_sequence / "aug", AugmentOps(resize=(100, None)), progress=False)
     assert not (small_sequence / "aug").exists()
     busy = tmp_path / "busy"

@@ -58,7 +58,7 @@ def test_preview_with_masks_and_given_mesh(small_sequence, tmp_path):
     sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
     sphere.apply_translation(poses[:, :3, 3].mean(axis=0))
     out = preview_sequence(seq, None, mesh=sphere, frames=2, tile=96)
-    assert out == seq / "preview.png"
+    assert out == tmp_path / f"{seq.name}.preview.png"  # beside the sequence, never in it
     img = _read(out)
     # Four columns now (masks added): 14 + 4 x (96 + 6) + 6 = 428 px of contact sheet.
     assert img.shape[1] == 360 + 8 + 428

@@ -85,8 +85,10 @@ def test_prepare_checks_before_anything_is_written(sequence, tmp_path):
     other = load_config(None, [SMALL, {"frames": 3, "seed": 4, "out": str(sequence.parent)}])
     with pytest.raises(ConfigError, match=r"different settings \(polyps\)"):
         prepare_render_dir(other, overwrite=False, resume=True)
-    with pytest.raises(ConfigError, match="must lie outside the source"):
+    with pytest.raises(ConfigError, match="lies inside the input .*no command writes into its input"):
         prepare_derived_dir(sequence, sequence / "inner", overwrite=False)
+    with pytest.raises(ConfigError, match="must lie outside the source"):
+        prepare_derived_dir(sequence, sequence.parent, overwrite=False)
     (tmp_path / "file").write_text("x")
     with pytest.raises(ConfigError, match="is not writable"):
         check_writable(tmp_path / "file" / "below")
