@@ -1,16 +1,20 @@
-# synth render defaults. Every key is validated (unknown keys and wrong types are errors).
+# synth render defaults. Every key is validated against its entry in synth/config_schema.py
+# (type, unit, bounds; unknown keys, wrong types and values outside the range are errors):
+# `synth render --help-config` lists every key with its default, unit and allowed range.
 # CLI flags override the top-level keys; `--set section.key=value` overrides any key.
 # Units: metres, seconds; keys ending in _deg are degrees, _mm / _mm_s millimetres.
-# Numbers must be finite (.nan and .inf are refused); 2e-5 and 1.0e-5 are both numbers.
-# A key given twice in one mapping is an error. Bounds that protect the machine (memory,
-# disk, render time) are stated beside their keys.
+# Numbers must be finite (.nan and .inf are refused); 2e-5 and 1.0e-5 are both numbers; "3"
+# is a string, not a number. A key given twice in one mapping is an error. Bounds that protect
+# the machine (memory, disk, render time) are stated beside their keys, and a render whose
+# estimated memory exceeds half the physical memory is refused before it starts
+# (`synth render --max-memory GB` sets the budget).
 # Sections: colon (organ shape), texture (procedural mucosa), lighting (capsule LEDs),
 # trajectory (capsule motion), render (pinhole render sizing), output (encodings).
 organ: colon
 domain: in-vivo  # in-vivo: the closed lumen; ex-vivo: the EndoSLAM bench (opened organ on a foam scaffold)
 camera: mirocam
 frames: 300  # 1..100000 (bounds the trajectory held in memory, and the disk use)
-seed: 0  # >= 0
+seed: 0  # 0..4294967295
 gl: egl
 out: synth/out  # a folder (not empty: --out . for the current folder); sequences are written inside it
 name: null  # null: <organ>_<camera>_seed<NNNN>; else one folder name inside `out` (no '/', not '..')
@@ -19,8 +23,8 @@ colon:
   diameter_m: [0.04, 0.06]
   cecum_diameter_m: 0.075
   cecum_length_m: 0.08
-  path_jitter_m: 0.012
-  min_bend_radius_m: 0.05
+  path_jitter_m: 0.012  # 0..0.025 (more bends the centerline beyond repair)
+  min_bend_radius_m: 0.05  # at most 5% of length_m (the path is the shipped one scaled to length_m)
   haustra_spacing_m: 0.028
   haustra_spacing_jitter: 0.2
   fold_height: 0.35
@@ -31,6 +35,7 @@ colon:
   taenia_width_rad: 0.12
   taenia_twist_rad_per_m: 1.0
   rectum_length_m: 0.12
+  # mesh size: length_m / ring_spacing_m rings of segments_around vertices (~1 kB each to build)
   ring_spacing_m: 0.0012
   segments_around: 96
   texture_tile_m: 0.32
@@ -88,25 +93,27 @@ trajectory:
   roll_std_deg: 25.0
   roll_tau_s: 6.0
   view_tilt_deg: 0.0  # 0..80: mean tilt of the view from the path toward the path normal (ex-vivo: down)
-  clearance_m: 0.004  # >= 0 and small enough that the camera keeps half of it from the wall
+  clearance_m: 0.004  # 0..0.05, and small enough that the camera keeps half of it from the wall
   end_margin_m: 0.07
   turn_time_s: 4.0
-  sim_rate_hz: 60.0  # (0, 1000]
+  sim_rate_hz: 60.0  # 1..1000
 render:
   oversample: 1.0  # 0.25..4 (render size relative to the camera's; 4 is 16x the pixels)
   density_quantile: 0.9  # 0.01..1
-  znear_m: 0.0005  # 0 < znear_m < zfar_m
+  znear_m: 0.0005  # 1e-5..0.05, below zfar_m
   zfar_m: 2.0
   # length of the organ pieces that are frustum- and occlusion-culled (no effect on the
   # output; fastest measured: colon 0.08, small intestine 0.04, see organ_defaults)
   chunk_length_m: 0.08
 output:
+  # 1e-6..1e-4 m; 65535 units must reach the deepest view (zfar_m, or 0.3 m in the colon and small
+  # intestine, the stomach's length, the ex-vivo block's diagonal): 1e-5 reaches 0.655 m
   depth_png_unit_m: 1.0e-05
   write_exr: true
   write_normals: false
   write_flow: false
 polyps:
-  count: 0
+  count: 0  # 0..1000
   pedunculated_fraction: 0.3
   diameter_mm: [4.0, 14.0]
   height_ratio: [0.35, 0.8]
@@ -161,11 +168,13 @@ effects:
 small_intestine:
   length_m: 0.8
   diameter_m: [0.025, 0.04]
+  # must hold the tube: every side at least diameter_m[1] + 2 x min_bend_radius_m and
+  # min_separation_m / 0.75, and length_m x pi (min_separation_m / 2)^2 at most 4 x the volume
   box_m: [0.22, 0.16, 0.22]
   bend_radius_m: 0.05
   bend_tau_m: 0.05
   min_bend_radius_m: 0.025
-  min_separation_m: 0.07
+  min_separation_m: 0.07  # more than diameter_m[1] (closer loops pass through each other)
   fold_spacing_m: [0.005, 0.009]
   fold_spacing_jitter: 0.25
   fold_height: [0.32, 0.22]
@@ -240,7 +249,7 @@ ex_vivo:
   bowl_segments: 120 # O: tissue segments along a meridian, pole to lap edge
   texture_tile_m: [0.32, 0.16] # tissue surface per texture repeat along u, v
   channel_extension_m: 0.015 # bare foam channel beyond each tissue end, then a foam end wall (L, Z)
-  foam_cell_m: 0.0015 # foam heightfield grid spacing
+  foam_cell_m: 0.0015 # foam heightfield grid spacing, at most overlap_m[0] / 3
   foam_drop_m: 0.002 # foam under the tissue lap sinks this far below the top
   foam_tile_m: 0.08 # foam surface per foam-texture repeat
   foam_sides: true # add the block's four vertical side faces

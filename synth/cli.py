@@ -2,18 +2,21 @@
 
 Exit codes: 0 done, 1 an internal error (a bug: a traceback), 2 a usage or configuration error
 or a full disk (one line on stderr; nothing written, or a folder --resume finishes), 3 no usable
-OpenGL platform, 130 interrupted (Ctrl-C; rerun with --resume), 143 stopped by SIGTERM (likewise).
+OpenGL platform, 130 interrupted (Ctrl-C), 143 stopped by SIGTERM: render resumes with --resume,
+augment starts again with --overwrite, preview and video leave nothing (INTERRUPT_HINTS).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
 
 from synth import __version__
 from synth.config import DOMAINS, ORGANS, ConfigError, load_config, parse_assignment
+from synth.config_schema import DEFAULT_MEMORY_FRACTION, GB, MAX_POLYPS, default_memory_budget
 from synth.errors import GLPlatformError, UserError
 from synth.interrupts import Terminated, sigterm_as_interrupt
 from synth.render.gl_platform import PLATFORMS
@@ -67,7 +70,8 @@ def _parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog="synth", description="Synthetic capsule-endoscopy data.",
                            epilog="Exit status: 0 done; 2 usage or configuration error (one line, nothing "
                                   "written; a full disk: rerun with --resume); 3 no usable OpenGL platform; "
-                                  "130 interrupted, 143 SIGTERM (rerun with --resume).",
+                                  "130 interrupted, 143 SIGTERM (render: rerun with --resume; augment: rerun with "
+                                  "--overwrite).",
                            formatter_class=HelpFormatter)
     parser.add_argument("--version", action="version", version=f"synth (endosynth) {__version__}",
                         help="print the version and exit")
@@ -76,7 +80,12 @@ def _parser() -> argparse.ArgumentParser:
     r = sub.add_parser("render", help="render a sequence (frames, depth, poses)", formatter_class=HelpFormatter,
                        description="Render one sequence into OUT/<organ>_<camera>_seed<NNNN> "
                                    "(<organ>-ex-vivo_... in the ex-vivo domain). Defaults come from scenes.yaml "
-                                   "(--config), then the organ's, the domain's and the camera preset's defaults.")
+                                   "(--config), then the organ's, the domain's and the camera preset's defaults.",
+                       epilog="Every scenes.yaml key (for --set) with its default, unit, allowed range and "
+                              "meaning: synth render --help-config.")
+    r.add_argument("--help-config", action=HelpConfigAction,
+                   help="print every config key: name, default (shipped scenes.yaml), unit, allowed range, "
+                        "description; then exit")
     r.add_argument("--config", metavar="YAML",
                    help=f"scenes.yaml to read (default: the shipped {str(default_scenes_path()).replace('%', '%%')})")
     r.add_argument("--organ", help=f"organ ({', '.join(ORGANS)}; {default('organ')})")
@@ -106,13 +115,21 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--ray-gpus", type=float, default=0.0, metavar="G",
                    help="GPUs per Ray task (EGL renders on the GPU Ray assigns; default: %(default)s)")
     r.add_argument("--polyps", type=int, metavar="N",
-                   help=f"number of polyps (writes Masks/; same as --set polyps.count=N; {default('polyps', 'count')})")
+                   help=f"number of polyps, 0..{MAX_POLYPS} (writes Masks/; same as --set polyps.count=N; "
+                        f"{default('polyps', 'count')})")
     r.add_argument("--randomize", action="store_true",
                    help="domain randomization on (same as --set randomize.enabled=true)")
     r.add_argument("--effects", choices=EFFECT_PRESETS,
                    help="lens and sensor effects preset (realistic: all on; none: all off; default: scenes.yaml's "
                         "effects with the camera preset's calibrated response)")
     r.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    budget = default_memory_budget() / GB
+    share = f"{DEFAULT_MEMORY_FRACTION:.0%}".replace("%", "%%")  # argparse formats help texts with %
+    r.add_argument("--max-memory", type=float, metavar="GB",
+                   help=f"refuse, before anything is allocated or written, a render whose estimated memory "
+                        f"(organ mesh, texture, trajectory, light-control probes, frame buffers and scene copies "
+                        f"of every worker) exceeds GB gigabytes (default: {share} of the physical memory, "
+                        f"{budget:.3g} GB here)")
     from synth.augment import add_augment_arguments
     from synth.preview import add_preview_arguments
     from synth.video import add_video_arguments
@@ -141,15 +158,29 @@ def main(argv: list[str] | None = None) -> int:
         print(f"synth: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as exc:
-        print("synth: interrupted; rerun with --resume to finish", file=sys.stderr)
+        how = "stopped by SIGTERM" if isinstance(exc, Terminated) else "interrupted"
+        print(f"synth: {how}; {INTERRUPT_HINTS[args.command]}", file=sys.stderr)
         return 143 if isinstance(exc, Terminated) else 130
     for path in outputs:
         print(path)
     return 0
 
 
+# What an interrupted command leaves and how to go on (each command's own way: only render resumes).
+INTERRUPT_HINTS = {
+    "render": "rerun with --resume to finish",
+    "augment": "the output folder is unfinished (status 'augmenting', which every reader refuses); "
+               "run the same synth augment with --overwrite",
+    "preview": "nothing was written; run it again",
+    "video": "nothing was written; run it again",
+}
+
+
 def _render(args: argparse.Namespace) -> list:
     """`synth render`: one or --sequences K sequence folders."""
+    if args.max_memory is not None and not (math.isfinite(args.max_memory) and args.max_memory > 0):
+        raise ConfigError(f"--max-memory must be a positive number of gigabytes, got {args.max_memory:g}")
+    budget = None if args.max_memory is None else args.max_memory * GB
     overrides = [parse_assignment(a) for a in args.set]
     flags = {k: getattr(args, k) for k in ("organ", "domain", "camera", "frames", "seed", "out", "name", "gl")}
     overrides.append({k: v for k, v in flags.items() if v is not None})
@@ -166,14 +197,17 @@ def _render(args: argparse.Namespace) -> list:
         raise ConfigError(f"--sequences must be an integer in 1..{MAX_SEQUENCES}, got {args.sequences}")
     if args.sequences > 1 and args.export_mesh:
         raise ConfigError("--export-mesh writes one mesh; use it with --sequences 1")
-    cfg = load_config(args.config, overrides)
+    # the memory estimate counts every render process (Ray: one per task)
+    workers = 1 if args.ray is not None else args.workers or max(1, os.cpu_count() or 1)
+    cfg = load_config(args.config, overrides, max_memory_bytes=budget, workers=workers)
     from synth.pipeline import prepare_render_dir, render_sequence
     from synth.sequence.dirs import check_writable
 
     # each sequence's config is resolved with its own seed (a randomized domain is drawn from it)
     cfgs = [cfg] if args.sequences == 1 else [
         load_config(args.config, [*overrides, {"seed": cfg.seed + k, "name": f"{cfg.name}_{k:03d}" if cfg.name
-                                                else None}]) for k in range(args.sequences)]
+                                                else None}], max_memory_bytes=budget, workers=workers)
+        for k in range(args.sequences)]
     if args.ray is not None:
         if args.export_mesh:
             raise ConfigError("--export-mesh is not available with --ray")
@@ -194,6 +228,55 @@ def _render(args: argparse.Namespace) -> list:
 
 
 EFFECT_PRESETS = ("realistic", "none")
+
+
+def config_table(width: int = 44) -> str:
+    """The --help-config table: every config key (synth.config_schema) with its default in the
+    shipped scenes.yaml, unit, allowed range and description."""
+    from synth.config_schema import SCHEMA
+
+    flat: dict[str, object] = {}
+
+    def walk(node: object, prefix: str) -> None:
+        for key, value in (node.items() if isinstance(node, dict) else ()):
+            if isinstance(value, dict):
+                walk(value, f"{prefix}{key}.")
+            else:
+                flat[f"{prefix}{key}"] = value
+
+    shipped = _shipped_defaults()
+    walk({k: v for k, v in shipped.items() if k not in ("organ_defaults", "domain_defaults")}, "")
+
+    def show(value: object) -> str:
+        if value is None:
+            return "null"
+        if isinstance(value, bool):
+            return "true" if value else "false"
+        if isinstance(value, list):
+            return "[" + ", ".join(show(v) for v in value) + "]"
+        return str(value)
+
+    rows = [(name, show(flat.get(name, "-")), key.unit or "-", key.allowed(), key.description)
+            for name, key in SCHEMA.items()]
+    heads = ("key", "default", "unit", "allowed", "description")
+    widths = [min(max(len(r[i]) for r in [heads, *rows]), width) for i in range(4)]
+    lines = ["Every key of the render config (scenes.yaml; --set KEY=VALUE). Defaults: the shipped scenes.yaml "
+             "(an organ's, a domain's and a camera preset's defaults may override them). Ranges: [a, b] "
+             "closed, (a, b) open; a pair marked low <= high is a range drawn from.", ""]
+    for row in [heads, *rows]:
+        lines.append("  ".join(c.ljust(w) for c, w in zip(row[:4], widths, strict=True)) + "  " + row[4])
+    return "\n".join(lines) + "\n"
+
+
+class HelpConfigAction(argparse.Action):
+    """--help-config: print `config_table()` and exit 0 (like --help, whatever else is given)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings=option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        sys.stdout.write(config_table())
+        parser.exit(0)
 
 
 def _effects_preset(name: str) -> dict:

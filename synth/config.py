@@ -1,43 +1,55 @@
 """The render configuration: scenes.yaml defaults, CLI overrides, strict validation.
 
-Every key is checked: unknown keys, wrong types and values outside the allowed set raise
-ConfigError with a one-line message naming the key and what is allowed.
+Every key is checked against its entry in synth.config_schema (type, unit, bounds, choices),
+then the checks between keys and, for a render, the memory estimate: unknown keys, wrong
+types and values outside the allowed set raise ConfigError with a one-line message naming the
+key, what is allowed and the value (`synth render --help-config` lists every key).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
-import re
-import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from synth.config_schema import (
+    DOMAINS,
+    MAX_FRAMES,
+    MAX_NAME_LENGTH,
+    MAX_TEXTURE_PIXELS,
+    MAX_TEXTURE_PX,
+    SCHEMA,
+    check_memory,
+    check_relations,
+    validate,
+)
 from synth.effects.params import EffectsParams
 from synth.errors import ConfigError, short
 from synth.light_control import LightControlParams
 from synth.organs.colon import ColonParams
 from synth.organs.polyps import PolypParams
 from synth.organs.registry import ORGAN_SPECS
-from synth.organs.scaffold import SHAPES as SCAFFOLD_SHAPES
 from synth.organs.scaffold import ScaffoldParams
 from synth.organs.small_intestine import SmallIntestineParams
 from synth.organs.stomach import StomachParams
 from synth.randomize import RandomizeParams, sample_domain
-from synth.render.gl_platform import PLATFORMS
 from synth.render.lighting import LightingParams
-from synth.resources import camera_names, camera_render_defaults, default_scenes_path, load_yaml, read_config_text
-from synth.texture.families import FAMILIES
+from synth.resources import camera_render_defaults, default_scenes_path, load_yaml, read_config_text
 from synth.texture.mucosa import MucosaParams
 from synth.trajectory import TrajectoryParams
 
+__all__ = ["DOMAINS", "MAX_FRAMES", "MAX_NAME_LENGTH", "MAX_TEXTURE_PIXELS", "MAX_TEXTURE_PX", "ORGANS",
+           "ORGAN_SECTIONS", "ConfigError", "RenderConfig", "config_from_dict", "default_sequence_name",
+           "load_config", "parse_assignment", "resolve_organ_defaults"]
+
 # The organs (synth.organs.registry, in its order) and each one's config section.
 ORGANS: tuple[str, ...] = tuple(ORGAN_SPECS)
-# in-vivo: the closed lumen of a patient; ex-vivo: the EndoSLAM bench (opened porcine organs
-# on foam scaffolds in a dark room).
-DOMAINS = ("in-vivo", "ex-vivo")
+# DOMAINS (from synth.config_schema): in-vivo, the closed lumen of a patient; ex-vivo, the
+# EndoSLAM bench (opened porcine organs on foam scaffolds in a dark room).
 # Config section holding each organ's shape parameters (RenderConfig has one field per organ).
 ORGAN_SECTIONS: dict[str, str] = {name: spec.section for name, spec in ORGAN_SPECS.items()}
 
@@ -113,88 +125,23 @@ def _to_plain(value: Any) -> Any:
     return value
 
 
-# Values that must be positive (> 0) or non-negative (>= 0), by dotted key.
-_POSITIVE = {
-    "frames", "colon.length_m", "colon.ring_spacing_m", "colon.haustra_spacing_m",
-    "colon.fold_width_m", "colon.texture_tile_m", "texture.texel_size_m",
-    "render.oversample", "render.znear_m", "render.zfar_m", "render.chunk_length_m", "output.depth_png_unit_m",
-    "trajectory.speed_median_mm_s", "trajectory.sim_rate_hz", "trajectory.turn_time_s",
-    "trajectory.speed_tau_s", "trajectory.jitter_tau_s", "trajectory.lateral_tau_s",
-    "trajectory.yaw_pitch_tau_s", "trajectory.roll_tau_s", "lighting.exposure",
-}
-_MINIMUM = {"colon.segments_around": 8, "texture.height_px": 16, "texture.width_px": 16, "polyps.count": 0,
-            "trajectory.clearance_m": 0}
-# Upper bounds that protect the machine (memory, disk, render time); documented in scenes.yaml.
-MAX_FRAMES = 100_000  # bounds the trajectory held in memory (simulated at sim_rate_hz) and the disk use
-MAX_TEXTURE_PX = 8192  # per side of the procedural mucosa texture (the GL texture size limit of many drivers)
-# and in all: 16.8 Mpx (8x the default 2048x1024) takes ~2.5 GB of memory to generate, per render process
-MAX_TEXTURE_PIXELS = 4096 * 4096
-_MAXIMUM = {"frames": MAX_FRAMES, "texture.height_px": MAX_TEXTURE_PX, "texture.width_px": MAX_TEXTURE_PX,
-            "trajectory.sim_rate_hz": 1000}
-# Closed ranges [lo, hi] by dotted key.
-_RANGE = {"render.oversample": (0.25, 4.0), "render.density_quantile": (0.01, 1.0),
-          "trajectory.view_tilt_deg": (0.0, 80.0)}
-# The sequence folder name is one path component under `out`: no separators, no control characters.
-_NAME_FORBIDDEN = re.compile(r"[/\\\x00-\x1f\x7f]")
-MAX_NAME_LENGTH = 200
-_CHOICES = {"organ": lambda: ORGANS, "domain": lambda: DOMAINS, "ex_vivo.shape": lambda: SCAFFOLD_SHAPES,
-            "camera": camera_names, "gl": lambda: PLATFORMS,
-            "texture_family": lambda: FAMILIES}
+# Every key's type, unit, bounds and meaning, the checks between keys and the memory estimate
+# live in synth.config_schema, the one place the config is validated. The string keys' choices
+# by dotted key, as this module used to hold them:
+_CHOICES = {name: key.choices for name, key in SCHEMA.items() if key.choices is not None}
 
 
-def _type_name(tp: Any) -> str:
-    origin = typing.get_origin(tp)
-    if origin in (typing.Union, types.UnionType):
-        return " or ".join(_type_name(a) for a in typing.get_args(tp))
-    if origin is tuple:
-        args = typing.get_args(tp)
-        if len(args) == 2 and args[1] is Ellipsis:
-            return f"a list of {_type_name(args[0]).split(' ', 1)[-1]}s"
-        return f"a list of {len(args)} numbers"
-    return {int: "an integer", float: "a number", str: "a string", bool: "true/false",
-            type(None): "null"}.get(tp, str(tp))
-
-
-def _coerce(key: str, value: Any, tp: Any) -> Any:
-    origin = typing.get_origin(tp)
-    if origin in (typing.Union, types.UnionType):
-        for arg in typing.get_args(tp):
-            try:
-                return _coerce(key, value, arg)
-            except ConfigError:
-                continue
-        raise ConfigError(f"{key!r} must be {_type_name(tp)}, got {short(value)}")
-    if tp is type(None):
-        if value is None:
-            return None
-    elif tp is bool:
-        if isinstance(value, bool):
-            return value
-    elif tp is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-    elif tp is float:
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            if not math.isfinite(value):
-                raise ConfigError(f"{key!r} must be a finite number, got {short(value)}")
-            return float(value)
-    elif tp is str:
-        if isinstance(value, str):
-            return value
-    elif origin is tuple:
-        args = typing.get_args(tp)
-        if len(args) == 2 and args[1] is Ellipsis and isinstance(value, (list, tuple)):
-            return tuple(_coerce(f"{key}[{i}]", v, args[0]) for i, v in enumerate(value))
-        if isinstance(value, (list, tuple)) and len(value) == len(args):
-            return tuple(_coerce(f"{key}[{i}]", v, a) for i, (v, a) in enumerate(zip(value, args, strict=True)))
-    raise ConfigError(f"{key!r} must be {_type_name(tp)}, got {short(value)}")
+@functools.cache
+def _fields(cls: type) -> dict[str, Any]:
+    """The type hints of dataclass `cls`'s fields, by name, in field order (computed once)."""
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in dataclasses.fields(cls)}
 
 
 def _build(cls: type, data: Any, prefix: str) -> Any:
     if not isinstance(data, dict):
         raise ConfigError(f"{(prefix[:-1] or 'config')!r} must be a mapping, got {short(data)}")
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}
+    fields = _fields(cls)
     kwargs = {}
     for key, value in data.items():
         dotted = f"{prefix}{key}"
@@ -202,61 +149,12 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
             raise ConfigError(
                 f"unknown key {short(dotted)}; allowed: {', '.join(fields)}"
             )
-        tp = hints[key]
+        tp = fields[key]
         if dataclasses.is_dataclass(tp):
             kwargs[key] = _build(tp, value, f"{dotted}.")
             continue
-        coerced = _coerce(dotted, value, tp)
-        _check_value(dotted, coerced)
-        kwargs[key] = coerced
-    cfg = cls(**kwargs)
-    if cls is RenderQuality and not cfg.znear_m < cfg.zfar_m:
-        raise ConfigError(f"'{prefix}znear_m' must be smaller than '{prefix}zfar_m', got znear_m {cfg.znear_m!r} "
-                          f"and zfar_m {cfg.zfar_m!r}")
-    if cls is MucosaParams and cfg.width_px * cfg.height_px > MAX_TEXTURE_PIXELS:
-        raise ConfigError(f"'{prefix}width_px' x '{prefix}height_px' must be at most {MAX_TEXTURE_PIXELS} pixels "
-                          f"(e.g. 4096 x 4096 or 8192 x 2048: a bound that protects the machine, see scenes.yaml), "
-                          f"got {cfg.width_px} x {cfg.height_px}")
-    return cfg
-
-
-def _check_value(dotted: str, value: Any) -> None:
-    """The per-key checks of a coerced value: choices, sign, bounds, path safety."""
-    if dotted in _CHOICES and value is not None:
-        allowed = _CHOICES[dotted]()
-        if value not in allowed:
-            raise ConfigError(f"unknown {dotted} {short(value)}; allowed: {', '.join(allowed)}")
-    if dotted in _POSITIVE and not value > 0:
-        raise ConfigError(f"{dotted!r} must be positive, got {value!r}")
-    if dotted in _MINIMUM and value < _MINIMUM[dotted]:
-        raise ConfigError(f"{dotted!r} must be at least {_MINIMUM[dotted]}, got {value!r}")
-    if dotted in _MAXIMUM and value > _MAXIMUM[dotted]:
-        raise ConfigError(f"{dotted!r} must be at most {_MAXIMUM[dotted]} (a bound that protects the machine, "
-                          f"see scenes.yaml), got {value!r}")
-    if dotted in _RANGE and not _RANGE[dotted][0] <= value <= _RANGE[dotted][1]:
-        lo, hi = _RANGE[dotted]
-        raise ConfigError(f"{dotted!r} must be in [{lo:g}, {hi:g}], got {value!r}")
-    if dotted == "seed" and value < 0:
-        raise ConfigError(f"'seed' must be a non-negative integer, got {value!r}")
-    if dotted == "out":
-        _check_out(value)
-    if dotted == "name" and value:
-        _check_name(value)
-
-
-def _check_out(out: str) -> None:
-    if not out.strip():
-        raise ConfigError("'out' must be a folder path, got an empty string (use --out . for the current folder)")
-    if "\0" in out:
-        raise ConfigError(f"'out' must be a folder path without NUL characters, got {short(out)}")
-
-
-def _check_name(name: str) -> None:
-    """The sequence name is one folder inside `out`: no path separators, not '.' or '..'
-    ('' is the default name, as null)."""
-    if not name.strip() or name in (".", "..") or _NAME_FORBIDDEN.search(name) or len(name) > MAX_NAME_LENGTH:
-        raise ConfigError(f"'name' must be one folder name inside --out (no '/', '\\' or control characters, "
-                          f"not '.' or '..', at most {MAX_NAME_LENGTH} characters), got {short(name)}")
+        kwargs[key] = validate(dotted, value)
+    return cls(**kwargs)
 
 
 def _merge(base: dict, override: dict) -> dict:
@@ -287,18 +185,22 @@ def parse_assignment(text: str) -> dict[str, Any]:
     return out
 
 
-def load_config(path: str | Path | None = None, overrides: list[dict] | None = None) -> RenderConfig:
-    """Read scenes.yaml (or `path`), apply override dicts in order, validate."""
+def load_config(path: str | Path | None = None, overrides: list[dict] | None = None, *,
+                max_memory_bytes: float | None = None, workers: int = 1) -> RenderConfig:
+    """Read scenes.yaml (or `path`), apply override dicts in order, validate: every key
+    (synth.config_schema), the checks between keys, and the memory a render of it with
+    `workers` processes needs against `max_memory_bytes` (None: half the physical memory;
+    math.inf: no memory check)."""
     path = Path(path) if path is not None else default_scenes_path()
     data = load_yaml(read_config_text(path), short(str(path), 200)) or {}
     overrides = list(overrides or [])
-    cfg = _build(RenderConfig, resolve_organ_defaults(data, overrides), "")
+    cfg = config_from_dict(resolve_organ_defaults(data, overrides))
     domains = cfg.randomize.domains if cfg.randomize.enabled else ()
-    if bad := [d for d in domains if d not in DOMAINS]:
-        raise ConfigError(f"unknown randomize.domains {short(bad[0])}; allowed: {', '.join(DOMAINS)}")
     if domains and (drawn := sample_domain(domains, cfg.seed)) != cfg.domain:
         # the drawn domain's defaults (domain_defaults) apply as if it had been chosen
-        cfg = _build(RenderConfig, resolve_organ_defaults(data, [*overrides, {"domain": drawn}]), "")
+        cfg = config_from_dict(resolve_organ_defaults(data, [*overrides, {"domain": drawn}]))
+    if max_memory_bytes != math.inf:
+        check_memory(cfg, max_memory_bytes, workers)
     return cfg
 
 
@@ -335,5 +237,8 @@ def resolve_organ_defaults(data: dict, overrides: list[dict]) -> dict:
 
 
 def config_from_dict(data: dict) -> RenderConfig:
-    """Validate a plain dict (e.g. the 'config' block of a sequence's meta.json)."""
-    return _build(RenderConfig, data, "")
+    """Validate a plain dict (e.g. the 'config' block of a sequence's meta.json): every key and
+    the checks between keys (no memory estimate)."""
+    cfg = _build(RenderConfig, data, "")
+    check_relations(cfg)
+    return cfg

@@ -75,8 +75,8 @@ def test_overrides_apply():
         (["--set", "colon.wibble=1"], "unknown key 'colon.wibble'"),
         (["--set", "frames=abc"], "'frames' must be an integer"),
         (["--set", "trajectory.clearance_m=[1]"], "'trajectory.clearance_m' must be a number"),
-        (["--frames", "0"], "'frames' must be positive"),
-        (["--frames", "-5"], "'frames' must be positive"),
+        (["--frames", "0"], "'frames' must be in [1, 100000], got 0"),
+        (["--frames", "-5"], "'frames' must be in [1, 100000], got -5"),
         (["--gl", "vulkan"], "allowed: egl, osmesa"),
     ],
 )
@@ -94,7 +94,8 @@ def test_unwritable_output(tmp_path, capsys):
     blocker.write_text("x")
     code = main(["render", "--out", str(blocker / "sub"), "--frames", "1", "--no-progress"])
     err = capsys.readouterr().err.strip()
-    assert code == 2 and "not writable" in err and len(err.splitlines()) == 1
+    # synth.sequence.guard's message (a file where a folder must be created)
+    assert code == 2 and "cannot be created" in err and "is a file" in err and len(err.splitlines()) == 1, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file.txt"]
 
 

@@ -5,6 +5,7 @@ Every case fails in the config check or the scene check, before GL starts (no re
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -40,7 +41,7 @@ def refused(capsys, tmp_path: Path, args: list[str], *needles: str, out: str | N
 
 
 @pytest.mark.parametrize("args, needles", [
-    (["--frames", "1000000000"], ["'frames' must be at most 100000"]),
+    (["--frames", "1000000000"], ["'frames' must be in [1, 100000], got 1000000000"]),
     (["--set", "lighting.exposure=.inf"], ["'lighting.exposure' must be a finite number", "inf"]),
     (["--set", "trajectory.clearance_m=.nan"], ["'trajectory.clearance_m' must be a finite number", "nan"]),
     (["--set", "trajectory.clearance_m=-.inf"], ["'trajectory.clearance_m' must be a finite number"]),
@@ -48,14 +49,16 @@ def refused(capsys, tmp_path: Path, args: list[str], *needles: str, out: str | N
     (["--set", "effects.noise.gain=.nan"], ["'effects.noise.gain' must be a finite number"]),
     (["--set", "effects.exposure.flicker_frequencies_hz=[.inf, 1, 2]"], ["flicker_frequencies_hz[0]", "finite"]),
     (["--set", "light_control.target=.nan"], ["'light_control.target' must be a finite number"]),
-    (["--set", "texture.width_px=100000"], ["'texture.width_px' must be at most 8192"]),
+    (["--set", "texture.width_px=100000"], ["'texture.width_px' must be in [16, 8192] px"]),
     (["--set", "texture.width_px=8192", "--set", "texture.height_px=8192"], ["at most 16777216 pixels"]),
     (["--set", "render.oversample=100000"], ["'render.oversample' must be in [0.25, 4]"]),
     (["--set", "render.oversample=0.000001"], ["'render.oversample' must be in [0.25, 4]"]),
-    (["--set", "render.znear_m=3"], ["'render.znear_m' must be smaller than 'render.zfar_m'"]),
+    (["--set", "render.znear_m=3"], ["'render.znear_m' must be in [1e-05, 0.05] m, got 3.0"]),
+    (["--set", "render.znear_m=0.05", "--set", "render.zfar_m=0.05"],
+     ["'render.znear_m' must be smaller than 'render.zfar_m'"]),
     (["--set", "render.density_quantile=2"], ["'render.density_quantile' must be in [0.01, 1]"]),
-    (["--set", "trajectory.sim_rate_hz=1e9"], ["'trajectory.sim_rate_hz' must be at most 1000"]),
-    (["--set", "trajectory.clearance_m=-1"], ["'trajectory.clearance_m' must be at least 0"]),
+    (["--set", "trajectory.sim_rate_hz=1e9"], ["'trajectory.sim_rate_hz' must be in [1, 1000] Hz"]),
+    (["--set", "trajectory.clearance_m=-1"], ["'trajectory.clearance_m' must be in [0, 0.05] m, got -1.0"]),
     (["--workers", "0"], ["--workers must be an integer in 1..256"]),
     (["--workers", "-3"], ["--workers must be an integer in 1..256"]),
     (["--sequences", "0"], ["--sequences must be an integer in 1..10000"]),
@@ -72,8 +75,9 @@ def test_bad_value_refused_in_one_line(tmp_path, capsys, args, needles):
 
 def test_clearance_larger_than_the_organ_refused_before_writing(tmp_path, capsys):
     # found by the scene check (the render's wall-distance check, made before anything is written)
-    refused(capsys, tmp_path, ["--set", "trajectory.clearance_m=1"],
-            "'trajectory.clearance_m' 1 m is larger than the organ allows", "use a value below")
+    # (0.04 m: within the key's bounds, more than a colon's free radius allows)
+    refused(capsys, tmp_path, ["--set", "trajectory.clearance_m=0.04"],
+            "'trajectory.clearance_m' 0.04 m is larger than the organ allows", "use a value below")
 
 
 def test_name_outside_out_writes_nothing_there(tmp_path, capsys):
@@ -97,7 +101,8 @@ def test_empty_out_does_not_write_into_the_current_folder(tmp_path, capsys, monk
 def test_out_under_proc(tmp_path, capsys):
     code = main(["render", "--out", "/proc/x", *FAST])
     err = capsys.readouterr().err.strip()
-    assert code == 2 and len(err.splitlines()) == 1 and "not writable" in err and "/proc/x" in err, err
+    # synth.sequence.guard refuses the kernel's pseudo file systems by name
+    assert code == 2 and len(err.splitlines()) == 1 and "/proc is the kernel's" in err and "/proc/x" in err, err
     assert not Path("/proc/x").exists()
 
 
@@ -172,8 +177,14 @@ def test_short_is_bounded():
 @pytest.mark.parametrize("text, value", [("2e-5", 2e-5), ("1E3", 1000.0), ("-3.5e2", -350.0), ("1.0e5", 1e5),
                                          ("4.0e-05", 4e-5), ("+2e+1", 20.0)])
 def test_scientific_notation_is_a_number(text, value):
-    cfg = load_config(None, [parse_assignment(f"texture.bump_height_m={text}")])
-    assert cfg.texture.bump_height_m == value and isinstance(cfg.texture.bump_height_m, float)
+    parsed = parse_assignment(f"texture.bump_height_m={text}")["texture"]["bump_height_m"]
+    assert parsed == value and isinstance(parsed, float)
+    if 0 <= value <= 0.001:  # inside the key's bounds (synth.config_schema): it loads as that number
+        cfg = load_config(None, [parse_assignment(f"texture.bump_height_m={text}")])
+        assert cfg.texture.bump_height_m == value and isinstance(cfg.texture.bump_height_m, float)
+    else:  # a number, refused by its bounds (not as a string)
+        with pytest.raises(ConfigError, match=r"'texture.bump_height_m' must be in \[0, 0.001\] m"):
+            load_config(None, [parse_assignment(f"texture.bump_height_m={text}")])
 
 
 def test_scientific_notation_in_a_config_file(tmp_path):
@@ -191,9 +202,10 @@ def test_strings_that_look_like_numbers_stay_strings_where_yaml_says_so():
 
 
 def test_valid_edges_still_accepted():
+    # every key's edge (the memory budget, ~8 GB for these together, is tested in test_config_schema.py)
     cfg = load_config(None, [parse_assignment(a) for a in (
         "frames=100000", "render.oversample=0.25", "texture.width_px=8192", "texture.height_px=2048",
-        "trajectory.clearance_m=0", "name=my sequence-1")])
+        "trajectory.clearance_m=0", "name=my sequence-1")], max_memory_bytes=math.inf)
     assert cfg.frames == 100000 and cfg.render.oversample == 0.25 and cfg.sequence_name == "my sequence-1"
     assert load_config(None, [parse_assignment("name=")]).sequence_name == "colon_mirocam_seed0000"
 
@@ -251,7 +263,7 @@ def test_config_unreadable(tmp_path, capsys):
     refused(capsys, tmp_path, ["--config", str(path)], "cannot read config file", "Permission denied")
 
 
-@pytest.mark.parametrize("key", ["trajectory.end_margin_m=5", "polyps.end_margin_m=5"])
+@pytest.mark.parametrize("key", ["trajectory.end_margin_m=0.9", "polyps.end_margin_m=0.9"])  # the colon: 1.5 m
 def test_end_margins_longer_than_the_organ_are_one_line(key, tmp_path, capsys):
     out = tmp_path / "out"
     code = main(["render", "--frames", "3", "--polyps", "1", "--set", key, "--out", str(out), "--no-progress"])

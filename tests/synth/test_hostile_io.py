@@ -29,7 +29,7 @@ def _tree(root: Path) -> dict[str, str]:
 def _one_line_error(capsys, code: int, expected: int = 2) -> str:
     err = capsys.readouterr().err.strip()
     assert code == expected, err
-    assert len(err.splitlines()) == 1 and err.startswith("synth: error:"), err
+    assert len(err.splitlines()) == 1 and err.startswith("synth: error:" if expected == 2 else "synth: "), err
     return err
 
 
@@ -225,3 +225,26 @@ def test_learn_refuses_an_unfinished_render(seq):
     _set_meta(seq, status="rendering")
     with pytest.raises(DataError, match="is not complete"):
         load_sequence(seq)
+
+
+@pytest.mark.parametrize("command, module, func, hint", [
+    ("augment", "synth.augment", "run_augment", "run the same synth augment with --overwrite"),
+    ("video", "synth.video", "run_video", "nothing was written"),
+    ("preview", "synth.preview", "run_preview", "nothing was written"),
+])
+@pytest.mark.parametrize("signal_name, code", [("Terminated", 143), ("KeyboardInterrupt", 130)])
+def test_an_interrupted_tool_names_its_own_way_on(monkeypatch, capsys, tmp_path, command, module, func, hint,
+                                                  signal_name, code):
+    import importlib
+
+    from synth.interrupts import Terminated
+
+    exc = Terminated if signal_name == "Terminated" else KeyboardInterrupt
+
+    def stop(args):
+        raise exc()
+
+    monkeypatch.setattr(importlib.import_module(module), func, stop)
+    argv = [command, str(tmp_path)] + (["--out", str(tmp_path / "o")] if command == "augment" else [])
+    err = _one_line_error(capsys, synth_main(argv), expected=code).replace("synth: error:", "")
+    assert "--resume" not in err and hint in err

@@ -37,7 +37,7 @@ FRAMES = 40
 SMALL = ["--seed", "5", "--set", "texture.height_px=64", "--set", "texture.width_px=128",
          "--set", "texture.texel_size_m=0.00256", "--effects", "none", "--no-progress"]
 CLI = "import sys; from tests.fakes import fake_cli; sys.exit(fake_cli(sys.argv[1:]))"
-INTERRUPTED = "synth: interrupted; rerun with --resume to finish"
+STOPPED = "synth: stopped by SIGTERM; rerun with --resume to finish"
 
 
 def _args(out: Path, frames: int = FRAMES, workers: int = 2, extra: tuple[str, ...] = ()) -> list[str]:
@@ -329,7 +329,7 @@ def test_sigterm_is_handled_like_ctrl_c(tmp_path):
     proc.send_signal(signal.SIGTERM)
     _, stderr = proc.communicate(timeout=30)
     assert time.monotonic() - t0 < 10
-    assert proc.returncode == 143 and _one_line(stderr) == INTERRUPTED
+    assert proc.returncode == 143 and _one_line(stderr) == STOPPED
     time.sleep(2.0)
     assert not _alive(kids)
     seq = out / NAME
