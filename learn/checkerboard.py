@@ -24,7 +24,8 @@ import numpy as np
 import torch
 
 from learn.data.snippets import Undistorter, read_image
-from learn.infer import load_models, model_size
+from learn.health import COLLAPSED_DISP_SPREAD
+from learn.infer import check_eval_output, load_models, model_size, training_in_progress
 from learn.metrics import depth_metrics
 from learn.outdir import staged_output
 from learn.report import depth_panels, markdown_table
@@ -97,7 +98,12 @@ def board_ground_truth(frame: BoardFrame, K: np.ndarray, size: tuple[int, int]) 
 def evaluate_checkerboard(checkpoint: str, folder: str, out: str, device: str = "cpu",
                           camera_name: str = CAMERA) -> dict:
     """Score `checkpoint`'s depth on the board of every checkerboard frame in `folder`; writes
-    metrics.json, report.md and figures/checkerboard_depth.png under `out`. Returns the metrics."""
+    metrics.json, report.md and figures/checkerboard_depth.png under `out` (not inside the frames'
+    folder or the checkpoint's: `check_eval_output`). Returns the metrics; "depth_spread" is the
+    predictions' disparity spread, "warning" a one-line note when the depth is flat (the training's
+    collapse test) or the checkpoint's run is still training."""
+    from learn.evaluate import depth_spread, flat_depth_note
+
     models = load_models(checkpoint, device)
     disp_net, cfg = models.disp_net, models.cfg
     frames = load_board_frames(folder, camera_name)
@@ -119,9 +125,15 @@ def evaluate_checkerboard(checkpoint: str, folder: str, out: str, device: str = 
         gts.append(gt)
         preds.append(pred)
     mean = {k: float(np.mean([r[k] for r in rows.values()])) for k in COLUMNS}
+    spread = depth_spread(preds)
     result = {"checkpoint": str(checkpoint), "camera": camera_name, "size": list(size), "frames": rows,
-              "mean": mean}
-    with staged_output(out) as stage:
+              "mean": mean, "depth_spread": {"frames": spread, "collapse_threshold": COLLAPSED_DISP_SPREAD}}
+    notes = [n for n in (flat_depth_note({Path(folder).name or str(folder): spread}), training_in_progress(checkpoint))
+             if n]
+    if notes:
+        result["warning"] = "; ".join(notes)
+    warning = "".join(f"**Warning: {n}.**\n\n" for n in notes)
+    with staged_output(check_eval_output(out, checkpoint, folder)) as stage:
         (stage / "metrics.json").write_text(json.dumps(result, indent=2) + "\n")
         (stage / "figures").mkdir()
         pick = np.linspace(0, len(frames) - 1, min(4, len(frames))).round().astype(int)
@@ -129,7 +141,8 @@ def evaluate_checkerboard(checkpoint: str, folder: str, out: str, device: str = 
                      stage / "figures" / "checkerboard_depth.png")
         table = markdown_table({**rows, "mean": mean}, COLUMNS)
         (stage / "report.md").write_text(
-            f"# Depth on the real {camera_name} checkerboard frames\n\n{__doc__.split(chr(10) + chr(10))[1]}\n\n"
+            f"# Depth on the real {camera_name} checkerboard frames\n\n{warning}"
+            f"{__doc__.split(chr(10) + chr(10))[1]}\n\n"
             f"Checkpoint `{checkpoint}`, input {size[1]}x{size[0]}; depth median-scaled per frame, scored on the "
             f"board's squares; constant_abs_rel: one depth everywhere (the baseline to beat: the boards are "
             f"nearly frontal).\n\n{table}\n\n![depth](figures/checkerboard_depth.png)\n")

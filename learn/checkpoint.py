@@ -10,6 +10,7 @@ that holds anything but tensors and plain containers (weights_only refuses it: n
 
 from __future__ import annotations
 
+import contextlib
 import os
 import pickle
 import re
@@ -35,20 +36,39 @@ class CheckpointError(DataError, RuntimeError):
 
 def save_checkpoint(path: str | Path, disp_net: nn.Module, pose_net: nn.Module, optimizer, epoch: int,
                     config: dict, metrics: dict, length_unit_m: float | None = None,
-                    prior_net: nn.Module | None = None) -> None:
+                    prior_net: nn.Module | None = None, hint: str = "") -> None:
     """Write {disp_net, pose_net, optimizer (or {}), epoch, config, metrics} to `path` atomically,
     `length_unit_m` (metres per unit of the networks' lengths) where the lengths are metric, and
-    the pose priors' frozen network as "rotation_prior_net" (the key of the first prior) where the run has one."""
+    the pose priors' frozen network as "rotation_prior_net" (the key of the first prior) where the run has one.
+
+    Written to .tmp-<name> beside it, then renamed over `path`: a failed write (a full disk, or
+    any other OSError) removes the temporary file, leaves `path` as it was and raises
+    learn.outdir.OutputWriteError (one line naming the file and the cause, then `hint`)."""
+    from learn.outdir import write_error
+
     path = Path(path)
     tmp = path.with_name(f".tmp-{path.name}")
-    torch.save({
+    state = {
         "disp_net": disp_net.state_dict(), "pose_net": pose_net.state_dict(),
         "optimizer": optimizer.state_dict() if optimizer is not None else {},
         "epoch": epoch, "config": config, "metrics": metrics,
         **({"length_unit_m": float(length_unit_m)} if length_unit_m is not None else {}),
         **({"rotation_prior_net": prior_net.state_dict()} if prior_net is not None else {}),
-    }, tmp)
-    os.replace(tmp, path)
+    }
+    try:
+        # A Python file object: torch then reports a failed write as the OSError it is (ENOSPC...),
+        # where with a path its zip writer raises "RuntimeError: unexpected pos".
+        with open(tmp, "wb") as f:
+            torch.save(state, f)
+        os.replace(tmp, path)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise write_error(path, exc, hint) from None
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise
 
 
 def _first_line(exc: BaseException, limit: int = 160) -> str:

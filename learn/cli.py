@@ -1,11 +1,13 @@
 """`learn` command line: a thin parser over learn.train, learn.infer, learn.evaluate and
 learn.experiment. The `train` flags are generated from TrainConfig's fields
 (learn.train_flags), so every training default lives in TrainConfig only. User mistakes (synth.errors.UserError)
-print one line and exit 2; anything else is a bug and propagates.
+print one line and exit 2, argparse's too (`OneLineParser`); anything else is a bug and propagates.
 
-Exit status (also in `learn --help`): 0 done; 1 training stopped on a NaN or infinite loss;
-2 a user error (one line on stderr, nothing written to --out); 130 interrupted (Ctrl-C);
-141 stdout closed early (`| head`: the output ends quietly).
+Exit status: EXIT_CODES (also in `learn --help`). Every command that writes checks its --out
+first (synth.sequence.guard.check_output: not an input, nor inside one, a sequence or a run
+folder; no /proc, dangling symlink or symlink loop); `learn train` locks its run folder
+(learn.outdir.RunLock). SIGTERM is handled like Ctrl-C (synth.interrupts): staging folders and
+unfinished new run folders are removed, and one line says what is left.
 
 `train`, `infer`, `eval` and `experiment` need PyTorch (the `learn` extra); without it they
 say so in one line. `metrics` and `report` need no PyTorch. Torch's CPU thread count is set deliberately
@@ -27,16 +29,31 @@ from pathlib import Path
 from learn import __version__
 from learn.train_flags import add_train_arguments, train_config
 from synth.errors import ConfigError, UserError
+from synth.interrupts import Terminated, sigterm_as_interrupt
+from synth.sequence.guard import check_output
 
 EXIT_CODES = """exit status:
   0    done
   1    training stopped: the loss became NaN or infinite (the message names the last good checkpoint, if any)
-  2    a user error: bad option, data, configuration or checkpoint, an existing run without --resume,
+  2    a user error: bad option or value (argparse's too), data, configuration or checkpoint; an --out that
+       is an input, lies inside one, a sequence or a run folder, or is not a writable folder; an existing run
+       without --resume; a run folder another learn train holds (its pid named); a full disk or other failed
+       write (the file and the cause named; with train, the last whole last.pt is kept for --resume);
        PyTorch not installed (one line on stderr, nothing written to --out)
-  130  interrupted (Ctrl-C); `learn train --resume` continues from the last finished epoch
-  143  terminated (SIGTERM; with --nproc the launcher stops every rank and says so in one line)
+  130  interrupted (Ctrl-C): one line; eval / infer leave --out as it was; `learn train --resume` continues
+       from the last finished epoch (a new run folder without a finished epoch is removed)
+  143  stopped by SIGTERM, as Ctrl-C (with --nproc the launcher stops every rank and says so in one line)
   141  stdout closed by its reader (e.g. `| head`): ends quietly"""
 INSTALL_HINT = "pip install 'endosynth[learn]'"
+MAX_THREADS = 256  # --threads and --nproc
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line, like every other error of learn (argparse
+    prints the whole usage first), exit status 2; its sub-command parsers are of this class too."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"learn: error: {self.prog}: {' '.join(message.split())} (see {self.prog} --help)\n")
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter):
@@ -76,8 +93,8 @@ def _threads(value: str) -> int:
         n = int(value)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a whole number, got {value!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {n}")
+    if not 1 <= n <= MAX_THREADS:
+        raise argparse.ArgumentTypeError(f"must be a whole number in 1..{MAX_THREADS}, got {n}")
     return n
 
 
@@ -115,7 +132,9 @@ def _subparser(sub, name: str, help: str) -> argparse.ArgumentParser:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="learn", description="Self-supervised depth and pose learning.",
+    from learn.config import KEEP
+
+    parser = OneLineParser(prog="learn", description="Self-supervised depth and pose learning.",
                                      formatter_class=HelpFormatter, epilog=EXIT_CODES)
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -123,6 +142,11 @@ def _parser() -> argparse.ArgumentParser:
     add_train_arguments(t)
     t.add_argument("--no-attention", action="store_true", help="PoseNet without ESAB (same as --variant no-attention)")
     t.add_argument("--resume", action="store_true", help="continue the run in --out from last.pt")
+    t.add_argument("--keep", choices=list(KEEP), default="both",
+                   help="checkpoints left when the run ends: both, last (last.pt with the optimiser state, for "
+                        "--resume; no best.pt) or best (best.pt, weights only: eval / infer; last.pt is written "
+                        "every epoch, so an interrupted run resumes, and removed at the end, so the run cannot be "
+                        "extended) (default: both)")
     t.add_argument("--nproc", type=_threads, default=1, metavar="N",
                    help="train in N processes with DistributedDataParallel (gloo on the CPU, one GPU each with "
                         "--device cuda); --batch-size stays the global batch (as torchrun --nproc-per-node N)")
@@ -245,7 +269,8 @@ def _launch_training(args: argparse.Namespace, argv: list[str]) -> int:
     from learn.ddp.data import local_batch_size
     from learn.ddp.launch import launch_training
     from learn.ddp.world import World, world_from_env
-    from learn.train import one_process_option
+    from learn.outdir import RUN_LOCK_ENV, RunLock, missing_folders, remove_unfinished_run
+    from learn.train import check_run_folder, one_process_option
 
     if world_from_env().distributed:
         raise ConfigError("--nproc inside a torchrun process: start the ranks with one or the other")
@@ -257,7 +282,19 @@ def _launch_training(args: argparse.Namespace, argv: list[str]) -> int:
         raise ConfigError(f"--nproc {args.nproc} with --device cuda: this machine has {torch.cuda.device_count()} "
                           "GPU(s), one per process")
     threads = args.threads or max(1, default_threads() // args.nproc)
-    return launch_training(_without_nproc(argv), args.nproc, threads)
+    out = check_run_folder(cfg)
+    # The launcher holds the run folder's lock for all ranks (the pid a second training names is
+    # the one the user started), and removes a new run folder in which no epoch finished.
+    created = missing_folders(out)
+    with RunLock(out):
+        os.environ[RUN_LOCK_ENV] = str(out)
+        try:
+            code = launch_training(_without_nproc(argv), args.nproc, threads)
+        finally:
+            os.environ.pop(RUN_LOCK_ENV, None)
+        if code != 0:
+            remove_unfinished_run(out, created)
+    return code
 
 
 def _run(args: argparse.Namespace, argv: list[str]) -> int:
@@ -276,13 +313,16 @@ def _run(args: argparse.Namespace, argv: list[str]) -> int:
 
         cfg = train_config(args)
         try:
-            train(cfg, resume=args.resume, progress=not args.no_progress)
+            train(cfg, resume=args.resume, progress=not args.no_progress, keep=args.keep)
         except NonFiniteLossError as exc:
             report_error(f"learn: error: {_non_finite_message(exc, args.out)}")
             return 1
     elif args.command == "experiment":
         from learn.experiment import run_experiment
+        from learn.experiment.spec import load_spec
 
+        real_frames = load_spec(args.config).real_frames
+        check_output(args.out, inputs=[args.config, *([real_frames] if real_frames is not None else [])])
         run_experiment(args.config, args.out, progress=not args.no_progress, ray=args.ray, threads=args.threads,
                        only=args.runs, replicates=args.replicate)
         print(f"{args.out}/report.md")
@@ -291,12 +331,39 @@ def _run(args: argparse.Namespace, argv: list[str]) -> int:
 
         result = evaluate(args.checkpoint, args.data, args.out, args.device, args.max_depth,
                           not args.no_progress, args.layout, args.depth_scale)
+        if result.get("warning"):
+            print(f"learn: warning: {result['warning']}", file=sys.stderr)
         print(json.dumps(result["mean"]))
     else:
-        from learn.infer import infer_sequence
+        from learn.infer import infer_sequence, training_in_progress
 
+        if note := training_in_progress(args.checkpoint):
+            print(f"learn: warning: {note}", file=sys.stderr)
         print(infer_sequence(args.checkpoint, args.data, args.out, args.device, not args.no_progress))
     return 0
+
+
+def _report(args: argparse.Namespace, argv: list[str]) -> int:
+    """`learn report`: docs/results.md (or --out) from experiment reports."""
+    from learn.experiment.report import write_results_document
+
+    check_output(args.out, inputs=args.reports)
+    write_results_document(args.reports, args.out, "learn " + " ".join(argv))
+    print(args.out)
+    return 0
+
+
+def _stopped_hint(args: argparse.Namespace) -> str:
+    """What a stopped command leaves, for its one line."""
+    if args.command == "train":
+        if (Path(args.out) / "last.pt").is_file():
+            return "; `learn train --resume` continues from the last finished epoch"
+        return "; no epoch had finished, so no run was kept: start it again"
+    if args.command in ("eval", "infer"):
+        return f"; nothing was written to {args.out}"
+    if args.command == "experiment":
+        return "; run it again: finished renders, trainings and evaluations are reused, a training resumes"
+    return ""
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -304,31 +371,30 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     with quiet_broken_pipe():  # `learn --help | head` too
         args = _parser().parse_args(argv)
-        if args.command == "metrics":
-            from learn.metrics.cli import run
-
-            return run(args)
-        if args.command == "report":
-            from learn.experiment.report import write_results_document
-
-            try:
-                write_results_document(args.reports, args.out, "learn " + " ".join(argv))
-            except UserError as exc:
-                report_error(f"learn: error: {' '.join(str(exc).split())}")
-                return 2
-            print(args.out)
-            return 0
+        rank = bool(os.environ.get("LEARN_DDP_LAUNCHED"))  # a rank of `learn train --nproc`: the launcher says it
+        # SIGTERM as Ctrl-C (Terminated), so that every clean-up runs; not in a rank, which the
+        # launcher's agent stops at once (a rank blocked in a collective would not see it)
+        signals = contextlib.nullcontext() if rank else sigterm_as_interrupt()
         try:
-            return _run(args, argv)
+            with signals:
+                if args.command == "metrics":
+                    from learn.metrics.cli import run
+
+                    return run(args)
+                if args.command == "report":
+                    return _report(args, argv)
+                return _run(args, argv)
         except UserError as exc:
             message = " ".join(str(exc).split())
             report_error(f"learn: error: {message}")
             return 2
+        except Terminated:
+            if not rank:
+                print(f"learn: stopped by SIGTERM{_stopped_hint(args)}", file=sys.stderr)
+            return 143
         except KeyboardInterrupt:
-            if os.environ.get("LEARN_DDP_LAUNCHED"):  # a rank of `learn train --nproc`: the launcher says it
-                return 130
-            hint = "; `learn train --resume` continues from the last finished epoch" if args.command == "train" else ""
-            print(f"learn: interrupted{hint}", file=sys.stderr)
+            if not rank:
+                print(f"learn: interrupted{_stopped_hint(args)}", file=sys.stderr)
             return 130
 
 

@@ -48,9 +48,39 @@ LOSS_IMAGES = ("normalised", "unit")
 LOSS_IMAGE_MEAN, LOSS_IMAGE_STD = 0.45, 0.225
 # The scalar settings' kinds (by annotation), checked before their values: a YAML `true` is no
 # weight and "false" no switch. numpy scalars count as numbers; bools are not numbers here.
+# The checkpoints a run keeps when it ends (`learn train --keep`; not a training setting: the
+# weights are the same, so it is not recorded in config.json).
+KEEP = ("both", "last", "best")
+# Pixels, each of H and W, multiples of 32: the encoders downsample by 32 and the decoder's
+# reflection padding needs at least 2 pixels there (32 fails with a RuntimeError in F.pad).
+MIN_SIZE, MAX_SIZE = 64, 2048
+# The whole-number settings' allowed ranges (inclusive): beyond them a run would allocate
+# without end or never finish, so they are refused in one line before anything runs.
+INT_RANGES: dict[str, tuple[int, int]] = {
+    "epochs": (1, 100_000), "batch_size": (1, 4096), "warmup_steps": (0, 1_000_000_000),
+    "skip": (1, 1000), "seed": (0, 2**31 - 1), "max_steps_per_epoch": (1, 1_000_000_000),
+    "num_workers": (0, 64), "collapse_restarts": (0, 100),
+}
 SETTING_KINDS = {"bool": ("true or false", lambda v: isinstance(v, bool)),
                  "int": ("a whole number", lambda v: isinstance(v, numbers.Integral) and not isinstance(v, bool)),
                  "float": ("a number", lambda v: isinstance(v, numbers.Real) and not isinstance(v, bool))}
+
+
+class SettingError(ConfigError):
+    """A TrainConfig setting's value is out of range; `setting` names the field, `problem` the
+    rest of the message ("must be ..., got ...", after the field's name), so that the command
+    line can name its flag instead (learn.train_flags)."""
+
+    def __init__(self, setting: str, problem: str) -> None:
+        super().__init__(f"{setting} {problem}")
+        self.setting, self.problem = setting, problem
+
+
+def _check_finite(name: str, value: float, low: float, low_open: bool) -> None:
+    """SettingError unless `value` is finite and > low (low_open) or >= low."""
+    ok = low < value < float("inf") if low_open else low <= value < float("inf")
+    if not ok:
+        raise SettingError(name, f"must be a finite number {'>' if low_open else '>='} {low:g}, got {value}")
 
 
 @dataclass(frozen=True)
@@ -126,13 +156,13 @@ class TrainConfig:
                                      ("lr_schedule", self.lr_schedule, LR_SCHEDULES)):
             if value not in allowed:
                 raise ConfigError(f"unknown {name} {value!r}; allowed: {', '.join(a for a in allowed if a)}")
-        if not 0 < self.lr < float("inf"):
-            raise ConfigError(f"lr must be a finite number > 0, got {self.lr}")
+        _check_finite("lr", self.lr, 0, True)
+        for name in ("photo_weight", "smooth_weight", "geometry_weight", "pose_weight"):
+            _check_finite(name, getattr(self, name), 0, False)
         if self.anchor_data and self.objective == "supervised":
             raise ConfigError("anchor_data adds a supervised term to a self-supervised variant; "
                               f"the {self.variant!r} variant is supervised already")
-        if not 0 < self.anchor_weight < float("inf"):
-            raise ConfigError(f"anchor_weight must be a finite number > 0, got {self.anchor_weight}")
+        _check_finite("anchor_weight", self.anchor_weight, 0, True)
         if self.bn_stats_only and self.bn_affine_only:
             raise ConfigError("bn_stats_only trains no weight; bn_affine_only (train the batch-norm affine weights) "
                               "contradicts it: give one")
@@ -149,27 +179,25 @@ class TrainConfig:
             raise ConfigError("bn_stats_only trains no weight; a supervised anchor (anchor_data) has nothing to do")
         self._check_pose_priors()
         if not 0 <= self.depth_lr_scale <= 1:
-            raise ConfigError(f"depth_lr_scale must be in [0, 1], got {self.depth_lr_scale}")
+            raise SettingError("depth_lr_scale", f"must be in [0, 1], got {self.depth_lr_scale}")
         if not 0 < self.val_fraction < 1:
-            raise ConfigError(f"val_fraction must be in (0, 1), got {self.val_fraction}")
-        if self.max_steps_per_epoch is not None and self.max_steps_per_epoch < 1:
-            raise ConfigError(f"steps per epoch must be >= 1, got {self.max_steps_per_epoch}")
-        for name in ("collapse_restarts", "warmup_steps", "num_workers"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
-        for name in ("epochs", "batch_size", "skip"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.size is not None and any(v <= 0 or v % 32 for v in self.size):
-            raise ConfigError(f"size must be positive multiples of 32 (H W), got {self.size}")
+            raise SettingError("val_fraction", f"must be in (0, 1), got {self.val_fraction}")
+        for name, (low, high) in INT_RANGES.items():
+            value = getattr(self, name)
+            if value is not None and not low <= value <= high:
+                bound = f">= {low}" if value < low else f"<= {high}"
+                raise SettingError(name, f"must be {bound}, got {value} (a whole number in {low}..{high})")
+        if self.size is not None and (len(self.size) != 2 or any(not isinstance(v, numbers.Integral) or isinstance(
+                v, bool) or not MIN_SIZE <= v <= MAX_SIZE or v % 32 for v in self.size)):
+            raise SettingError("size", f"must be H W, multiples of 32 in {MIN_SIZE}..{MAX_SIZE}, got "
+                                       f"{' '.join(map(str, self.size))}")
 
     def _check_pose_priors(self) -> None:
         for name, what in (("rotation_prior_weight", "a rotation prior"),
                            ("translation_length_prior_weight", "a translation-length prior"),
                            ("translation_direction_prior_weight", "a translation-direction prior")):
             w = getattr(self, name)
-            if not 0 <= w < float("inf"):
-                raise ConfigError(f"{name} must be a finite number >= 0, got {w}")
+            _check_finite(name, w, 0, False)
             if not w:
                 continue
             if not self.init:

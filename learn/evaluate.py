@@ -10,11 +10,20 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import torch
 
 from learn.data.eval_sequence import EvalSequence
 from learn.data.sequence import DataError, SequenceInfo, find_sequences
 from learn.data.snippets import Undistorter
-from learn.infer import TrainedModels, load_models, model_size, predict_sequence
+from learn.health import COLLAPSED_DISP_SPREAD, depth_collapsed, disparity_spread
+from learn.infer import (
+    TrainedModels,
+    check_eval_output,
+    load_models,
+    model_size,
+    predict_sequence,
+    training_in_progress,
+)
 from learn.metrics import align_trajectory, ate, depth_metrics, net_rotation_errors, rpe, translation_direction_errors
 from learn.outdir import staged_output
 from learn.report import depth_panels, markdown_table, plot_trajectory
@@ -101,11 +110,32 @@ def _ground_truth_errors(name: str) -> Iterator[None]:
         raise DataError(f"{name}: {' '.join(str(exc).split())}") from exc
 
 
+def depth_spread(depths: list[np.ndarray]) -> float:
+    """The disparity spread (learn.health.disparity_spread: mean over frames of std / mean of
+    1 / depth) of predicted depth maps: below COLLAPSED_DISP_SPREAD the depth is flat."""
+    disp = 1.0 / np.maximum(np.stack(depths).astype(np.float64), 1e-12)
+    return disparity_spread(torch.from_numpy(disp)[:, None])
+
+
+def flat_depth_note(spreads: dict[str, float]) -> str | None:
+    """One line when the depth network's predictions are flat (the training's collapse test,
+    learn.health.depth_collapsed, on each sequence's disparity spread), else None."""
+    flat = {name: v for name, v in spreads.items() if depth_collapsed(v)}
+    if not flat:
+        return None
+    worst = min(flat, key=flat.get)
+    return (f"flat depth: the depth network predicts one depth everywhere on {len(flat)} of {len(spreads)} "
+            f"sequence(s) (disparity spread {flat[worst]:.2e} on {worst} < {COLLAPSED_DISP_SPREAD:g}, the training's "
+            "collapse threshold): its depth metrics are those of a constant depth")
+
+
 def evaluate_sequence(disp_net, pose_net, seq: EvalSequence, size, device: str, max_depth: float | None,
-                      figures: Path | None, progress: bool, unit_m: float | None = None) -> dict[str, float]:
+                      figures: Path | None, progress: bool, unit_m: float | None = None,
+                      spreads: dict[str, float] | None = None) -> dict[str, float]:
     """Metrics for one sequence; writes its figures under `figures` when given. With `unit_m`
     (a metric model, `TrainedModels.length_unit_m`) the scales are those of metric predictions (1 = exact)
-    and the trajectory is also scored without scale alignment (`ate_rmse_metric`, metres)."""
+    and the trajectory is also scored without scale alignment (`ate_rmse_metric`, metres). With
+    `spreads`, the predictions' disparity spread is stored there under the sequence's name."""
     if seq.depths is None and seq.poses is None:
         raise DataError(f"{seq.name}: no ground truth (no depth maps and no poses)")
     und = Undistorter.needed_for(seq.camera)
@@ -115,6 +145,8 @@ def evaluate_sequence(disp_net, pose_net, seq: EvalSequence, size, device: str, 
         images.append(img)
         preds.append(depth)
         poses.append(pose)
+    if spreads is not None:
+        spreads[seq.name] = depth_spread(preds)
     metrics: dict[str, float] = {"frames": len(seq)}
     if seq.depths is not None:
         gts = [_gt_depth(seq, i, size, und) for i in range(len(seq))]
@@ -147,9 +179,13 @@ def evaluate_sequence(disp_net, pose_net, seq: EvalSequence, size, device: str, 
 def evaluate(checkpoint: str, data: list[str], out: str, device: str = "cpu", max_depth: float | None = None,
              progress: bool = True, layout: str = "synth", depth_scale_m: float | None = None) -> dict:
     """Evaluate `checkpoint` on every sequence under `data` (in `layout`); writes metrics.json,
-    report.md and figures/ under `out`. Returns the metrics dict."""
-    if max_depth is not None and not max_depth > 0:
-        raise ConfigError(f"max depth must be > 0 m, got {max_depth}")
+    report.md and figures/ under `out` (which may not be inside an input: `check_eval_output`).
+    Returns the metrics dict; its "depth_spread" holds each sequence's disparity spread and, when
+    the depth is flat (the training's collapse test), "warning" the one line that report.md shows too."""
+    if max_depth is not None and not 0 < max_depth < float("inf"):
+        raise ConfigError(f"--max-depth must be a finite number > 0 (metres), got {max_depth}")
+    if depth_scale_m is not None and not 0 < depth_scale_m < float("inf"):
+        raise ConfigError(f"--depth-scale must be a finite number > 0 (metres per unit), got {depth_scale_m}")
     if layout == "checkerboard":  # real frames of a known board (learn.checkerboard)
         from learn.checkerboard import evaluate_checkerboard
 
@@ -161,7 +197,7 @@ def evaluate(checkpoint: str, data: list[str], out: str, device: str = "cpu", ma
     for seq in sequences:
         if seq.depths is None and seq.poses is None:
             raise DataError(f"{seq.name}: no ground truth (no depth maps and no poses)")
-    with staged_output(out) as out_dir:
+    with staged_output(check_eval_output(out, checkpoint, data)) as out_dir:
         return _evaluate_into(out_dir, checkpoint, models, sequences, device, max_depth, progress, layout)
 
 
@@ -170,23 +206,28 @@ def _evaluate_into(out_dir: Path, checkpoint, models: TrainedModels, sequences, 
     cfg, unit = models.cfg, models.length_unit_m
     figures = out_dir / "figures"
     figures.mkdir(parents=True, exist_ok=True)
-    per_seq = {}
+    per_seq, spreads = {}, {}
     for seq in sequences:
         size = model_size(cfg, seq.camera)
         per_seq[seq.name] = evaluate_sequence(models.disp_net, models.pose_net, seq, size, device, max_depth, figures,
-                                              progress, unit)
+                                              progress, unit, spreads)
     keys = sorted({k for m in per_seq.values() for k in m})
     mean = {k: float(np.mean([m[k] for m in per_seq.values() if k in m])) for k in keys}
     result = {"checkpoint": str(checkpoint), "variant": cfg.variant, "layout": layout, "max_depth_m": max_depth,
               "depth_scaling": "per-image median", "trajectory_alignment": "Sim(3) Umeyama",
               "metric": unit is not None,
-              "sequences": per_seq, "mean": mean}
+              "sequences": per_seq, "mean": mean,
+              "depth_spread": {"sequences": spreads, "collapse_threshold": COLLAPSED_DISP_SPREAD}}
+    notes = [n for n in (flat_depth_note(spreads), training_in_progress(checkpoint)) if n]
+    if notes:
+        result["warning"] = "; ".join(notes)
     (out_dir / "metrics.json").write_text(json.dumps(result, indent=2) + "\n")
     table = markdown_table({**per_seq, "**mean**": mean}, TABLE_COLUMNS + (["ate_rmse_metric"] if unit else []))
     metric = (" The model's lengths are metric: `ate_rmse_metric` is the ATE without scale alignment (metres)."
               if unit else "")
+    warning = "".join(f"**Warning: {n}.**\n\n" for n in notes)
     (out_dir / "report.md").write_text(
-        f"# Evaluation of `{checkpoint}` ({cfg.variant})\n\nDepth: per-image median scaling"
+        f"# Evaluation of `{checkpoint}` ({cfg.variant})\n\n{warning}Depth: per-image median scaling"
         f"{f', capped at {max_depth} m' if max_depth else ''}; trajectory: Sim(3) alignment, RPE at delta = 1 "
         f"with the alignment scale.{metric}\n\n{table}\nFigures: `figures/`.\n")
     return result

@@ -11,17 +11,19 @@ import numpy as np
 import torch
 
 from learn.checkpoint import read_checkpoint, restore
-from learn.config import TrainConfig
+from learn.config import MAX_SIZE, MIN_SIZE, TrainConfig
 from learn.data.sequence import load_sequence
 from learn.data.snippets import Undistorter, read_image, scale_intrinsics
 from learn.geometry import pose_vec_to_matrix
 from learn.models import DispNet, PoseNet
-from learn.outdir import staged_output
+from learn.outdir import run_lock_holder, staged_output
+from synth.errors import DataError
 from synth.io.atomic import atomic_write_bytes
 from synth.io.camera_files import write_cam_txt
 from synth.io.images import encode_depth_exr, encode_rgb_png
 from synth.io.poses import read_vrcaps_csv, write_tum
 from synth.progress import progress_bar
+from synth.sequence.guard import check_output, folder_kind
 
 
 @dataclass(frozen=True)
@@ -49,6 +51,29 @@ def load_models(checkpoint: str | Path, device: str = "cpu") -> TrainedModels:
                          float(unit) if unit is not None else None)
 
 
+def training_in_progress(checkpoint: str | Path) -> str | None:
+    """A one-line note when `checkpoint` lies in a run folder that a `learn train` is still
+    writing (its RunLock is held): the checkpoint is read whole (checkpoints are replaced
+    atomically), but it is the run as of its latest epoch, not the finished run. None otherwise."""
+    run = Path(checkpoint).absolute().parent
+    holder = run_lock_holder(run)
+    if holder is None:
+        return None
+    return (f"{checkpoint} belongs to a run that learn train ({holder}) is still training: these results are of "
+            "its latest finished epoch, not of the finished run")
+
+
+def check_eval_output(out: str | Path, checkpoint: str | Path, data) -> Path:
+    """The resolved --out of `learn infer` / `learn eval` after the output guard: not an input (a
+    --data folder, the checkpoint, the run folder holding it) nor inside one, nor inside any
+    sequence or run folder. A loose checkpoint's folder (not a run: e.g. ~/models/m.pt) may hold
+    the output: nothing written there can replace the checkpoint."""
+    data = [data] if isinstance(data, (str, Path)) else list(data)
+    folder = Path(checkpoint).absolute().parent
+    run = [folder] if folder_kind(folder) == "run" else []
+    return check_output(out, inputs=[*data, checkpoint, *run])
+
+
 def colorize_depth(depth: np.ndarray) -> np.ndarray:
     """(H, W) depth -> (H, W, 3) uint8 RGB (near = bright), scaled by the 2nd-98th percentile."""
     lo, hi = np.percentile(depth, [2, 98])
@@ -57,8 +82,16 @@ def colorize_depth(depth: np.ndarray) -> np.ndarray:
 
 
 def model_size(cfg: TrainConfig, camera) -> tuple[int, int]:
-    """The network input size (H, W) of a run: its --size or the frames' size rounded to /32."""
-    return cfg.size or tuple(32 * (v // 32) for v in (camera.height, camera.width))
+    """The network input size (H, W) of a run: its --size or the frames' size rounded to /32; a
+    DataError when that is outside the sizes the networks take (MIN_SIZE..MAX_SIZE)."""
+    if cfg.size:
+        return cfg.size
+    size = tuple(32 * (v // 32) for v in (camera.height, camera.width))
+    if not all(MIN_SIZE <= v <= MAX_SIZE for v in size):
+        raise DataError(f"{camera.width}x{camera.height} frames: the checkpoint's run has no --size, and these frames "
+                        f"rounded down to multiples of 32 ({size[1]}x{size[0]}) are outside the networks' "
+                        f"{MIN_SIZE}..{MAX_SIZE}")
+    return size
 
 
 def network_image(path, und: Undistorter | None, size: tuple[int, int]) -> np.ndarray:
@@ -98,7 +131,8 @@ def infer_sequence(checkpoint: str, data: str, out: str, device: str = "cpu", pr
     length unit, i.e. a supervised run; up to an unknown scale otherwise),
     depth/depth_NNNNNN.png (colour), trajectory_tum.txt (poses chained from consecutive
     frames, the sequence's timestamps, '# sequence: <name>') and cam.txt (K of the network
-    input) under `out`; the files appear only when all of them were written."""
+    input) under `out`; the files appear only when all of them were written. `out` may not be
+    the sequence, the checkpoint's folder or inside them (`check_eval_output`)."""
     models = load_models(checkpoint, device)
     disp_net, pose_net, cfg = models.disp_net, models.pose_net, models.cfg
     seq = load_sequence(data)
@@ -108,7 +142,7 @@ def infer_sequence(checkpoint: str, data: str, out: str, device: str = "cpu", pr
     times = read_vrcaps_csv(seq.poses_csv)[0] if seq.poses_csv is not None else None
     if times is None:
         times = np.arange(len(seq)) / float(cam.fps or 1.0)
-    with staged_output(out) as stage:
+    with staged_output(check_eval_output(out, checkpoint, data)) as stage:
         (stage / "depth").mkdir()
         poses = []
         unit = models.length_unit_m if models.length_unit_m is not None else 1.0

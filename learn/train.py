@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import time
 import warnings
 from collections.abc import Callable
@@ -30,12 +31,11 @@ from learn.anchor import AnchoredBatches, anchor_dataset, anchor_objective, anch
 from learn.checkpoint import (
     check_resumable,
     checkpoint_config,
-    load_checkpoint,
     read_checkpoint,
     restore,
     save_checkpoint,
 )
-from learn.config import TrainConfig
+from learn.config import KEEP, MAX_SIZE, MIN_SIZE, TrainConfig
 from learn.data.sequence import find_sequences
 from learn.data.snippets import SnippetDataset, split_train_val
 from learn.ddp.batch import local_statistics
@@ -54,14 +54,24 @@ from learn.metrics.snippet_pose import (
 )
 from learn.models import DispNet, PoseNet, load_imagenet_weights
 from learn.objective import SUPERVISED_UNIT_M, objective_terms, snippet_losses
+from learn.outdir import (
+    RUN_LOCK_ENV,
+    check_run_unlocked,
+    held_run_lock,
+    missing_folders,
+    remove_unfinished_run,
+    write_error,
+)
 from learn.schedule import learning_rate, set_learning_rate, steps_per_epoch
 from synth.errors import ConfigError
 from synth.progress import progress_bar
+from synth.sequence.guard import check_output, folder_kind
 
 __all__ = [
-    "NonFiniteLossError", "RunExistsError", "build_models", "build_optimizer", "collapse_warning", "disparity_spread",
-    "learning_rate", "one_process_option", "restart_batch_norm_statistics", "pose_prior_net", "snippet_losses",
-    "steps_per_epoch", "train", "train_epoch", "train_only_batch_norm_affine", "validate",
+    "NonFiniteLossError", "RunExistsError", "build_models", "build_optimizer", "check_run_folder", "collapse_warning",
+    "disparity_spread", "learning_rate", "one_process_option", "restart_batch_norm_statistics", "pose_prior_net",
+    "run_record", "snippet_losses", "steps_per_epoch", "train", "train_epoch", "train_only_batch_norm_affine",
+    "validate",
 ]
 
 
@@ -238,7 +248,12 @@ def validation_keys(cfg: TrainConfig, dataset) -> list[str]:
 def _loaders(cfg: TrainConfig) -> tuple[SnippetDataset, SnippetDataset, tuple[int, int]]:
     """Training (augmented) and validation snippet datasets of cfg.data and the network input size (H, W)."""
     sequences = find_sequences(cfg.data)
-    size = cfg.size or tuple(32 * (v // 32) for v in (sequences[0].camera.height, sequences[0].camera.width))
+    cam = sequences[0].camera
+    size = cfg.size or tuple(32 * (v // 32) for v in (cam.height, cam.width))
+    if not all(MIN_SIZE <= v <= MAX_SIZE for v in size):
+        raise ConfigError(f"the frames of {sequences[0].name} are {cam.width}x{cam.height}: rounded down to multiples "
+                          f"of 32 that is {size[1]}x{size[0]}, outside {MIN_SIZE}..{MAX_SIZE}; give --size H W "
+                          f"(multiples of 32 in {MIN_SIZE}..{MAX_SIZE})")
     train_seqs, train_ranges, val_seqs, val_ranges = split_train_val(sequences, cfg.val_fraction, 2 * cfg.skip + 1)
     sup = cfg.supervised
     train_set = SnippetDataset(train_seqs, size, cfg.skip, augment=True, seed=cfg.seed, frame_ranges=train_ranges,
@@ -247,62 +262,114 @@ def _loaders(cfg: TrainConfig) -> tuple[SnippetDataset, SnippetDataset, tuple[in
     with_poses = sup or all(s.poses_csv is not None for s in val_seqs)
     val_set = SnippetDataset(val_seqs, size, cfg.skip, augment=False, with_depth=with_depth, frame_ranges=val_ranges,
                              with_poses=with_poses)
+    if cfg.batch_size > len(train_set):
+        raise ConfigError(f"--batch-size {cfg.batch_size} is larger than the {len(train_set)} training snippets of "
+                          f"--data: give at most {len(train_set)}, or more frames")
     return train_set, val_set, size
 
 
-def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
+def train(cfg: TrainConfig, resume: bool = False, progress: bool = True, keep: str = "both") -> dict:
     """Train per `cfg`; checkpoints `last.pt` every epoch (and `best.pt` by validation loss)
     in cfg.out, with config.json and TensorBoard scalars. Returns the last epoch's metrics.
+
+    The run folder is checked first (learn's output guard: not inside the data, a sequence or
+    another run) and locked for the duration (learn.outdir.RunLock: a second training into it is
+    refused, naming the first one's pid). A run folder this call created is removed again when
+    it fails or is stopped before its first checkpoint (nothing to resume). `keep`: the
+    checkpoints left when the run ends: "both", "last" (no best.pt) or "best" (last.pt, written
+    every epoch for --resume after an interruption, is removed once every epoch has run).
 
     When the depth network collapses (validation disparity spread below COLLAPSED_DISP_SPREAD)
     the run starts again from epoch 0 with a new initialisation, at most cfg.collapse_restarts
     times; metrics["restart"] counts the restarts (metrics.jsonl keeps every attempt's epochs).
 
     Under torchrun (WORLD_SIZE > 1) every process runs this: cfg.batch_size is the global
-    batch, split over the processes; rank 0 alone writes files and shows progress (learn.ddp)."""
+    batch, split over the processes; rank 0 alone writes files (config.json records world_size)
+    and shows progress (learn.ddp)."""
+    if keep not in KEEP:
+        raise ConfigError(f"unknown --keep {keep!r}; allowed: {', '.join(KEEP)}")
     world = world_from_env()
     device = rank_device(world, cfg.device)
     local_batch_size(cfg, world)
     with joined(world, device):
-        metrics = _train(cfg, dataclasses.replace(cfg, device=device), resume, progress, world)
+        metrics = _train_in_run_folder(cfg, dataclasses.replace(cfg, device=device), resume, progress, world, keep)
         world.barrier()  # every rank returns once rank 0 has written the last epoch
     return metrics
 
 
-def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool, world: World) -> dict:
-    """`train` in one process of `world`; run_cfg is cfg on this rank's device (cfg is what
+def check_run_folder(cfg: TrainConfig) -> Path:
+    """The run folder cfg.out, resolved, after the output guard (synth.sequence.guard: not the
+    data, nor inside it, a sequence or another run; it may be a run, for --resume) and the check
+    that it is a folder if it exists; a ConfigError (one line) otherwise."""
+    out = check_output(cfg.out, inputs=[*cfg.data, *cfg.anchor_data], may_be=("run",))
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {cfg.out}: exists and is not a folder")
+    return out
+
+
+def _train_in_run_folder(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool, world: World,
+                         keep: str) -> dict:
+    """`_train` with the run folder checked, locked (by rank 0, unless the launcher of a
+    multi-process run holds the lock: RUN_LOCK_ENV) and removed again when this call created
+    it and no checkpoint was written."""
+    if world.distributed and (option := one_process_option(cfg)):
+        raise ConfigError(f"{option} runs in one process for now; leave out --nproc / torchrun")
+    if world.is_main and not os.environ.get(RUN_LOCK_ENV):
+        check_run_unlocked(cfg.out)  # at once: RunLock below takes it, or waits a second and says the same
+    models = build_models(run_cfg)  # first: a bad --init is reported before the data is read
+    out = check_run_folder(cfg)
+    created = missing_folders(out) if world.is_main else []
+    held = not world.is_main or os.environ.get(RUN_LOCK_ENV) == str(out)
+    with held_run_lock(out, held):
+        try:
+            return _train(cfg, run_cfg, resume, progress, world, out, keep, models)
+        except BaseException:
+            remove_unfinished_run(out, created)
+            raise
+
+
+def _resume_hint(out: Path) -> str:
+    if (out / "last.pt").is_file():
+        return f"{out / 'last.pt'} is whole (the last finished epoch): free some space, then `learn train --resume`"
+    return "no epoch was kept: free some space, then train again"
+
+
+def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool, world: World, out: Path,
+           keep: str, models: tuple[DispNet, PoseNet]) -> dict:
+    """`train` in one process of `world` into the (checked, locked) run folder `out`, starting
+    from `models` (build_models(run_cfg)); run_cfg is cfg on this rank's device (cfg is what
     config.json and the checkpoints record)."""
     from torch.utils.tensorboard import SummaryWriter
 
-    out = Path(cfg.out)
-    if world.distributed and (option := one_process_option(cfg)):
-        raise ConfigError(f"{option} runs in one process for now; leave out --nproc / torchrun")
-    disp_net, pose_net = build_models(run_cfg)  # first: a bad --init is reported before the data is read
+    disp_net, pose_net = models
     prior_net = pose_prior_net(cfg, pose_net)
     optimizer = build_optimizer(disp_net, pose_net, cfg)
-    train_set, val_set, size = _loaders(cfg)
-    anchor_set = anchor_dataset(cfg, size)
     start_epoch, best, restart = 0, math.inf, 0
     if resume:
         if not (out / "last.pt").exists():
-            raise ConfigError(f"cannot --resume {out}: no last.pt in it (train without --resume to start a run)")
-        ckpt = load_checkpoint(out / "last.pt", disp_net, pose_net, optimizer)
+            why = (" (the run kept only best.pt: it was trained with --keep best)" if (out / "best.pt").exists()
+                   else " (train without --resume to start a run)")
+            raise ConfigError(f"cannot --resume {cfg.out}: no last.pt in it{why}")
+        ckpt = read_checkpoint(out / "last.pt")
+        # The settings first: another variant's networks would not take the weights, and the
+        # message should name the setting, not the state-dict keys.
+        check_resumable(checkpoint_config(ckpt, out / "last.pt"), cfg, ckpt["epoch"] + 1, Path(cfg.out))
+        restore(ckpt, disp_net, pose_net, optimizer, out / "last.pt")
         if prior_net is not None and "rotation_prior_net" in ckpt:  # the prior as the run began, whatever
             prior_net.load_state_dict(ckpt["rotation_prior_net"])  # the --init file holds now
-        check_resumable(checkpoint_config(ckpt, out / "last.pt"), cfg, ckpt["epoch"] + 1, out)
         start_epoch, best = ckpt["epoch"] + 1, ckpt["metrics"].get("best_val", math.inf)
         restart = int(ckpt["metrics"].get("restart", 0))
-    elif (out / "last.pt").exists():
-        raise RunExistsError(f"{out} already holds a run; use --resume or another --out")
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out}: exists and is not a folder")
+    elif (out / "last.pt").exists() or folder_kind(out) == "run":
+        raise RunExistsError(f"{cfg.out} already holds a run; use --resume or another --out")
+    train_set, val_set, size = _loaders(cfg)
+    anchor_set = anchor_dataset(cfg, size)
     writer = None
     if world.is_main:
         try:
             out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise ConfigError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
-        (out / "config.json").write_text(json.dumps(dict(cfg.to_dict(), resolved_size=list(size)), indent=2) + "\n")
+            raise ConfigError(f"--out {cfg.out}: cannot write there ({exc.strerror or exc})") from None
+        _write_text(out / "config.json", json.dumps(run_record(cfg, size, world), indent=2) + "\n", out)
         writer = SummaryWriter(str(out / "tensorboard"))
     forward = _step_losses(disp_net, pose_net, run_cfg, world, prior_net)
     val_batches = val_loader(val_set, cfg, world)
@@ -322,12 +389,11 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
                 if world.is_main:
                     unit = SUPERVISED_UNIT_M if cfg.supervised else None  # self-supervised: unknown scale
                     save_checkpoint(out / "last.pt", disp_net, pose_net, optimizer, epoch, cfg.to_dict(), metrics, unit,
-                                    prior_net)
-                    if selection <= best:
+                                    prior_net, hint=_resume_hint(out))
+                    if selection <= best and keep != "last":  # weights only: no optimiser state, no prior
                         save_checkpoint(out / "best.pt", disp_net, pose_net, None, epoch, cfg.to_dict(), metrics,
-                                        unit)
-                    with open(out / "metrics.jsonl", "a") as f:
-                        f.write(json.dumps(dict(epoch=epoch, **metrics)) + "\n")
+                                        unit, hint=_resume_hint(out))
+                    _append_line(out / "metrics.jsonl", json.dumps(dict(epoch=epoch, **metrics)), out)
                     if progress:
                         tqdm.write(f"epoch {epoch}: " + ", ".join(f"{k}={v:.4f}" for k, v in sorted(metrics.items())))
                 if (message := collapse_warning(metrics, epoch)) is None:
@@ -353,7 +419,34 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
     finally:
         if writer is not None:
             writer.close()
+    if world.is_main and keep != "both":  # the run is done: only the checkpoint asked for stays
+        (out / ("best.pt" if keep == "last" else "last.pt")).unlink(missing_ok=True)
     return metrics
+
+
+def run_record(cfg: TrainConfig, size: tuple[int, int], world: World) -> dict:
+    """config.json of a run: cfg's settings, the network input size and, for a multi-process
+    run, its process count world_size (absent: one process; learn.experiment.cache reads the
+    file back as a TrainConfig after dropping resolved_size, and its runs are one-process)."""
+    record = dict(cfg.to_dict(), resolved_size=list(size))
+    if world.distributed:
+        record["world_size"] = world.size
+    return record
+
+
+def _write_text(path: Path, text: str, out: Path) -> None:
+    try:
+        path.write_text(text)
+    except OSError as exc:
+        raise write_error(path, exc, _resume_hint(out)) from None
+
+
+def _append_line(path: Path, line: str, out: Path) -> None:
+    try:
+        with open(path, "a") as f:
+            f.write(line + "\n")
+    except OSError as exc:
+        raise write_error(path, exc, _resume_hint(out)) from None
 
 
 def _step_losses(disp_net: DispNet, pose_net: PoseNet, cfg: TrainConfig, world: World,

@@ -9,8 +9,18 @@ import types
 import typing
 from typing import Any
 
-from learn.config import ATTENTION_IMPLS, BRIGHTNESS_OVERRIDES, LOSS_IMAGES, VARIANTS, TrainConfig
+from learn.config import (
+    ATTENTION_IMPLS,
+    BRIGHTNESS_OVERRIDES,
+    LOSS_IMAGES,
+    MAX_SIZE,
+    MIN_SIZE,
+    VARIANTS,
+    SettingError,
+    TrainConfig,
+)
 from learn.schedule import LR_SCHEDULES
+from synth.errors import ConfigError
 
 # TrainConfig field -> (flag, extra argparse options); type, nargs and default come from the
 # field. Fields not listed here have no flag (the loss weights, val_fraction).
@@ -43,7 +53,7 @@ TRAIN_FLAGS: dict[str, tuple[str, dict[str, Any]]] = {
     "lr_schedule": ("--lr-schedule", dict(choices=list(LR_SCHEDULES),
                                           help="after the warm-up: constant, or cosine decay to 0 at the last step")),
     "warmup_steps": ("--warmup-steps", dict(help="linear learning-rate warm-up steps")),
-    "size": ("--size", dict(metavar=("H", "W"), help="training size, multiples of 32 "
+    "size": ("--size", dict(metavar=("H", "W"), help=f"training size, multiples of 32 in {MIN_SIZE}..{MAX_SIZE} "
                                             "(default: the frames' size rounded down to multiples of 32)")),
     "skip": ("--skip", dict(help="frame step inside a snippet")),
     "seed": ("--seed", dict(help="seed of the initialisation, batch order and augmentation (runs repeat exactly)")),
@@ -110,4 +120,9 @@ def train_config(args: argparse.Namespace) -> TrainConfig:
     if kw["size"] is not None:
         kw["size"] = tuple(kw["size"])
     kw["anchor_data"] = kw["anchor_data"] or []
-    return TrainConfig(**kw)
+    try:
+        return TrainConfig(**kw)
+    except SettingError as exc:  # named by its flag here, not by the field
+        if exc.setting in TRAIN_FLAGS:
+            raise ConfigError(f"{TRAIN_FLAGS[exc.setting][0]} {exc.problem}") from None
+        raise

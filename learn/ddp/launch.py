@@ -87,7 +87,8 @@ def launch_training(argv: Sequence[str], nproc: int, threads: int) -> int:
                   file=sys.stderr)
         return exit_status(failure.exitcode)
     except SignalException as exc:  # SIGTERM / SIGINT to the launcher: the workers were stopped
-        print("learn: interrupted; `learn train --resume` continues from the last finished epoch", file=sys.stderr)
+        how = "stopped by SIGTERM" if int(exc.sigval) == 15 else "interrupted"
+        print(f"learn: {how}; `learn train --resume` continues from the last finished epoch", file=sys.stderr)
         return 128 + int(exc.sigval)
     finally:
         os.environ.pop(LAUNCHED_ENV, None)

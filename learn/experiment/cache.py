@@ -48,6 +48,7 @@ def stored_train_config(run_dir: Path, current: TrainConfig) -> TrainConfig | No
     try:
         stored = json.loads((run_dir / "config.json").read_text())
         stored.pop("resolved_size", None)
+        stored.pop("world_size", None)  # how many processes trained it: not a setting of the result
         stored.update(data=current.data, out=current.out)
         if bool(stored.get("anchor_data")) == bool(current.anchor_data):  # spelled differently, or both none
             stored["anchor_data"] = current.anchor_data

@@ -22,6 +22,17 @@ from synth.errors import ConfigError, short
 from synth.sequence.layout import CAM_TXT, FORMAT, META_JSON
 
 PSEUDO_FILE_SYSTEMS = (Path("/proc"), Path("/sys"), Path("/dev"))
+SCRATCH_UNDER_DEV = (Path("/dev/shm"),)  # a normal tmpfs: output may go there
+MAX_SHOWN = 200  # characters of a path quoted in a message
+
+
+def _show(path: object) -> str:
+    """repr of a path for a message, cut in the middle beyond MAX_SHOWN characters."""
+    text = repr(str(path))
+    if len(text) <= MAX_SHOWN:
+        return text
+    half = (MAX_SHOWN - 3) // 2
+    return text[:half] + "..." + text[-half:]
 KINDS = ("sequence", "run")
 
 
@@ -35,8 +46,9 @@ def folder_kind(path: Path) -> str | None:
         meta = path / META_JSON
         if meta.is_file():
             try:
-                if FORMAT in meta.read_text(encoding="utf-8", errors="replace")[:4096]:
-                    return "sequence"
+                with open(meta, "rb") as f:  # the head only: a huge meta.json is not read whole
+                    if FORMAT.encode() in f.read(4096):
+                        return "sequence"
             except OSError:
                 pass
         if (path / "Frames").is_dir() and (path / CAM_TXT).is_file():
@@ -71,21 +83,23 @@ def resolve_path(path: str | Path, what: str = "--out") -> Path:
                     if exc.errno == errno.ELOOP:
                         raise  # a loop: the message below
                 target = os.readlink(probe)
-                raise ConfigError(f"{what} {short(text, 200)}: {short(str(probe), 200)} is a dangling symlink "
-                                  f"(to {short(target, 120)}); give a real path")
+                raise ConfigError(f"{what} {_show(text)}: {_show(probe)} is a dangling symlink "
+                                  f"(to {_show(target)}); give a real path")
             if probe.parent == probe:
                 break
             probe = probe.parent
         os.stat(real) if real.exists() else None
     except OSError as exc:
         if exc.errno == errno.ELOOP:
-            raise ConfigError(f"{what} {short(text, 200)}: a symlink loop; give a real path") from None
-        raise ConfigError(f"{what} {short(text, 200)}: cannot use this path ({exc.strerror or exc})") from None
+            raise ConfigError(f"{what} {_show(text)}: a symlink loop; give a real path") from None
+        raise ConfigError(f"{what} {_show(text)}: cannot use this path ({exc.strerror or exc})") from None
     except RuntimeError:  # symlink loop on older Pythons
-        raise ConfigError(f"{what} {short(text, 200)}: a symlink loop; give a real path") from None
+        raise ConfigError(f"{what} {_show(text)}: a symlink loop; give a real path") from None
     for pseudo in PSEUDO_FILE_SYSTEMS:
+        if any(real == ok or ok in real.parents for ok in SCRATCH_UNDER_DEV):
+            break
         if real == pseudo or pseudo in real.parents:
-            raise ConfigError(f"{what} {short(text, 200)}: {pseudo} is the kernel's, not a place for output; "
+            raise ConfigError(f"{what} {_show(text)}: {pseudo} is the kernel's, not a place for output; "
                               f"give a folder on a disk")
     return real
 
@@ -104,7 +118,7 @@ def check_output(out: str | Path, inputs: Iterable[str | Path] = (), what: str =
         src_real = resolve_path(src, "input")
         if _inside(real, src_real):
             where = "is" if real == src_real else "lies inside"
-            raise ConfigError(f"{what} {short(str(out), 200)} {where} the input {short(str(src), 200)}: "
+            raise ConfigError(f"{what} {_show(out)} {where} the input {_show(src)}: "
                               f"no command writes into its input; choose a folder outside it")
     for folder in (real, *real.parents):
         kind = folder_kind(folder)
@@ -114,9 +128,9 @@ def check_output(out: str | Path, inputs: Iterable[str | Path] = (), what: str =
             if kind in may_be:
                 continue
             maker = "synth render" if kind == "sequence" else "learn train"
-            raise ConfigError(f"{what} {short(str(out), 200)} is a {kind} folder (written by {maker}); "
+            raise ConfigError(f"{what} {_show(out)} is a {kind} folder (written by {maker}); "
                               f"choose a new folder")
-        raise ConfigError(f"{what} {short(str(out), 200)} lies inside the {kind} folder {short(str(folder), 200)}; "
+        raise ConfigError(f"{what} {_show(out)} lies inside the {kind} folder {_show(folder)}; "
                           f"choose a folder outside it")
     probe = real
     while not probe.exists():
@@ -124,10 +138,10 @@ def check_output(out: str | Path, inputs: Iterable[str | Path] = (), what: str =
             break
         probe = probe.parent
     if probe != real and not probe.is_dir():
-        raise ConfigError(f"{what} {short(str(out), 200)} cannot be created: {short(str(probe), 200)} is a file")
+        raise ConfigError(f"{what} {_show(out)} cannot be created: {_show(probe)} is a file")
     if not os.access(probe if probe.is_dir() else probe.parent, os.W_OK | os.X_OK):
-        raise ConfigError(f"{what} {short(str(out), 200)} is not writable (no write permission on "
-                          f"{short(str(probe), 200)})")
+        raise ConfigError(f"{what} {_show(out)} is not writable (no write permission on "
+                          f"{_show(probe)})")
     return real
 
 

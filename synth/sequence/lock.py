@@ -71,10 +71,10 @@ def _held_without_flock(path: Path) -> bool:
     return _pid_alive(pid)
 
 
-def lock_holder(root: Path) -> str | None:
-    """Who holds the render lock of the sequence folder `root` ('pid N'), or None when
-    nobody does (no lock file, or a stale one). Writes nothing."""
-    path = Path(root) / LOCK_FILE
+def lock_holder(root: Path, name: str = LOCK_FILE) -> str | None:
+    """Who holds the lock `name` (default: the render lock) of the folder `root` ('pid N'), or
+    None when nobody does (no lock file, or a stale one). Writes nothing."""
+    path = Path(root) / name
     try:
         fd = os.open(path, os.O_RDONLY)
     except OSError:
@@ -104,11 +104,12 @@ def check_unlocked(root: Path) -> None:
 
 
 class SequenceLock:
-    """The render lock of one sequence folder, held from `acquire` to `release`."""
+    """The render lock of one sequence folder (or, with `name`, another lock file of that
+    mechanism, e.g. learn's run lock), held from `acquire` to `release`."""
 
-    def __init__(self, root: Path) -> None:
+    def __init__(self, root: Path, name: str = LOCK_FILE) -> None:
         self.root = Path(root)
-        self.path = self.root / LOCK_FILE
+        self.path = self.root / name
         self.fd: int | None = None
 
     def acquire(self) -> SequenceLock:

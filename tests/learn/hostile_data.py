@@ -3,6 +3,7 @@ Poses/ with the pose CSV and TUM file, depth EXRs; no meta.json)."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,13 @@ import numpy as np
 from synth.io.camera_files import write_cam_txt
 from synth.io.images import encode_depth_exr, encode_rgb_png
 from synth.io.poses import write_tum, write_vrcaps_csv
+
+# The repository, the smallest training run, and a child process's environment (one thread).
+ROOT = Path(__file__).resolve().parents[2]
+TINY = ["--epochs", "1", "--batch-size", "2", "--size", "64", "64", "--steps-per-epoch", "1", "--no-progress",
+        "--threads", "1"]
+PY_ENV = dict(os.environ, OMP_NUM_THREADS="1", PYTHONPATH=str(ROOT))
+
 
 
 def poses_along_z(n: int, step: float = 0.002) -> np.ndarray:

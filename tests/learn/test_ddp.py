@@ -321,7 +321,7 @@ def test_sigterm_to_an_nproc_run_stops_every_rank_with_one_line(two_sequences, t
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 143 and err.strip().splitlines() == [
-        "learn: interrupted; `learn train --resume` continues from the last finished epoch"], err
+        "learn: stopped by SIGTERM; `learn train --resume` continues from the last finished epoch"], err
     left = subprocess.run(["pgrep", "-f", str(out)], capture_output=True, text=True).stdout.split()
     assert left == []  # no rank left behind
     assert torch.load(out / "last.pt", weights_only=True)["epoch"] >= 0  # a whole checkpoint

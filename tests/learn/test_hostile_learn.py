@@ -23,12 +23,7 @@ from learn.cli import main as learn_main
 from learn.config import TrainConfig
 from synth.errors import ConfigError
 from synth.io.poses import read_tum, write_tum
-from tests.learn.hostile_data import make_sequence, poses_along_z, snapshot
-
-ROOT = Path(__file__).resolve().parents[2]
-TINY = ["--epochs", "1", "--batch-size", "2", "--size", "64", "64", "--steps-per-epoch", "1", "--no-progress",
-        "--threads", "1"]
-PY_ENV = dict(os.environ, OMP_NUM_THREADS="1", PYTHONPATH=str(ROOT))
+from tests.learn.hostile_data import PY_ENV, ROOT, TINY, make_sequence, poses_along_z, snapshot
 
 
 @pytest.fixture(scope="module")
@@ -406,11 +401,11 @@ def test_threads_flag_sets_torch_threads(data, tmp_path, monkeypatch, capsys):
 def test_bad_device_and_values_are_one_line(data, tmp_path, capsys):
     out = tmp_path / "o"
     for extra, words in ((["--device", "banana"], "not a torch device"),
-                         (["--lr", "nan"], "lr must be a finite number > 0"),
-                         (["--workers", "-1"], "num_workers must be >= 0"),
-                         (["--steps-per-epoch", "0"], "steps per epoch must be >= 1"),
-                         (["--depth-lr-scale", "1.5"], "depth_lr_scale must be in [0, 1], got 1.5"),
-                         (["--anchor-weight", "0"], "anchor_weight must be a finite number > 0")):
+                         (["--lr", "nan"], "--lr must be a finite number > 0"),
+                         (["--workers", "-1"], "--workers must be >= 0, got -1 (a whole number in 0..64)"),
+                         (["--steps-per-epoch", "0"], "--steps-per-epoch must be >= 1, got 0"),
+                         (["--depth-lr-scale", "1.5"], "--depth-lr-scale must be in [0, 1], got 1.5"),
+                         (["--anchor-weight", "0"], "--anchor-weight must be a finite number > 0")):
         assert learn_main(["train", "--data", str(data), "--out", str(out), *TINY, *extra]) == 2
         one_line(capsys, words)
     no_depth = tmp_path / "no_depth"
@@ -430,7 +425,7 @@ def test_out_that_is_a_file_or_unwritable(data, run, tmp_path, capsys):
     for argv in (["train", "--data", str(data), *TINY],
                  ["infer", "--checkpoint", str(run / "last.pt"), "--data", str(data / "a"), "--no-progress"],
                  ["eval", "--checkpoint", str(run / "last.pt"), "--data", str(data), "--no-progress"]):
-        for out, words in ((afile, "exists and is not a folder"), (afile / "sub", "cannot write there")):
+        for out, words in ((afile, "exists and is not a folder"), (afile / "sub", "cannot be created")):
             assert learn_main([*argv, "--out", str(out)]) == 2, argv
             one_line(capsys, str(out), words)
     assert afile.read_text() == "keep me\n" and sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
@@ -442,7 +437,7 @@ def test_ctrl_c_is_one_line_and_exit_130(data, tmp_path, monkeypatch, capsys):
 
     monkeypatch.setattr(train_mod, "train", interrupted)
     assert learn_main(["train", "--data", str(data), "--out", str(tmp_path / "o"), "--threads", "1"]) == 130
-    one_line(capsys, "learn: interrupted", "--resume")
+    one_line(capsys, "learn: interrupted", "no epoch had finished")  # nothing to --resume
 
 
 def test_settings_of_the_wrong_kind_are_one_line_errors():

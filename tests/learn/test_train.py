@@ -100,8 +100,8 @@ def test_cli_bad_data_is_a_one_line_error(tmp_path, capsys):
     assert code == 2 and len(err.splitlines()) == 1 and "nope" in err
     code = learn_main(["train", "--data", str(tmp_path), "--out", str(tmp_path / "o"), "--size", "100", "100"])
     assert code == 2 and "multiples of 32" in capsys.readouterr().err
-    for flag, value, words in (("--warmup-steps", "-1", "warmup_steps must be >= 0"),
-                               ("--collapse-restarts", "-2", "collapse_restarts must be >= 0")):
+    for flag, value, words in (("--warmup-steps", "-1", "--warmup-steps must be >= 0"),
+                               ("--collapse-restarts", "-2", "--collapse-restarts must be >= 0")):
         code = learn_main(["train", "--data", str(tmp_path), "--out", str(tmp_path / "o"), flag, value])
         err = capsys.readouterr().err.strip()
         assert code == 2 and len(err.splitlines()) == 1 and words in err
