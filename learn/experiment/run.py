@@ -17,6 +17,7 @@ from learn.experiment.cache import render_cached, train_cached
 from learn.experiment.spec import ExperimentSpec, RunSpec, load_spec, select_runs
 from learn.health import depth_collapsed, restart_seed
 from synth.errors import ExperimentError
+from synth.sequence.lock import SequenceLock, SequenceLockedError, lock_holder
 
 
 def run_health(last: dict, cfg: TrainConfig) -> dict:
@@ -125,9 +126,32 @@ def select_replicates(spec: ExperimentSpec, names: list[str]) -> list[str]:
     return [r.name for r in spec.runs if spec.run_labels[r.name]["replicate"] in names]
 
 
+EXPERIMENT_LOCK_FILE = ".learn-experiment.lock"  # one learn experiment per report folder
+
+
 def run_experiment(config: str | Path, out: str | Path, progress: bool = True, ray: str | None = None,
                    threads: int | None = None, only: list[str] | None = None,
                    replicates: list[str] | None = None) -> dict:
+    """Run the experiment file `config` into the report folder `out` (see _run_experiment),
+    holding the folder's lock (the render lock's mechanism): a second learn experiment into the
+    same folder is refused in one line (ExperimentError) naming the holder."""
+    out = Path(out)
+    lock = SequenceLock(out, EXPERIMENT_LOCK_FILE)
+    try:
+        lock.acquire()
+    except SequenceLockedError:
+        holder = lock_holder(out, EXPERIMENT_LOCK_FILE) or "pid unknown"
+        raise ExperimentError(f"report folder {str(out)!r} is in use by another learn experiment ({holder}); "
+                              f"wait for it to finish") from None
+    try:
+        return _run_experiment(config, out, progress, ray, threads, only, replicates)
+    finally:
+        lock.release()
+
+
+def _run_experiment(config: str | Path, out: str | Path, progress: bool = True, ray: str | None = None,
+                    threads: int | None = None, only: list[str] | None = None,
+                    replicates: list[str] | None = None) -> dict:
     """Run the experiment file `config` into the report folder `out`; returns results.json's content.
 
     only: the names of the runs to do (with the runs their weights start from and the sequences

@@ -193,3 +193,16 @@ def test_learn_report_errors_are_one_line(tmp_path, capsys):
     assert "is a folder" in capsys.readouterr().err
     assert learn_main(["report", str(tmp_path / "rep"), "--out", str(tmp_path / "r.md")]) == 0
     assert "### Verdicts on `t`" in (tmp_path / "r.md").read_text() and not list(tmp_path.glob(".r.md.partial*"))
+
+
+def test_a_second_experiment_into_the_same_report_folder_is_refused(tmp_path):
+    from learn.experiment.run import EXPERIMENT_LOCK_FILE, run_experiment
+    from synth.errors import ExperimentError
+    from synth.sequence.lock import SequenceLock
+
+    out = tmp_path / "report"
+    with SequenceLock(out, EXPERIMENT_LOCK_FILE):  # another learn experiment holds the folder
+        with pytest.raises(ExperimentError, match=r"in use by another learn experiment \(pid \d+\)") as err:
+            run_experiment(REPO / "experiments" / "transfer.yaml", out, progress=False)
+    assert "\n" not in str(err.value)
+    assert sorted(p.name for p in out.iterdir()) == []  # nothing written
