@@ -33,6 +33,9 @@ from synth.io.poses import read_vrcaps_csv
 
 TABLE_COLUMNS = ["abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "ate_rmse", "rpe_trans_mean", "rpe_rot_mean_deg"]
 LAYOUTS = ("synth", "endoslam", "unitycam", "simcol")
+# The best-constant-depth baseline's metrics, stored per sequence as constant_depth_<metric>.
+CONSTANT_PREFIX = "constant_depth_"
+CONSTANT_COLUMNS = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1")
 
 
 def from_synth(info: SequenceInfo) -> EvalSequence:
@@ -152,6 +155,10 @@ def evaluate_sequence(disp_net, pose_net, seq: EvalSequence, size, device: str, 
         gts = [_gt_depth(seq, i, size, und) for i in range(len(seq))]
         with _ground_truth_errors(seq.name):  # e.g. no ground-truth pixel below --max-depth
             metrics.update(depth_metrics(np.stack(preds), np.stack(gts), max_depth=max_depth, scaling="median"))
+            # the baseline a depth network must beat: one depth per image (after median scaling,
+            # the image's median), scored on the same pixels (learn.baselines, as in the experiments)
+            const = depth_metrics(np.ones_like(np.stack(gts)), np.stack(gts), max_depth=max_depth, scaling="median")
+        metrics.update({f"{CONSTANT_PREFIX}{k}": const[k] for k in CONSTANT_COLUMNS})
         if figures is not None:
             pick = np.linspace(0, len(seq) - 1, min(4, len(seq))).round().astype(int)
             depth_panels([images[k] for k in pick], [gts[k] for k in pick], [preds[k] for k in pick],
@@ -229,5 +236,21 @@ def _evaluate_into(out_dir: Path, checkpoint, models: TrainedModels, sequences, 
     (out_dir / "report.md").write_text(
         f"# Evaluation of `{checkpoint}` ({cfg.variant})\n\n{warning}Depth: per-image median scaling"
         f"{f', capped at {max_depth} m' if max_depth else ''}; trajectory: Sim(3) alignment, RPE at delta = 1 "
-        f"with the alignment scale.{metric}\n\n{table}\nFigures: `figures/`.\n")
+        f"with the alignment scale.{metric}\n\n{table}\n{constant_depth_section(per_seq, mean)}"
+        f"Figures: `figures/`.\n")
     return result
+
+
+def constant_depth_section(per_seq: dict[str, dict], mean: dict[str, float]) -> str:
+    """report.md's comparison with the best constant depth (one depth per image): the model's
+    mean depth metrics beside the baseline's on the same pixels, and on how many sequences the
+    model's RMSE is lower; '' without ground-truth depth."""
+    if f"{CONSTANT_PREFIX}rmse" not in mean:
+        return ""
+    rows = {"this model": {k: mean[k] for k in CONSTANT_COLUMNS},
+            "best constant depth": {k: mean[f"{CONSTANT_PREFIX}{k}"] for k in CONSTANT_COLUMNS}}
+    scored = [m for m in per_seq.values() if f"{CONSTANT_PREFIX}rmse" in m]
+    wins = sum(m["rmse"] < m[f"{CONSTANT_PREFIX}rmse"] for m in scored)
+    return ("Baseline: the best constant depth (one depth per image, per-image median scaling, the same "
+            f"pixels), mean over sequences; the model's RMSE is lower on {wins} of {len(scored)} sequence(s).\n\n"
+            f"{markdown_table(rows, list(CONSTANT_COLUMNS))}\n")

@@ -40,6 +40,16 @@ def test_eval_writes_metrics_figures_and_table(trained, tmp_path, capsys):
         assert (out / "figures" / name).stat().st_size > 10_000
     report = (out / "report.md").read_text()
     assert "| a |" in report and "| **mean** |" in report
+    # the best constant depth, scored on the same pixels as learn.baselines does it
+    from learn.baselines import sequence_baselines
+
+    for s in "ab":
+        seq = result["sequences"][s]
+        assert seq["constant_depth_rmse"] > 0 and 0 <= seq["constant_depth_a1"] <= 1
+    wins = sum(result["sequences"][s]["rmse"] < result["sequences"][s]["constant_depth_rmse"] for s in "ab")
+    assert f"the model's RMSE is lower on {wins} of 2 sequence(s)" in report and "| best constant depth |" in report
+    full = sequence_baselines(root / "a", 0.2)["constant_depth_rmse"]  # at the frames' own size
+    assert result["sequences"]["a"]["constant_depth_rmse"] == pytest.approx(full, rel=0.25)
 
 
 def test_markdown_table_and_plots(tmp_path):
