@@ -27,6 +27,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from learn import __version__
+from learn.config import check_device
 from learn.train_flags import add_train_arguments, train_config
 from synth.errors import ConfigError, UserError
 from synth.interrupts import Terminated, sigterm_as_interrupt
@@ -212,22 +213,6 @@ def _set_threads(n: int | None) -> None:
     import torch
 
     torch.set_num_threads(n or default_threads())
-
-
-def check_device(device: str) -> None:
-    """ConfigError for a device torch does not know or this machine does not have."""
-    import torch
-
-    try:
-        dev = torch.device(device)
-    except (RuntimeError, ValueError) as exc:
-        raise ConfigError(f"--device {device!r}: not a torch device (e.g. cpu, cuda, cuda:1, mps)") from exc
-    available = {"cpu": True, "cuda": torch.cuda.is_available(),
-                 "mps": getattr(torch.backends, "mps", None) is not None and torch.backends.mps.is_available()}
-    if not available.get(dev.type, True):
-        raise ConfigError(f"--device {device!r}: no {dev.type} device on this machine")
-    if dev.type == "cuda" and dev.index is not None and dev.index >= torch.cuda.device_count():
-        raise ConfigError(f"--device {device!r}: this machine has {torch.cuda.device_count()} CUDA device(s)")
 
 
 def _non_finite_message(exc: Exception, out: str) -> str:

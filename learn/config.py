@@ -254,3 +254,37 @@ class TrainConfig:
         if d.get("size") is not None:
             d["size"] = tuple(d["size"])
         return cls(**d)
+
+
+def one_process_option(cfg: TrainConfig) -> str | None:
+    """The first of cfg's options that multi-process (DDP) training does not support yet, as
+    the user spells it, or None."""
+    if cfg.anchor_data:
+        return "--anchor-data (a supervised anchor)"
+    if cfg.bn_stats_only:
+        return "--bn-stats-only (AdaBN statistics)"
+    if cfg.rotation_prior_weight:
+        return "--rotation-prior-weight (a rotation prior)"
+    if cfg.translation_length_prior_weight:
+        return "--translation-length-prior-weight (a translation-length prior)"
+    if cfg.translation_direction_prior_weight:
+        return "--translation-direction-prior-weight (a translation-direction prior)"
+    if cfg.freeze_bn_stats:
+        return "--freeze-bn-stats (stored batch-norm statistics)"
+    return None
+
+
+def check_device(device: str) -> None:
+    """ConfigError for a device torch does not know or this machine does not have."""
+    import torch
+
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, ValueError) as exc:
+        raise ConfigError(f"--device {device!r}: not a torch device (e.g. cpu, cuda, cuda:1, mps)") from exc
+    available = {"cpu": True, "cuda": torch.cuda.is_available(),
+                 "mps": getattr(torch.backends, "mps", None) is not None and torch.backends.mps.is_available()}
+    if not available.get(dev.type, True):
+        raise ConfigError(f"--device {device!r}: no {dev.type} device on this machine")
+    if dev.type == "cuda" and dev.index is not None and dev.index >= torch.cuda.device_count():
+        raise ConfigError(f"--device {device!r}: this machine has {torch.cuda.device_count()} CUDA device(s)")

@@ -35,25 +35,15 @@ from learn.checkpoint import (
     restore,
     save_checkpoint,
 )
-from learn.config import KEEP, MAX_SIZE, MIN_SIZE, TrainConfig
+from learn.config import KEEP, MAX_SIZE, MIN_SIZE, TrainConfig, one_process_option
 from learn.data.sequence import find_sequences
 from learn.data.snippets import SnippetDataset, split_train_val
-from learn.ddp.batch import local_statistics
 from learn.ddp.data import BATCH_ORDER_SEED_STEP, local_batch_size, train_loader, val_loader
 from learn.ddp.step import distributed_forward
 from learn.ddp.world import SINGLE_PROCESS, World, joined, rank_device, world_from_env
-from learn.geometry import pose_vec_to_matrix
 from learn.health import NonFiniteLossError, check_finite, collapse_warning, disparity_spread, restart_seed
-from learn.metrics.depth import MEDIAN_SCALED_KEYS, median_scaled_errors
-from learn.metrics.snippet_pose import (
-    SNIPPET_POSE_KEYS,
-    TRANSLATION_SUM_KEYS,
-    one_scale_translation_rmse,
-    snippet_pose_errors,
-    translation_sums,
-)
 from learn.models import DispNet, PoseNet, load_imagenet_weights
-from learn.objective import SUPERVISED_UNIT_M, objective_terms, snippet_losses
+from learn.objective import SUPERVISED_UNIT_M, snippet_losses
 from learn.outdir import (
     RUN_LOCK_ENV,
     check_run_unlocked,
@@ -63,6 +53,7 @@ from learn.outdir import (
     write_error,
 )
 from learn.schedule import learning_rate, set_learning_rate, steps_per_epoch
+from learn.validation import validate
 from synth.errors import ConfigError
 from synth.progress import progress_bar
 from synth.sequence.guard import check_output, folder_kind
@@ -104,24 +95,6 @@ def build_models(cfg: TrainConfig, seed: int | None = None) -> tuple[DispNet, Po
         pose_net.requires_grad_(False)
         restart_batch_norm_statistics(disp_net, pose_net)
     return disp_net.to(cfg.device), pose_net.to(cfg.device)
-
-
-def one_process_option(cfg: TrainConfig) -> str | None:
-    """The first of cfg's options that multi-process (DDP) training does not support yet, as
-    the user spells it, or None."""
-    if cfg.anchor_data:
-        return "--anchor-data (a supervised anchor)"
-    if cfg.bn_stats_only:
-        return "--bn-stats-only (AdaBN statistics)"
-    if cfg.rotation_prior_weight:
-        return "--rotation-prior-weight (a rotation prior)"
-    if cfg.translation_length_prior_weight:
-        return "--translation-length-prior-weight (a translation-length prior)"
-    if cfg.translation_direction_prior_weight:
-        return "--translation-direction-prior-weight (a translation-direction prior)"
-    if cfg.freeze_bn_stats:
-        return "--freeze-bn-stats (stored batch-norm statistics)"
-    return None
 
 
 def build_optimizer(disp_net: DispNet, pose_net: PoseNet, cfg: TrainConfig) -> torch.optim.Adam:
@@ -182,67 +155,6 @@ def train_epoch(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader, optimi
     metrics["train/images_per_s"] = n_images / max(time.perf_counter() - start, 1e-9)
     metrics["train/lr"] = learning_rate(first_step + max(n_batches - 1, 0), run_steps, cfg)
     return metrics
-
-
-@torch.no_grad()
-def validate(disp_net: DispNet, pose_net: PoseNet, loader: DataLoader, cfg: TrainConfig,
-             world: World = SINGLE_PROCESS, prior_net: PoseNet | None = None) -> tuple[dict[str, float], dict]:
-    """Validation losses (no augmentation; `prior_net`: the pose priors' network) and, where
-    ground truth exists, depth errors: means over batches (summed over ranks when the batches
-    are dealt out to several). Also returns a few (image, predicted depth) pairs of the first
-    batch for logging (rank 0)."""
-    disp_net.eval()
-    pose_net.eval()
-    sums: dict[str, float] = {}
-    n, sample = 0, {}
-    with local_statistics():
-        for batch in loader:
-            losses = snippet_losses(disp_net, pose_net, batch, cfg, prior_net=prior_net)
-            for k, v in losses.items():
-                sums[k] = sums.get(k, 0.0) + v.item()
-            n += 1
-            disp = disp_net(batch["tgt"].to(cfg.device))[0]
-            sums["@disp_spread"] = sums.get("@disp_spread", 0.0) + disparity_spread(disp)
-            if "depth" in batch:
-                pred = 1.0 / disp
-                errors = median_scaled_errors(pred.cpu(), batch["depth"])
-                for k, v in errors.items():
-                    sums[f"@depth_{k}"] = sums.get(f"@depth_{k}", 0.0) + v
-                if errors:
-                    sums["@n_depth"] = sums.get("@n_depth", 0.0) + 1
-                if not sample:
-                    sample = {"image": batch["tgt"][:4], "depth": pred[:4].cpu()}
-            if "rel_poses" in batch:
-                tgt, refs = batch["tgt"].to(cfg.device), batch["refs"].to(cfg.device)
-                pred_poses = torch.stack([pose_vec_to_matrix(pose_net(tgt, refs[:, j]))
-                                          for j in range(refs.shape[1])], 1)
-                pred_np, gt_np = pred_poses.cpu().numpy(), batch["rel_poses"].numpy()
-                for k, v in (snippet_pose_errors(pred_np, gt_np) | translation_sums(pred_np, gt_np)).items():
-                    sums[f"@{k}"] = sums.get(f"@{k}", 0.0) + v
-    sums["@n"] = float(n)
-    if world.distributed:  # every rank needs the same keys: a rank without batches has none
-        keys = validation_keys(cfg, loader.dataset)
-        sums = world.sum_dict({k: sums.get(k, 0.0) for k in keys})
-    n, n_depth = sums.pop("@n"), sums.pop("@n_depth", 0.0)
-    metrics = {f"val/{k}": v / max(n, 1) for k, v in sums.items() if not k.startswith("@")}
-    metrics.update({f"val/{k[1:]}": v / n_depth for k, v in sums.items() if k.startswith("@depth_") and n_depth})
-    metrics.update({f"val/{k}": sums[f"@{k}"] / n for k in SNIPPET_POSE_KEYS if f"@{k}" in sums and n})
-    if sums.get("@trans_n"):
-        one_scale, zero = one_scale_translation_rmse({k: sums[f"@{k}"] for k in TRANSLATION_SUM_KEYS})
-        metrics["val/pose_trans_one_scale_rmse_m"], metrics["val/zero_motion_trans_rmse_m"] = one_scale, zero
-    if n:
-        metrics["val/disp_spread"] = sums["@disp_spread"] / n
-    return metrics, sample
-
-
-def validation_keys(cfg: TrainConfig, dataset) -> list[str]:
-    """The validation sums every rank reports, in one order (losses, spread, depth errors, counts)."""
-    keys = ["total", *(term.name for term in objective_terms(cfg)), "@disp_spread"]
-    if getattr(dataset, "with_depth", False):
-        keys += [f"@depth_{k}" for k in MEDIAN_SCALED_KEYS] + ["@n_depth"]
-    if getattr(dataset, "poses", None) is not None:
-        keys += [f"@{k}" for k in SNIPPET_POSE_KEYS + TRANSLATION_SUM_KEYS]
-    return keys + ["@n"]
 
 
 def _loaders(cfg: TrainConfig) -> tuple[SnippetDataset, SnippetDataset, tuple[int, int]]:
@@ -369,7 +281,7 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
             out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise ConfigError(f"--out {cfg.out}: cannot write there ({exc.strerror or exc})") from None
-        _write_text(out / "config.json", json.dumps(run_record(cfg, size, world), indent=2) + "\n", out)
+        _write_run_file(out / "config.json", json.dumps(run_record(cfg, size, world), indent=2) + "\n", out)
         writer = SummaryWriter(str(out / "tensorboard"))
     forward = _step_losses(disp_net, pose_net, run_cfg, world, prior_net)
     val_batches = val_loader(val_set, cfg, world)
@@ -393,7 +305,8 @@ def _train(cfg: TrainConfig, run_cfg: TrainConfig, resume: bool, progress: bool,
                     if selection <= best and keep != "last":  # weights only: no optimiser state, no prior
                         save_checkpoint(out / "best.pt", disp_net, pose_net, None, epoch, cfg.to_dict(), metrics,
                                         unit, hint=_resume_hint(out))
-                    _append_line(out / "metrics.jsonl", json.dumps(dict(epoch=epoch, **metrics)), out)
+                    line = json.dumps(dict(epoch=epoch, **metrics)) + "\n"
+                    _write_run_file(out / "metrics.jsonl", line, out, append=True)
                     if progress:
                         tqdm.write(f"epoch {epoch}: " + ", ".join(f"{k}={v:.4f}" for k, v in sorted(metrics.items())))
                 if (message := collapse_warning(metrics, epoch)) is None:
@@ -434,17 +347,11 @@ def run_record(cfg: TrainConfig, size: tuple[int, int], world: World) -> dict:
     return record
 
 
-def _write_text(path: Path, text: str, out: Path) -> None:
+def _write_run_file(path: Path, text: str, out: Path, append: bool = False) -> None:
+    """Write (or append) `text` to a file of the run folder `out`; a full disk: one line."""
     try:
-        path.write_text(text)
-    except OSError as exc:
-        raise write_error(path, exc, _resume_hint(out)) from None
-
-
-def _append_line(path: Path, line: str, out: Path) -> None:
-    try:
-        with open(path, "a") as f:
-            f.write(line + "\n")
+        with open(path, "a" if append else "w") as f:
+            f.write(text)
     except OSError as exc:
         raise write_error(path, exc, _resume_hint(out)) from None
 

@@ -16,7 +16,8 @@ from pathlib import Path
 
 from synth import __version__
 from synth.config import DOMAINS, ORGANS, ConfigError, load_config, parse_assignment
-from synth.config_schema import DEFAULT_MEMORY_FRACTION, GB, MAX_POLYPS, default_memory_budget
+from synth.config_checks import DEFAULT_MEMORY_FRACTION, GB, default_memory_budget
+from synth.config_schema import MAX_POLYPS
 from synth.errors import GLPlatformError, UserError
 from synth.interrupts import Terminated, sigterm_as_interrupt
 from synth.render.gl_platform import PLATFORMS

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from synth.config_checks import check_memory, check_relations
 from synth.config_schema import (
     DOMAINS,
     MAX_FRAMES,
@@ -23,8 +24,6 @@ from synth.config_schema import (
     MAX_TEXTURE_PIXELS,
     MAX_TEXTURE_PX,
     SCHEMA,
-    check_memory,
-    check_relations,
     validate,
 )
 from synth.effects.params import EffectsParams

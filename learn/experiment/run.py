@@ -136,6 +136,7 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True, r
     holding the folder's lock (the render lock's mechanism): a second learn experiment into the
     same folder is refused in one line (ExperimentError) naming the holder."""
     out = Path(out)
+    created = [p for p in (out.absolute(), *out.absolute().parents) if not p.exists()]  # deepest first
     lock = SequenceLock(out, EXPERIMENT_LOCK_FILE)
     try:
         lock.acquire()
@@ -147,6 +148,11 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True, r
         return _run_experiment(config, out, progress, ray, threads, only, replicates)
     finally:
         lock.release()
+        for folder in created:  # the folders the lock made, where nothing else was written
+            try:
+                folder.rmdir()
+            except OSError:
+                break
 
 
 def _run_experiment(config: str | Path, out: str | Path, progress: bool = True, ray: str | None = None,

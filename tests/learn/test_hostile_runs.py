@@ -275,6 +275,7 @@ def _stop_in_epoch(monkeypatch, stop_epoch: int, how: str) -> None:
 @pytest.mark.parametrize(("how", "code", "words"), [("sigterm", 143, "learn: stopped by SIGTERM"),
                                                     ("ctrl-c", 130, "learn: interrupted")])
 def test_sigterm_and_ctrl_c_of_train(how, code, words, data, run, tmp_path, monkeypatch, capsys):
+    before = signal.getsignal(signal.SIGTERM)  # SIG_DFL, or pytest-xdist's handler in a worker
     part = tmp_path / "part"
     shutil.copytree(run, part, ignore=shutil.ignore_patterns("best.pt"))  # a --keep last run
     last = listing(part)["last.pt"]
@@ -287,7 +288,7 @@ def test_sigterm_and_ctrl_c_of_train(how, code, words, data, run, tmp_path, monk
     assert learn_main(["train", "--data", str(data), "--out", str(tmp_path / "new" / "r"), *TINY]) == code
     one_line(capsys, f"{words}; no epoch had finished, so no run was kept")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["part"]
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # restored
+    assert signal.getsignal(signal.SIGTERM) is before  # restored
 
 
 def test_ctrl_c_of_eval_and_infer_leaves_out_as_it_was(data, run, tmp_path, monkeypatch, capsys):

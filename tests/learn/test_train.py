@@ -74,7 +74,10 @@ def test_non_finite_loss_stops_and_keeps_last_good_checkpoint(two_sequences, tmp
             out["total"] = out["total"] * float("nan")
         return out
 
+    import learn.validation as validation_mod
+
     monkeypatch.setattr(train_mod, "snippet_losses", flaky)
+    monkeypatch.setattr(validation_mod, "snippet_losses", flaky)  # the validation batches count too
     code = learn_main(["train", "--data", str(two_sequences), "--out", str(tmp_path / "n"), "--epochs", "3",
                        "--batch-size", "2", "--size", "64", "64", "--steps-per-epoch", "1", "--no-progress"])
     err = capsys.readouterr().err

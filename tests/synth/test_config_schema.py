@@ -19,16 +19,14 @@ import synth.config as config_module
 import synth.resources as resources
 from synth.cli import main
 from synth.config import DOMAINS, ORGANS, ConfigError, RenderConfig, load_config, parse_assignment
-from synth.config_schema import (
+from synth.config_checks import (
     DEFAULT_MEMORY_FRACTION,
-    SCHEMA,
-    Bounds,
     check_memory,
     default_memory_budget,
     estimate_memory,
-    interval,
     physical_memory_bytes,
 )
+from synth.config_schema import SCHEMA, Bounds, interval
 from synth.effects.params import REALISTIC
 from synth.resources import camera_names, camera_render_defaults, default_scenes_path
 
