@@ -67,7 +67,7 @@ def staged_output(out: str | Path) -> Iterator[Path]:
             os.replace(src, dst)
     except BaseException as exc:
         shutil.rmtree(stage, ignore_errors=True)
-        _remove_empty(missing)
+        remove_empty_folders(missing)
         if isinstance(exc, OSError) and not isinstance(exc, UserError) and exc.errno in WRITE_ERRNOS:
             raise write_error(exc.filename or out, exc, f"nothing was written to {out}") from None
         raise
@@ -80,7 +80,8 @@ def missing_folders(path: str | Path) -> list[Path]:
     return [p for p in (path, *path.parents) if not p.exists()]
 
 
-def _remove_empty(folders: list[Path]) -> None:
+def remove_empty_folders(folders: list[Path]) -> None:
+    """Remove `folders` (deepest first, as missing_folders gives them) while they are empty."""
     for folder in folders:  # deepest first
         try:
             folder.rmdir()
@@ -96,7 +97,7 @@ def remove_unfinished_run(out: str | Path, created: list[Path]) -> bool:
     if not created or created[0] != out or any((out / name).exists() for name in CHECKPOINTS):
         return False
     shutil.rmtree(out, ignore_errors=True)
-    _remove_empty(created[1:])
+    remove_empty_folders(created[1:])
     return True
 
 
@@ -151,5 +152,5 @@ def held_run_lock(root: str | Path, held: bool) -> Iterator[None]:
 
 
 __all__ = ["CHECKPOINTS", "RUN_LOCK_ENV", "RUN_LOCK_FILE", "OutputWriteError", "RunLock", "RunLockedError",
-           "check_run_unlocked", "held_run_lock", "missing_folders", "remove_unfinished_run", "run_lock_holder",
-           "staged_output", "write_error"]
+           "check_run_unlocked", "held_run_lock", "missing_folders", "remove_empty_folders",
+           "remove_unfinished_run", "run_lock_holder", "staged_output", "write_error"]

@@ -16,6 +16,7 @@ from learn.config import TrainConfig
 from learn.experiment.cache import render_cached, train_cached
 from learn.experiment.spec import ExperimentSpec, RunSpec, load_spec, select_runs
 from learn.health import depth_collapsed, restart_seed
+from learn.outdir import missing_folders, remove_empty_folders
 from synth.errors import ExperimentError
 from synth.sequence.lock import SequenceLock, SequenceLockedError, lock_holder
 
@@ -136,7 +137,7 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True, r
     holding the folder's lock (the render lock's mechanism): a second learn experiment into the
     same folder is refused in one line (ExperimentError) naming the holder."""
     out = Path(out)
-    created = [p for p in (out.absolute(), *out.absolute().parents) if not p.exists()]  # deepest first
+    created = missing_folders(out)  # removed again if nothing else is written into them
     lock = SequenceLock(out, EXPERIMENT_LOCK_FILE)
     try:
         lock.acquire()
@@ -148,11 +149,7 @@ def run_experiment(config: str | Path, out: str | Path, progress: bool = True, r
         return _run_experiment(config, out, progress, ray, threads, only, replicates)
     finally:
         lock.release()
-        for folder in created:  # the folders the lock made, where nothing else was written
-            try:
-                folder.rmdir()
-            except OSError:
-                break
+        remove_empty_folders(created)
 
 
 def _run_experiment(config: str | Path, out: str | Path, progress: bool = True, ray: str | None = None,

@@ -88,7 +88,6 @@ def resolve_path(path: str | Path, what: str = "--out") -> Path:
             if probe.parent == probe:
                 break
             probe = probe.parent
-        os.stat(real) if real.exists() else None
     except OSError as exc:
         if exc.errno == errno.ELOOP:
             raise ConfigError(f"{what} {_show(text)}: a symlink loop; give a real path") from None
