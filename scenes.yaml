@@ -58,6 +58,17 @@ texture:
   roughness: 0.15
   specular: 0.5
   translucency: 0.3  # wrap-lighting share of the diffuse term (soft shading of translucent mucosa)
+# Wet sparkle (synth/texture/sparkle.py): droplets of a mucus film whose caps mirror the LEDs,
+# the small saturated glints of wet mucosa. A shading model of the film: depth and normals stay
+# the wall's. density_per_cm2 is bounded by what droplets of radius_mm can pack (the error says).
+sparkle:
+  enabled: false
+  density_per_cm2: 4.0
+  radius_mm: 0.4
+  contact_angle_deg: 40.0
+  roughness: 0.08
+  gain: 1.0
+  seed: 0
 lighting:
   ring_radius_m: 0.0045
   intensity: 2.5
@@ -311,8 +322,13 @@ ex_vivo:
   wrinkle_height_m: 0.0005
   bump_height_m: 0.0012 # low-frequency bumps, largest height
   bump_wavelength_m: [0.02, 0.06]
-  ring_spacing_m: 0.001 # L/Z: along the path; O: between meridians at the tissue's outer edge
-  segments_across: 80 # L/Z: tissue segments from one lap edge to the other
+  # crumpled micro-folds of the opened organ (real geometry: depth and normals carry them); the
+  # mesh (ring_spacing_m, segments_across) must resolve them: about a tenth of the shorter wavelength
+  crumple_height_m: 0.0012
+  crumple_wavelength_m: [0.006, 0.014]
+  crumple_sharpness: 2.0
+  ring_spacing_m: 0.0006 # L/Z: along the path; O: between meridians at the tissue's outer edge
+  segments_across: 160 # L/Z: tissue segments from one lap edge to the other
   bowl_segments: 120 # O: tissue segments along a meridian, pole to lap edge
   texture_tile_m: [0.32, 0.16] # tissue surface per texture repeat along u, v
   channel_extension_m: 0.015 # bare foam channel beyond each tissue end, then a foam end wall (L, Z)
@@ -344,6 +360,10 @@ domain_defaults:
     # PillCam 0.34 / 0.36 at 0 degrees, 0.16 / 0.18 at 25 (real 0.10 / 0.26-0.29: the dim room
     # shows above the tissue); HighCam 0.25 / 0.25 at 0, 0.003 / 0.006 at 25 (real 0.003-0.005 /
     # 0.02-0.05; LowCam 0 / 0). Looking straight along the open channel, too much dark room.
+    # the opened organ's wet film glints (its crumpled folds: the ex_vivo section). Calibrated on
+    # the PillCam colon (benchmarks/look_sweep.py, docs/look.md, the numbers there)
+    sparkle: {enabled: true, density_per_cm2: 15.0, radius_mm: 0.6, contact_angle_deg: 40.0, roughness: 0.08,
+      gain: 50.0}
     peristalsis: {enabled: false}  # tissue on a scaffold does not contract
     trajectory: {model: robot, speed_median_mm_s: 8.0, roll_std_deg: 10.0, jitter_mm: 0.2, clearance_m: 0.002,
       end_margin_m: 0.03, lateral_fraction: 0.4, view_tilt_deg: 25.0}

@@ -41,6 +41,7 @@ from synth.randomize import RandomizeParams, sample_domain
 from synth.render.lighting import LightingParams
 from synth.resources import camera_render_defaults, default_scenes_path, load_yaml, read_config_text
 from synth.texture.mucosa import MucosaParams
+from synth.texture.sparkle import SparkleParams
 from synth.trajectory import TrajectoryParams
 
 __all__ = ["DOMAINS", "MAX_FRAMES", "MAX_NAME_LENGTH", "MAX_TEXTURE_PIXELS", "MAX_TEXTURE_PX", "ORGANS",
@@ -97,6 +98,7 @@ class RenderConfig:
     ex_vivo: ScaffoldParams = field(default_factory=ScaffoldParams)  # the bench scene (domain ex-vivo)
     polyps: PolypParams = field(default_factory=PolypParams)
     texture: MucosaParams = field(default_factory=MucosaParams)
+    sparkle: SparkleParams = field(default_factory=SparkleParams)  # the wet film's glints
     lighting: LightingParams = field(default_factory=LightingParams)
     light_control: LightControlParams = field(default_factory=LightControlParams)
     trajectory: TrajectoryParams = field(default_factory=TrajectoryParams)

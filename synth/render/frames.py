@@ -25,6 +25,7 @@ from synth.scene import Scene
 from synth.sequence.layout import SequenceLayout
 from synth.sequence.meta import stream_options
 from synth.sequence.streams import FrameLayers, encode_frame
+from synth.texture.sparkle import shader_defines
 
 EFFECT_SEED_STREAM_OFFSET = 1_000_003  # effect noise of the rig's back stream
 # (scene, timer, probe) -> renderer: `make_renderer`, or a stand-in (tests/fakes.py)
@@ -42,6 +43,7 @@ def make_renderer(scene: Scene, timer: StageTimer | None = None, probe: bool = F
         extra_surfaces=[p.mesh for p in scene.polyps], extra_tint=cfg.polyps.tint,
         used_pixels=view_sample_masks(scene.plan), probe_views=coarse.views if coarse else (),
         backdrops=scene.backdrops, waves=scene.waves,
+        sparkle_defines=shader_defines(cfg.sparkle, cfg.seed),
         # portal culling needs a closed lumen; the ex-vivo channel is open above
         occlusion_culling=cfg.domain == "in-vivo",
     )

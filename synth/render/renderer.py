@@ -73,6 +73,7 @@ class PyrenderEndoscopeRenderer:
         probe_views: Sequence[PinholeView] = (),
         backdrops: Sequence[tuple[SurfaceMesh, MucosaTexture]] = (),
         waves: Waves | None = None,
+        sparkle_defines: dict[str, str] | None = None,
     ) -> None:
         self.views = tuple(views)
         self.probe_views = tuple(probe_views)
@@ -93,8 +94,10 @@ class PyrenderEndoscopeRenderer:
             wrapT=pyrender.constants.GLTF.REPEAT,
         )
         albedo = pyrender.Texture(source=texture.rgba, source_channels="RGBA", sampler=sampler)
+        # metallicFactor 1 marks the tissue, which carries the wet film's sparkle (the shader's
+        # WET_SPARKLE block; no metal is shaded), 0 the backdrops
         material = pyrender.MetallicRoughnessMaterial(
-            baseColorTexture=albedo, metallicFactor=0.0, roughnessFactor=texture.roughness,
+            baseColorTexture=albedo, metallicFactor=1.0, roughnessFactor=texture.roughness,
             baseColorFactor=[1.0, 1.0, 1.0, 1.0],
         )
         light_cfg = lighting
@@ -110,7 +113,7 @@ class PyrenderEndoscopeRenderer:
         parts = [(mesh.vertices, mesh.normals, mesh.uv, mesh.faces[f], material, wall) for f in organ_chunks]
         if extra_surfaces:
             label_material = pyrender.MetallicRoughnessMaterial(
-                baseColorTexture=albedo, metallicFactor=0.0, roughnessFactor=texture.roughness,
+                baseColorTexture=albedo, metallicFactor=1.0, roughnessFactor=texture.roughness,
                 baseColorFactor=[*extra_tint, 1.0], emissiveFactor=[1.0, 0.0, 0.0], doubleSided=True,
             )
             parts += [(s.vertices, s.normals, s.uv, s.faces, label_material,
@@ -176,6 +179,7 @@ class PyrenderEndoscopeRenderer:
             **({"WRAP": repr(float(texture.translucency))} if texture.translucency > 0 else {}),
             "F0": "0.02",
             **({"PERISTALSIS": "1", "MAX_WAVES": str(MAX_WAVES)} if waves is not None else {}),
+            **(sparkle_defines or {}),  # synth.texture.sparkle.shader_defines
         }
         gl_renderer = self._offscreen._renderer
         gl_renderer._program_cache = shader_cache(defines)

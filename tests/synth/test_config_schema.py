@@ -163,6 +163,9 @@ CONTEXT: dict[str, dict] = {
     "render.zfar_m": {"render": {"znear_m": 0.00001}},
     "texture.height_px": {"texture": {"width_px": 16}},  # width x height <= 4096 x 4096
     "texture.width_px": {"texture": {"height_px": 16}},
+    # droplets of radius_mm pack at most 44 per cm^2 x (0.4 / radius_mm)^2 (synth.texture.sparkle)
+    "sparkle.density_per_cm2": {"sparkle": {"radius_mm": 0.02}},
+    "sparkle.radius_mm": {"sparkle": {"density_per_cm2": 0.001}},
 }
 DEFAULTS = load_config(None, [], **NO_MEMORY_CHECK)
 

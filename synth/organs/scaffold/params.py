@@ -68,8 +68,11 @@ class ScaffoldParams:
     wrinkle_height_m: float = 0.0005
     bump_height_m: float = 0.0012  # low-frequency bumps, largest height
     bump_wavelength_m: tuple[float, float] = (0.02, 0.06)
-    ring_spacing_m: float = 0.001  # L/Z: along the path; O: between meridians at the tissue's outer edge
-    segments_across: int = 80  # L/Z: tissue segments from one lap edge to the other
+    crumple_height_m: float = 0.0012  # crumpled micro-folds of the opened organ: crest height (0: none)
+    crumple_wavelength_m: tuple[float, float] = (0.006, 0.014)  # their noise wavelengths (crests ~1/4 apart)
+    crumple_sharpness: float = 2.0  # crest sharpness (exponent of the ridged noise)
+    ring_spacing_m: float = 0.0006  # L/Z: along the path; O: between meridians at the tissue's outer edge
+    segments_across: int = 160  # L/Z: tissue segments from one lap edge to the other
     bowl_segments: int = 120  # O: tissue segments along a meridian, pole to lap edge
     texture_tile_m: tuple[float, float] = (0.32, 0.16)  # tissue surface per texture repeat along u, v
     channel_extension_m: float = 0.015  # bare foam channel beyond each tissue end, then a foam end wall (L, Z)

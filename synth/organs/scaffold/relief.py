@@ -74,6 +74,21 @@ def _bumps(rng: np.random.Generator, p: np.ndarray, q: np.ndarray, height: float
     return height * 0.5 * (1.0 + np.tanh(wave_noise(rng, p, q, wavelength, n=8)))
 
 
+def crumple(rng: np.random.Generator, p: np.ndarray, q: np.ndarray, height: float,
+            wavelength: tuple[float, float], sharpness: float) -> np.ndarray:
+    """Crumpled micro-folds of the opened organ (m, in [0, height]): the crest network of ridged
+    noise, height x (1 - min(|f|, 1))^sharpness for a smooth random field f of unit std (two
+    octaves of `wave_noise`, the second at half the wavelength and half the weight), times a
+    patchy envelope in [0.35, 1] (the tissue is crumpled more in some places than others).
+    The crests, where f crosses zero, meander about a quarter wavelength apart."""
+    f = wave_noise(rng, p, q, wavelength, n=10) + 0.5 * wave_noise(rng, p, q, (0.5 * wavelength[0],
+                                                                            0.5 * wavelength[1]), n=10)
+    f /= math.sqrt(1.25)
+    ridge = (1.0 - np.minimum(np.abs(f), 1.0)) ** sharpness
+    env = 0.35 + 0.65 * 0.5 * (1.0 + np.tanh(wave_noise(rng, p, q, (4 * wavelength[0], 8 * wavelength[1]))))
+    return height * env * ridge
+
+
 def _rugae(rng: np.random.Generator, x: np.ndarray, y: np.ndarray, params: ScaffoldParams) -> np.ndarray:
     """Gastric rugae (m, >= 0): wavy parallel ridges, broken into segments several cm long."""
     alpha = rng.uniform(0.0, np.pi)
@@ -144,4 +159,8 @@ def tissue_relief(organ: str, params: ScaffoldParams, rng: np.random.Generator, 
         raise ConfigError(f"organ {organ!r}: unknown bench relief {bench.relief!r}; allowed: {', '.join(RELIEF_KINDS)}")
     relief = kind(bench, params, rng, grid)
     x, y = grid.plane
-    return relief + _bumps(rng, x, y, params.bump_height_m, params.bump_wavelength_m)
+    relief = relief + _bumps(rng, x, y, params.bump_height_m, params.bump_wavelength_m)
+    if params.crumple_height_m > 0:  # drawn last: with no crumple the other terms are as before
+        relief = relief + crumple(rng, x, y, params.crumple_height_m, params.crumple_wavelength_m,
+                                  params.crumple_sharpness)
+    return relief

@@ -37,6 +37,21 @@ in vec3 frag_position;
 in vec3 frag_normal;
 in vec2 uv_0;
 
+#ifdef WET_SPARKLE
+// Wet sparkle (synth.texture.sparkle, whose droplet_field is this block's NumPy twin): droplets
+// of a mucus film on a jittered lattice of cubic cells in the rest frame, one cell per fragment.
+in vec3 rest_position;
+
+uvec3 pcg3d(uvec3 v)
+{
+    v = v * 1664525u + 1013904223u;
+    v.x += v.y * v.z; v.y += v.z * v.x; v.z += v.x * v.y;
+    v ^= v >> 16u;
+    v.x += v.y * v.z; v.y += v.z * v.x; v.z += v.x * v.y;
+    return v;
+}
+#endif
+
 out vec4 frag_color;
 
 const float PI = 3.141592653589793;
@@ -66,6 +81,41 @@ void main()
 #endif
     float alpha = max(material.roughness_factor * material.roughness_factor, 1e-3);
     float a2 = alpha * alpha;
+#ifdef WET_SPARKLE
+    // The film is clear: its caps' normal (ns) shapes the specular lobe only; the diffuse light
+    // comes from the tissue under it (n).
+    vec3 ns = n;
+    float spec_gain = 1.0;
+    // the pixel's footprint on the wall (m), outside any branch (derivatives)
+    float footprint = max(length(dFdx(frag_position)), length(dFdy(frag_position)));
+    if (material.metallic_factor > 0.5) {  // tissue carries the film; the foam does not
+        vec3 ng = normalize(frag_normal);
+        if (dot(ng, v) < 0.0) ng = -ng;
+        ivec3 cell = ivec3(floor(rest_position / DROPLET_CELL));
+        uvec3 key = uvec3(cell) ^ uvec3(DROPLET_SEED);
+        vec3 h1 = vec3(pcg3d(key) >> 8u) / 16777216.0;
+        // clusters: the fill of a block of 4 x 4 x 4 cells is scaled by 2u, u uniform per block
+        uvec3 block = uvec3(ivec3(floor(rest_position / (4.0 * DROPLET_CELL)))) ^ uvec3(DROPLET_SEED ^ 0x85EBCA6Bu);
+        float cluster = 2.0 * float(pcg3d(block).x >> 8u) / 16777216.0;
+        if (h1.x < DROPLET_FILL * cluster) {
+            vec3 h2 = vec3(pcg3d(key ^ uvec3(0x9E3779B9u)) >> 8u) / 16777216.0;
+            float a = DROPLET_RADIUS * (0.5 + 0.5 * h1.y);
+            vec3 rel = rest_position - (vec3(cell) * DROPLET_CELL + a + h2 * (DROPLET_CELL - 2.0 * a));
+            float hh = dot(rel, ng);
+            float rho2 = a * a - hh * hh;
+            vec3 dt = rel - hh * ng;
+            float q2 = dot(dt, dt);
+            if (rho2 > 0.0 && q2 < rho2) {
+                // contact angle U[0.5, 1] x the set one, per droplet
+                float R = sqrt(rho2) / (DROPLET_SIN_CONTACT * (0.5 + 0.5 * h1.z));
+                ns = normalize(dt / R + ng * sqrt(max(1.0 - q2 / (R * R), 0.0)));
+                float spread = footprint / R;  // the cap's normal turns this much over the pixel
+                a2 = DROPLET_ALPHA2 + spread * spread;
+                spec_gain = DROPLET_GAIN;
+            }
+        }
+    }
+#endif
     float ndv = max(dot(n, v), 1e-4);
     // All LEDs share colour, intensity, axis and cone: only their positions differ.
     vec3 led_axis = spot_lights[0].direction;
@@ -83,7 +133,13 @@ void main()
         float irradiance = LED_LOBE(cos_t) * cone * ndl * (inv_d * inv_d);
         vec3 h = l + v;
         h *= inversesqrt(max(dot(h, h), 1e-20));
+#ifdef WET_SPARKLE
+        float irradiance_s = LED_LOBE(cos_t) * cone * max(dot(ns, l), 0.0) * (inv_d * inv_d);
+        float ndh = max(dot(ns, h), 0.0);
+#else
+        float irradiance_s = irradiance;
         float ndh = max(dot(n, h), 0.0);
+#endif
         float vdh = max(dot(v, h), 1e-2);
         float t = ndh * ndh * (a2 - 1.0) + 1.0;
         float x = 1.0 - vdh;
@@ -98,9 +154,12 @@ void main()
         diffuse += irradiance * (1.0 - F);
 #endif
         float tv = t * vdh;
-        specular += irradiance * F / (tv * tv);
+        specular += irradiance_s * F / (tv * tv);
     }
     specular *= a2 * 0.25 / PI;
+#ifdef WET_SPARKLE
+    specular *= spec_gain;
+#endif
     vec3 radiance = spot_lights[0].color * spot_lights[0].intensity * (LED_REF_DIST * LED_REF_DIST);
     vec3 color = ambient_light * albedo + radiance * (albedo * diffuse + SPECULAR * PI * specular);
     color = max(EXPOSURE * color - vec3(BLACK_LEVEL), 0.0) / (1.0 - BLACK_LEVEL);

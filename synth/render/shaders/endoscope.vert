@@ -38,6 +38,9 @@ uniform mat4 P;
 out vec3 frag_position;
 out vec3 frag_normal;
 out vec2 uv_0;
+#ifdef WET_SPARKLE
+out vec3 rest_position;  // world position before the waves move the wall (the film's droplets stay put)
+#endif
 
 void main()
 {
@@ -60,6 +63,9 @@ void main()
     n = normalize(n + dot(n, tangent.xyz) * dd * oct_decode(texcoord_1));
 #endif
 #endif
+#endif
+#ifdef WET_SPARKLE
+    rest_position = (model * vec4(position, 1.0)).xyz;
 #endif
     vec4 world = model * vec4(p, 1.0);
     gl_Position = P * V * world;

@@ -148,7 +148,7 @@ def test_path_inside_block_below_top(scaffold):
     assert np.allclose(line.normal, [0.0, 0.0, -1.0], atol=1e-9)
     seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     assert np.allclose(np.diff(line.s), seg, rtol=1e-3)
-    assert 0.0004 <= np.median(seg) <= 0.0015  # O: meridians 1 mm apart at the rim, closer at the path
+    assert 0.0002 <= np.median(seg) <= 0.0015  # O: meridians 0.6 mm apart at the rim, closer at the path
     if scaffold.shape == "O":
         centre = pts.mean(axis=0)
         r = np.linalg.norm((pts - centre)[:, :2], axis=1)
@@ -321,3 +321,41 @@ def test_foam_material():
     assert mat.rgba.shape == (64, 64, 4)
     assert mat.roughness == FOAM_ROUGHNESS >= 0.7
     assert mat.height_scale_m == FOAM_HEIGHT_SCALE_M and 0 < FOAM_HEIGHT_SCALE_M < 0.002
+
+
+# --- crumpled micro-folds -------------------------------------------------------------------
+
+
+def test_crumple_is_a_bounded_crest_network():
+    from synth.organs.scaffold.relief import crumple
+
+    t = np.arange(0.0, 0.08, 0.0002)
+    p, q = np.meshgrid(t, t, indexing="ij")
+    h = crumple(np.random.default_rng(0), p, q, 0.001, (0.006, 0.014), 2.0)
+    assert h.min() >= 0.0 and h.max() <= 0.001
+    assert h.max() > 0.8 * 0.001  # crests reach the set height
+    # crests are narrow lines: few points near the top, most in the valleys between them
+    assert np.mean(h > 0.5 * 0.001) < 0.35 and np.mean(h < 0.2 * h.max()) > 0.3
+    # about a quarter of the wavelength between crests: count crossings of half height per metre
+    row = h[200] > 0.5 * h[200].max()
+    crossings = np.count_nonzero(np.diff(row.astype(int)) == 1) / 0.08
+    assert 1 / 0.014 < crossings < 4 / 0.006
+    np.testing.assert_array_equal(h, crumple(np.random.default_rng(0), p, q, 0.001, (0.006, 0.014), 2.0))
+
+
+def test_crumpled_tissue_is_rougher_and_the_foam_unchanged():
+    flat = dataclasses.replace(PARAMS, shape="L", crumple_height_m=0.0)
+    a = build_scaffold("colon", flat, np.random.default_rng(3))
+    b = build_scaffold("colon", dataclasses.replace(flat, crumple_height_m=0.0012), np.random.default_rng(3))
+    assert a.mesh.vertices.shape == b.mesh.vertices.shape
+    moved = np.linalg.norm(b.mesh.vertices.astype(np.float64) - a.mesh.vertices, axis=1)
+    assert moved.max() <= 0.0012 + 1e-6 and np.percentile(moved, 90) > 3e-4  # crests; valleys barely move
+    for name in ("vertices", "faces"):
+        assert np.array_equal(getattr(a.foam, name), getattr(b.foam, name)), name
+
+    def normal_turn(sc: Scaffold) -> float:  # mean angle between neighbouring normals along a ring
+        m = PARAMS.segments_across + 1
+        n = sc.mesh.normals[: (len(sc.mesh.normals) // m) * m].reshape(-1, m, 3).astype(np.float64)
+        return float(np.degrees(np.arccos(np.clip(np.sum(n[:, 1:] * n[:, :-1], axis=-1), -1, 1))).mean())
+
+    assert normal_turn(b) > 2.0 * normal_turn(a)
