@@ -16,7 +16,8 @@ import pytest
 from synth.cli import main as synth_main
 from synth.errors import GLPlatformError
 
-GL_FIXTURES = {"small_sequence", "small_fisheye_sequence", "small_intestine_sequence", "small_stomach_sequence"}
+GL_FIXTURES = {"small_sequence", "small_fisheye_sequence", "small_intestine_sequence", "small_stomach_sequence",
+               "experiment_renders"}
 
 
 def pytest_collection_modifyitems(config, items) -> None:

@@ -88,13 +88,13 @@ def test_shipped_configs_validate():
 
 
 @pytest.mark.gl
-def test_named_training_sets_train_each_variant_on_each(tmp_path):
+def test_named_training_sets_train_each_variant_on_each(tmp_path, experiment_renders, quick_figures):
     """render.train as a mapping (e.g. domain randomization off / on): one run per set."""
     randomized = {**SMALL, "randomize.enabled": True, "effects.noise.enabled": True}
     cfg = {
         "name": "dr",
-        "render": {"train": {"fixed": [{"seed": 5, "frames": 8, "set": SMALL}],
-                             "randomized": [{"seed": 5, "frames": 8, "set": randomized}]},
+        "render": {"train": {"fixed": [{"seed": 5, "frames": 12, "set": SMALL}],
+                             "randomized": [{"seed": 5, "frames": 12, "set": randomized}]},
                    "test": {"held_out": [{"seed": 6, "frames": 4, "set": SMALL}],
                             "held_out_2": [{"seed": 7, "frames": 4, "set": SMALL}]}},
         "train": {"epochs": 1, "max_steps_per_epoch": 1, "size": [64, 64], "batch_size": 2},
@@ -102,7 +102,10 @@ def test_named_training_sets_train_each_variant_on_each(tmp_path):
         "fixed_depth_from": {"held_out": ["fixed"], "held_out_2": ["randomized"]},
     }
     out = tmp_path / "report"
-    assert learn_main(["experiment", str(write(tmp_path, cfg)), "--out", str(out), "--no-progress"]) == 0
+    # the plain sequences are the other experiment tests' (rendered once); the randomized one is rendered here
+    path = write(tmp_path, cfg)
+    experiment_renders.seed(path, out, {"fixed", "held_out", "held_out_2"})
+    assert learn_main(["experiment", str(path), "--out", str(out), "--no-progress"]) == 0
     results = json.loads((out / "results.json").read_text())
     assert set(results["variants"]) == {"sc-sfmlearner [train: fixed]", "sc-sfmlearner [train: randomized]"}
     assert results["training"]["sc-sfmlearner [train: randomized]"]["train_set"] == "randomized"
@@ -115,6 +118,11 @@ def test_named_training_sets_train_each_variant_on_each(tmp_path):
     assert "**Few test sequences** in `held_out`, `held_out_2`" in report
     assert results["sequences"]["held_out"] != results["sequences"]["held_out_2"]
     assert len(list((out / "data" / "train" / "fixed").iterdir())) == 1
+    # ... and each run trained on its own set's folder (the fixed one holds the seeded render)
+    trained = sorted(tuple(Path(d).resolve() for d in json.loads(c.read_text())["data"])
+                     for c in (out / "runs").glob("*/config.json"))
+    sets = [out / "data" / "train" / t for t in ("fixed", "randomized")]
+    assert trained == sorted((p.resolve(),) for folder in sets for p in folder.iterdir())
     meta = json.loads((next((out / "data" / "train" / "randomized").iterdir()) / "meta.json").read_text())
     assert meta["randomization"] and meta["config"]["effects"]["noise"]["enabled"] is True
 
@@ -234,7 +242,8 @@ def test_more_config_errors_are_one_line(tmp_path, bad, needle):
     assert str(path) in str(info.value) and len(str(info.value).splitlines()) == 1
 
 
-def test_report_shows_each_models_depth_on_real_frames(tmp_path):
+@pytest.mark.gl
+def test_report_shows_each_models_depth_on_real_frames(tmp_path, experiment_renders, quick_figures):
     import cv2
     import numpy as np
 
@@ -252,6 +261,7 @@ def test_report_shows_each_models_depth_on_real_frames(tmp_path):
         "real_frames": "frames",  # relative to the experiment file's folder
     }
     out = tmp_path / "report"
+    experiment_renders.seed(write(tmp_path, cfg), out)  # the sequences other tests render too
     assert learn_main(["experiment", str(write(tmp_path, cfg)), "--out", str(out), "--no-progress"]) == 0
     results = json.loads((out / "results.json").read_text())
     assert results["real_frames"]["frames"] == ["pillcam_colon2_1.png", "highcam_exvivo_1.png"]
@@ -265,7 +275,7 @@ def test_report_shows_each_models_depth_on_real_frames(tmp_path):
 
 
 @pytest.mark.gl
-def test_runs_start_from_another_runs_weights(tmp_path, monkeypatch):
+def test_runs_start_from_another_runs_weights(tmp_path, monkeypatch, experiment_renders, quick_figures):
     """`runs` with init (the adaptation experiment's form): the fine-tuned run starts from the
     source run's last weights, is evaluated only on its test set, and the fixed depth map comes
     from the training set named for that test set."""
@@ -278,7 +288,7 @@ def test_runs_start_from_another_runs_weights(tmp_path, monkeypatch):
                                          "set": SMALL}]},
                    "test": {"target_test": [{"seed": 6, "frames": 4, "domain": "ex-vivo", "camera": "pillcam",
                                              "set": SMALL}],
-                            "source_test": [{"seed": 8, "frames": 4, "set": SMALL}]}},
+                            "source_test": [{"seed": 6, "frames": 4, "set": SMALL}]}},
         "train": {"epochs": 1, "max_steps_per_epoch": 1, "size": [64, 64], "batch_size": 2},
         "runs": {"source_only": {"variant": "supervised", "train_set": "source"},
                  "pretrained": {"variant": "endosfm", "train_set": "target", "init": "source_only",
@@ -288,6 +298,8 @@ def test_runs_start_from_another_runs_weights(tmp_path, monkeypatch):
         "fixed_depth_from": {"target_test": ["target"]},
     }
     out = tmp_path / "report"
+    # the in-vivo sequences are the other experiment tests' (rendered once); the ex-vivo ones are rendered here
+    experiment_renders.seed(write(tmp_path, cfg), out, {"source", "source_test"})
     assert learn_main(["experiment", str(write(tmp_path, cfg)), "--out", str(out), "--no-progress"]) == 0
     results = json.loads((out / "results.json").read_text())
     assert set(results["variants"]["source_only"]) == {"target_test", "source_test"}

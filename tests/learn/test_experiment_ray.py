@@ -17,7 +17,7 @@ torch = pytest.importorskip("torch")
 pytestmark = [pytest.mark.gl, pytest.mark.slow, pytest.mark.xdist_group("ray")]
 
 
-def test_ray_experiment_matches_the_sequential_one(tmp_path):
+def test_ray_experiment_matches_the_sequential_one(tmp_path, experiment_renders, quick_figures):
     cfg = {
         "name": "tiny-ray",
         "render": {"train": [{"seed": 5, "frames": 12, "set": SMALL}],
@@ -28,6 +28,9 @@ def test_ray_experiment_matches_the_sequential_one(tmp_path):
         "max_depth_m": 0.2,
     }
     path = write(tmp_path, cfg)
+    # The sequential run takes its sequences from the other experiment tests' renders (the same
+    # render_cached, once per session); the Ray run renders them as Ray tasks, and must match.
+    experiment_renders.seed(path, tmp_path / "local")
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # one torch thread here (evaluation) and in the Ray tasks (training)
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="ERROR")

@@ -165,17 +165,24 @@ def test_results_md_matches_the_committed_reports():
 
 
 @pytest.mark.gl
-def test_a_replicated_experiment_runs_one_replicate_then_reports_all(tmp_path):
+def test_a_replicated_experiment_runs_one_replicate_then_reports_all(tmp_path, experiment_renders,
+                                                                    quick_eval_figures):
     out = tmp_path / "report"
-    cfg = write(tmp_path, BASE)
+    # replicate a's sequences are those of tests/learn/test_experiment.py (seed 5 for training, 6
+    # and 7 for testing: rendered once per session and seeded); replicate b's are rendered by
+    # the second call, which must find and render what the first call left out
+    rep = copy.deepcopy(BASE)
+    rep["replicates"]["seeds"] = {"a": {"src": 5, "tst": 6}, "b": {"src": 8, "tst": [9, 11]}}
+    cfg = write(tmp_path, rep)
+    assert sorted(experiment_renders.seed(cfg, out, {"src@a", "tst@a"})) == ["src@a", "tst@a", "tst@a"]
     assert learn_main(["experiment", str(cfg), "--out", str(out), "--replicate", "a", "--no-progress"]) == 0
     assert sorted(p.name for p in (out / "runs").iterdir()) == ["ft@a.s0", "ft@a.s1", "sup@a.s0"]
     assert learn_main(["experiment", str(cfg), "--out", str(out), "--no-progress"]) == 0
     results = json.loads((out / "results.json").read_text())
     assert set(results["runs"]) == {"sup@a.s0", "sup@b.s0", "ft@a.s0", "ft@a.s1", "ft@b.s0", "ft@b.s1"}
-    assert set(results["runs"]["ft@b.s1"]["tests"]["tst@b"]) == {"colon_mirocam_seed0060_0e6602ca",
-                                                                "colon_mirocam_seed0062_0e6602ca"}
-    assert set(results["sequences"]["tst@a"]) == {"colon_mirocam_seed0050_0e6602ca", "colon_mirocam_seed0051_0e6602ca"}
+    assert set(results["runs"]["ft@b.s1"]["tests"]["tst@b"]) == {"colon_mirocam_seed0009_0e6602ca",
+                                                                "colon_mirocam_seed0011_0e6602ca"}
+    assert set(results["sequences"]["tst@a"]) == {"colon_mirocam_seed0006_0e6602ca", "colon_mirocam_seed0007_0e6602ca"}
     assert results["environment"]["torch_threads"] >= 1 and results["environment"]["devices"] == ["cpu"]
     report = (out / "report.md").read_text()
     assert "## Verdicts on `tst`" in report and "| ft | " in report and "vs sup" in report
