@@ -44,15 +44,19 @@ texture:
   # memory to generate, in each render process)
   height_px: 1024
   width_px: 2048
-  base_color: [0.9, 0.5, 0.42]
-  dark_color: [0.78, 0.3, 0.26]
-  pale_color: [0.95, 0.68, 0.56]
+  # in vivo: pale salmon-pink mucosa with a faint, thin vascular pattern (issue 36, docs/look.md);
+  # the previous, redder look with dense high-contrast vessels: base_color [0.9, 0.5, 0.42],
+  # dark_color [0.78, 0.3, 0.26], pale_color [0.95, 0.68, 0.56], vessel_color [0.55, 0.12, 0.14],
+  # vessel_density 1.0, vessel_width_px 5.0, vessel_opacity 0.5 (set them with --set)
+  base_color: [0.95, 0.68, 0.56]
+  dark_color: [0.88, 0.53, 0.44]
+  pale_color: [0.98, 0.8, 0.7]
   color_variation: 0.6
-  vessel_color: [0.55, 0.12, 0.14]
+  vessel_color: [0.62, 0.22, 0.22]
   deep_vessel_color: [0.5, 0.28, 0.4]
-  vessel_density: 1.0
-  vessel_width_px: 5.0
-  vessel_opacity: 0.5
+  vessel_density: 0.8
+  vessel_width_px: 3.0
+  vessel_opacity: 0.2
   bump_height_m: 4.0e-05
   texel_size_m: 0.00016
   roughness: 0.15
@@ -61,13 +65,15 @@ texture:
 # Wet sparkle (synth/texture/sparkle.py): droplets of a mucus film whose caps mirror the LEDs,
 # the small saturated glints of wet mucosa. A shading model of the film: depth and normals stay
 # the wall's. density_per_cm2 is bounded by what droplets of radius_mm can pack (the error says).
+# Off in vivo (no real in-vivo frames to calibrate against), on ex vivo (domain_defaults); the
+# values are the ex-vivo calibration against the real PillCam, HighCam and LowCam frames (docs/look.md).
 sparkle:
   enabled: false
-  density_per_cm2: 4.0
-  radius_mm: 0.4
-  contact_angle_deg: 40.0
-  roughness: 0.08
-  gain: 1.0
+  density_per_cm2: 8.5
+  radius_mm: 0.9
+  contact_angle_deg: 75.0
+  roughness: 0.15
+  gain: 30.0
   seed: 0
 lighting:
   ring_radius_m: 0.0045
@@ -337,6 +343,12 @@ ex_vivo:
   foam_tile_m: 0.08 # foam surface per foam-texture repeat
   foam_sides: true # add the block's four vertical side faces
 texture_family: null  # null: the organ's own family (colon, small-intestine, stomach)
+# Clinical artefacts (synth/artefacts/, docs/look.md), each off by default; a render with any of
+# them on also writes Artefacts/artefact_NNNNNN.png, the per-pixel class codes (docs/look.md).
+artefacts:
+  # smears and droplets of mucus or water on the dome: blur, attenuation and a veil of LED light
+  lens_fouling: {enabled: false, count: 2, radius_frac: [0.08, 0.25], edge_frac: 0.3, blur_px: 4.0,
+    transmission: 0.85, haze: 0.12, tint: [1.0, 0.97, 0.85]}
 # Per-domain defaults, merged over the organ defaults when that domain is chosen.
 domain_defaults:
   ex-vivo:
@@ -348,6 +360,8 @@ domain_defaults:
       color_variation: 0.7
       vessel_density: 0.25
       vessel_opacity: 0.12
+      vessel_width_px: 5.0  # (the ex-vivo calibration's vessels, kept when the in-vivo look changed)
+      vessel_color: [0.55, 0.12, 0.14]
       # smoother and more translucent than the in-vivo default, glossier (benchmarks/realism.py)
       bump_height_m: 2.0e-05
       roughness: 0.2
@@ -360,10 +374,8 @@ domain_defaults:
     # PillCam 0.34 / 0.36 at 0 degrees, 0.16 / 0.18 at 25 (real 0.10 / 0.26-0.29: the dim room
     # shows above the tissue); HighCam 0.25 / 0.25 at 0, 0.003 / 0.006 at 25 (real 0.003-0.005 /
     # 0.02-0.05; LowCam 0 / 0). Looking straight along the open channel, too much dark room.
-    # the opened organ's wet film glints (its crumpled folds: the ex_vivo section). Calibrated on
-    # the PillCam colon (benchmarks/look_sweep.py, docs/look.md, the numbers there)
-    sparkle: {enabled: true, density_per_cm2: 15.0, radius_mm: 0.6, contact_angle_deg: 40.0, roughness: 0.08,
-      gain: 50.0}
+    # the opened organ's wet film glints (the sparkle section; its crumpled folds: the ex_vivo section)
+    sparkle: {enabled: true}
     peristalsis: {enabled: false}  # tissue on a scaffold does not contract
     trajectory: {model: robot, speed_median_mm_s: 8.0, roll_std_deg: 10.0, jitter_mm: 0.2, clearance_m: 0.002,
       end_margin_m: 0.03, lateral_fraction: 0.4, view_tilt_deg: 25.0}

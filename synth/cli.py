@@ -123,6 +123,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--effects", choices=EFFECT_PRESETS,
                    help="lens and sensor effects preset (realistic: all on; none: all off; default: scenes.yaml's "
                         "effects with the camera preset's calibrated response)")
+    r.add_argument("--clean-twin", action="store_true",
+                   help="also write each sequence without its artefacts into <name>_clean beside it: the same "
+                        "trajectory, light-control gains and noise seeds (needs an artefacts.* block on)")
     r.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     budget = default_memory_budget() / GB
     share = f"{DEFAULT_MEMORY_FRACTION:.0%}".replace("%", "%%")  # argparse formats help texts with %
@@ -209,6 +212,8 @@ def _render(args: argparse.Namespace) -> list:
         load_config(args.config, [*overrides, {"seed": cfg.seed + k, "name": f"{cfg.name}_{k:03d}" if cfg.name
                                                 else None}], max_memory_bytes=budget, workers=workers)
         for k in range(args.sequences)]
+    if args.clean_twin:
+        cfgs = [twin for c in cfgs for twin in (c, clean_twin_config(c))]
     if args.ray is not None:
         if args.export_mesh:
             raise ConfigError("--export-mesh is not available with --ray")
@@ -229,6 +234,25 @@ def _render(args: argparse.Namespace) -> list:
 
 
 EFFECT_PRESETS = ("realistic", "none")
+CLEAN_TWIN_SUFFIX = "_clean"
+
+
+def clean_twin_config(cfg):
+    """The config of `cfg`'s clean twin: every artefact off, the folder <name>_clean; all else
+    (seed, so trajectory, light-control gains and effect noise) the same."""
+    import dataclasses
+
+    from synth.artefacts.apply import ArtefactsParams
+    from synth.config import MAX_NAME_LENGTH
+
+    if not cfg.artefacts.enabled:
+        raise ConfigError("--clean-twin needs an artefact on (e.g. --set artefacts.lens_fouling.enabled=true); "
+                          "none is")
+    name = cfg.sequence_name + CLEAN_TWIN_SUFFIX
+    if len(name) > MAX_NAME_LENGTH:
+        raise ConfigError(f"--clean-twin: the twin's folder name {name!r} is longer than {MAX_NAME_LENGTH} "
+                          "characters; give a shorter --name")
+    return dataclasses.replace(cfg, artefacts=ArtefactsParams(), name=name)
 
 
 def config_table(width: int = 44) -> str:

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from synth.artefacts.apply import ArtefactsParams
 from synth.config_checks import check_memory, check_relations
 from synth.config_schema import (
     DOMAINS,
@@ -107,6 +108,7 @@ class RenderConfig:
     render: RenderQuality = field(default_factory=RenderQuality)
     output: OutputParams = field(default_factory=OutputParams)
     effects: EffectsParams = field(default_factory=EffectsParams)
+    artefacts: ArtefactsParams = field(default_factory=ArtefactsParams)  # clinical artefacts (synth.artefacts)
     randomize: RandomizeParams = field(default_factory=RandomizeParams)
 
     @property

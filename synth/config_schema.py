@@ -318,6 +318,16 @@ _TABLE: tuple[Key, ...] = (
     _k("effects.color_response.white_clip", F, "fraction", "[0, 1)", "sensor saturation level (0: off)"),
     _k("effects.compression.enabled", B, "", None, "JPEG round trip"),
     _k("effects.compression.quality", INT, "", "[1, 100]", "JPEG quality"),
+    # -- artefacts (synth/artefacts/): clinical artefacts, with their class map ------------------
+    _k("artefacts.lens_fouling.enabled", B, "", None, "smears and droplets on the dome (image space, class 5)"),
+    _k("artefacts.lens_fouling.count", INT, "", "[1, 20]", "deposits on the dome"),
+    _k("artefacts.lens_fouling.radius_frac", F2, "fraction", "[0.01, 1]", "deposit radius range, of the image "
+       "circle's radius", ordered=True),
+    _k("artefacts.lens_fouling.edge_frac", F, "fraction", "[0.01, 2]", "soft edge width, of a deposit's radius"),
+    _k("artefacts.lens_fouling.blur_px", F, "px", "[0, 30]", "Gaussian std of the blur through a deposit"),
+    _k("artefacts.lens_fouling.transmission", F, "fraction", "[0.05, 1]", "light through a deposit"),
+    _k("artefacts.lens_fouling.haze", F, "", "[0, 1]", "scattered LED light a deposit adds (linear)"),
+    _k("artefacts.lens_fouling.tint", F3, "", COLOR, "colour of that light (linear R, G, B)"),
     # -- domain randomization (synth/randomize.py) --------------------------------------------
     _k("randomize.enabled", B, "", None, "per-sequence variation drawn from the seed"),
     _k("randomize.domains", SN, "", None, "domains to draw each sequence's from (empty: keep domain)",

@@ -49,6 +49,21 @@ def read_mask_png(path: str | Path) -> np.ndarray:
     return img >= 128
 
 
+def encode_class_png(classes: np.ndarray) -> bytes:
+    """(H, W) uint8 class codes -> 8-bit grey PNG bytes (the codes as they are)."""
+    if classes.dtype != np.uint8 or classes.ndim != 2:
+        raise ValueError(f"class map must be (H, W) uint8, got {classes.shape} {classes.dtype}")
+    return encode_png(classes)
+
+
+def read_class_png(path: str | Path) -> np.ndarray:
+    """8-bit class PNG -> (H, W) uint8 codes."""
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None or img.ndim != 2 or img.dtype != np.uint8:
+        raise ValueError(f"{path}: not an 8-bit single-channel class PNG")
+    return img
+
+
 def read_rgb_png(path: str | Path) -> np.ndarray:
     """8-bit PNG (or JPEG) -> (H, W, 3) uint8 RGB."""
     bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from synth.artefacts.apply import render_artefacts
 from synth.deform.scene_flow import wall_scene_flow
 from synth.effects import EffectContext, render_effects
 from synth.geometry.render_plan import view_sample_masks
@@ -90,6 +91,8 @@ def render_frames(
     renderer = renderer or make_renderer(scene, timer)
     maps = scene.plan.maps
     effects = scene.effects
+    artefacts = scene.config.artefacts
+    artefact_seed = effect_context(scene, 0, None).seed  # the rig's back stream draws its own
     gains = scene.light_gains
     options = stream_options(scene.config, bool(scene.polyps))
     names = ("rgb", "depth", "labels") if scene.polyps else ("rgb", "depth")
@@ -99,6 +102,9 @@ def render_frames(
             atlas = renderer.render(scene.trajectory.poses[i], gain, time_s=float(scene.trajectory.times[i]))
             with timer("distortion"):
                 layers = distort_layers(atlas, maps, names)
+            if artefacts.enabled:  # on the dome and in the scene, before the sensor (effects)
+                with timer("artefacts"):
+                    layers.update(render_artefacts(layers["rgb"], maps.valid, artefacts, artefact_seed))
             if effects.enabled:
                 with timer("effects"):
                     layers.update(render_effects(layers["rgb"], effect_context(scene, i, layers["depth"]), effects))
@@ -108,7 +114,8 @@ def render_frames(
                     flow3d = frame_scene_flow(scene, i, layers["depth"], options)
             with timer("encoding"):
                 frame = FrameLayers(i, layers["rgb"], layers["depth"], layers.get("labels"), scene.camera,
-                                    scene.trajectory.poses, scene.config.output.depth_png_unit_m, flow3d)
+                                    scene.trajectory.poses, scene.config.output.depth_png_unit_m, flow3d,
+                                    layers.get("artefacts"))
                 blobs = encode_frame(frame, options)
             with timer("disk"):
                 for s, data in blobs:

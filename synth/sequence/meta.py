@@ -85,7 +85,8 @@ def stream_options(cfg: Any, polyps: bool) -> StreamOptions:
     """The streams a render of `cfg` writes (RenderConfig's `output`; masks with polyps)."""
     out = cfg.output
     return StreamOptions(write_exr=out.write_exr, write_normals=out.write_normals, write_flow=out.write_flow,
-                         write_scene_flow=out.write_scene_flow, polyps=polyps)
+                         write_scene_flow=out.write_scene_flow, polyps=polyps,
+                         artefacts=bool(getattr(cfg, "artefacts", None) and cfg.artefacts.enabled))
 
 
 def build_meta(scene: Any, layout: SequenceLayout, status: str, gl: dict[str, str], min_wall_m: float,

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from synth.artefacts.classes import ARTEFACT_CLASSES
 from synth.ground_truth import forward_flow, normals_from_depth
 from synth.io.gt_files import (
     FLOW_PNG_ENCODING,
@@ -31,11 +32,13 @@ from synth.io.gt_files import (
     read_normals_png,
 )
 from synth.io.images import (
+    encode_class_png,
     encode_depth_exr,
     encode_depth_png16,
     encode_mask_png,
     encode_rgb_png,
     encode_scene_flow_exr,
+    read_class_png,
     read_depth_exr,
     read_depth_png16,
     read_mask_png,
@@ -56,6 +59,7 @@ class StreamOptions:
     write_flow: bool = False
     write_scene_flow: bool = False
     polyps: bool = False
+    artefacts: bool = False  # any artefact on (synth.artefacts): the class map
 
 
 @dataclass(frozen=True)
@@ -75,6 +79,8 @@ class FrameLayers:
     # (H, W, 3) float32 metres, camera frame: the seen surface's own motion to frame i + 1
     # (a peristaltic wall); None: a rigid scene
     scene_flow: np.ndarray | None = None
+    # (H, W) uint8 artefact class codes (synth.artefacts.classes); None: no artefact is on
+    artefacts: np.ndarray | None = None
 
 
 def _scene_flow(f: FrameLayers) -> bytes:
@@ -91,6 +97,12 @@ def _flow(f: FrameLayers) -> bytes:
 def _normals(f: FrameLayers) -> bytes:
     normals, valid = normals_from_depth(f.depth, f.camera)
     return encode_normals_png(normals, valid)
+
+
+def _artefact_codes(f: FrameLayers) -> np.ndarray:
+    if f.artefacts is None or f.artefacts.dtype != np.uint8 or f.artefacts.shape != f.depth.shape:
+        raise ValueError("the artefacts stream needs an (H, W) uint8 class map")
+    return f.artefacts
 
 
 def _depth_png_encoding(meta: dict) -> dict:
@@ -146,6 +158,10 @@ STREAMS: tuple[Stream, ...] = (
     Stream("mask", "Masks", "mask_", ".png", "8-bit polyp mask, 255 = polyp",
            enabled=lambda o: o.polyps, encode=lambda f: encode_mask_png(f.labels > 0),
            decode=lambda p, meta: read_mask_png(p), carry="nearest"),
+    Stream("artefacts", "Artefacts", "artefact_", ".png", "8-bit artefact class codes (synth.artefacts.classes)",
+           enabled=lambda o: o.artefacts, encode=lambda f: encode_class_png(_artefact_codes(f)),
+           decode=lambda p, meta: read_class_png(p), carry="nearest",
+           encoding=lambda o: {"dtype": "uint8", "codes": dict(ARTEFACT_CLASSES)}, meta_key="artefacts_png"),
     Stream("normals", "Normals", "normal_", ".png", "camera-frame surface normals from the depth",
            enabled=lambda o: o.write_normals, encode=_normals,
            decode=lambda p, meta: read_normals_png(p), carry="nearest",

@@ -21,15 +21,16 @@ class MucosaParams:
 
     height_px: int = 1024
     width_px: int = 2048
-    base_color: tuple[float, float, float] = (0.90, 0.50, 0.42)
-    dark_color: tuple[float, float, float] = (0.78, 0.30, 0.26)
-    pale_color: tuple[float, float, float] = (0.95, 0.68, 0.56)
+    # the in-vivo defaults of scenes.yaml: pale salmon-pink, faint thin vessels (docs/look.md)
+    base_color: tuple[float, float, float] = (0.95, 0.68, 0.56)
+    dark_color: tuple[float, float, float] = (0.88, 0.53, 0.44)
+    pale_color: tuple[float, float, float] = (0.98, 0.80, 0.70)
     color_variation: float = 0.6
-    vessel_color: tuple[float, float, float] = (0.55, 0.12, 0.14)
+    vessel_color: tuple[float, float, float] = (0.62, 0.22, 0.22)
     deep_vessel_color: tuple[float, float, float] = (0.50, 0.28, 0.40)
-    vessel_density: float = 1.0
-    vessel_width_px: float = 5.0
-    vessel_opacity: float = 0.5
+    vessel_density: float = 0.8
+    vessel_width_px: float = 3.0
+    vessel_opacity: float = 0.2
     bump_height_m: float = 0.00004
     texel_size_m: float = 0.00016
     roughness: float = 0.15

@@ -50,11 +50,11 @@ class SparkleParams:
     against the real frames' glints, not a physical constant); seed: offset of the hash (the sequence seed is added)."""
 
     enabled: bool = False
-    density_per_cm2: float = 4.0
-    radius_mm: float = 0.4
-    contact_angle_deg: float = 40.0
-    roughness: float = 0.08
-    gain: float = 1.0
+    density_per_cm2: float = 8.5
+    radius_mm: float = 0.9
+    contact_angle_deg: float = 75.0
+    roughness: float = 0.15
+    gain: float = 30.0
     seed: int = 0
 
     def __post_init__(self) -> None:

@@ -21,11 +21,12 @@ from tests.fakes import fake_renderer
 
 @pytest.fixture(scope="module")
 def gt_sequence(tmp_path_factory) -> Path:
-    """4 frames with every optional stream: EXR depth, normals, flow, scene flow, polyp masks."""
+    """4 frames with every optional stream: EXR depth, normals, flow, scene flow, polyp masks,
+    artefact classes."""
     out = tmp_path_factory.mktemp("render_gt")
     cfg = load_config(None, [{"texture": {"height_px": 64, "width_px": 128, "texel_size_m": 0.00256},
                               "output": {"write_normals": True, "write_flow": True, "write_scene_flow": True},
-                              "polyps": {"count": 2},
+                              "polyps": {"count": 2}, "artefacts": {"lens_fouling": {"enabled": True}},
                               "frames": 4, "seed": 3, "out": str(out)}])
     # the stand-in renderer (no GL): augment's stream handling needs files, not real pixels
     seq = render_sequence(cfg, progress=False, workers=1, renderer_factory=fake_renderer)
@@ -46,7 +47,7 @@ def _check_dropped_flow(out: Path) -> dict:
     assert "flow" not in meta["files"] and "normals" in meta["files"] and "mask" in meta["files"]
     assert meta["flow_png"] is None and meta["normals_png"] is not None
     assert not (out / "Flow").exists()
-    assert open_sequence(out).streams == ("rgb", "depth_png", "depth_exr", "mask", "normals")
+    assert open_sequence(out).streams == ("rgb", "depth_png", "depth_exr", "mask", "artefacts", "normals")
     return meta
 
 
@@ -57,7 +58,7 @@ def test_resize_resamples_normals_and_masks_nearest(gt_sequence, tmp_path):
     ix = np.minimum(((np.arange(200) + 0.5) * 320 / 200).astype(int), 319)
     iy = np.minimum(((np.arange(160) + 0.5) * 320 / 160).astype(int), 319)
     for i in range(4):
-        for name in ("normals", "mask", "depth_png"):
+        for name in ("normals", "mask", "artefacts", "depth_png"):
             a, b = _raw(src.path(name, i)), _raw(new.path(name, i))
             assert b.dtype == a.dtype and b.shape[:2] == (160, 200)
             assert np.array_equal(b, a[np.ix_(iy, ix)]), (name, i)  # every value a source value
@@ -71,7 +72,7 @@ def test_fisheye_picks_normals_with_the_depth_map(gt_sequence, tmp_path):
     src, new = open_sequence(gt_sequence), open_sequence(out)
     remap = fisheye_remap(src.camera, fisheye_camera(src.camera, 0.7)[0])
     assert camera_from_meta(new.meta).K.tolist() == new.camera.K.tolist()
-    for name in ("normals", "mask", "depth_png"):
+    for name in ("normals", "mask", "artefacts", "depth_png"):
         a, b = _raw(src.path(name, 2)), _raw(new.path(name, 2))
         valid = remap.valid if a.ndim == 2 else remap.valid[..., None]
         assert np.array_equal(b, np.where(valid, a[remap.index_y, remap.index_x], 0)), name

@@ -42,7 +42,8 @@ def test_stream_names_folders_and_patterns_are_unique():
 def test_frame_streams_follow_the_options():
     none = StreamOptions(write_exr=False)
     assert [s.name for s in frame_streams(none, 0, 5)] == ["rgb", "depth_png"]
-    every = StreamOptions(write_exr=True, write_normals=True, write_flow=True, write_scene_flow=True, polyps=True)
+    every = StreamOptions(write_exr=True, write_normals=True, write_flow=True, write_scene_flow=True, polyps=True,
+                          artefacts=True)
     assert [s.name for s in frame_streams(every, 3, 5)] == [s.name for s in STREAMS]
     assert "flow" not in [s.name for s in frame_streams(every, 4, 5)]  # pairwise: not for the last frame
 

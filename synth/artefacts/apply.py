@@ -1,0 +1,54 @@
+"""The artefacts of one frame: `ArtefactsParams` (one block per artefact) and `render_artefacts`,
+which turns a rendered frame into the frame with its artefacts and their class map."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from synth.artefacts.classes import ARTEFACT_CLASSES
+from synth.artefacts.lens_fouling import LensFoulingParams, apply_lens_fouling, fouling_coverage, fouling_mask
+from synth.effects.color import to_linear, to_uint8
+
+
+@dataclass(frozen=True)
+class ArtefactsParams:
+    """The clinical artefacts (config section `artefacts`); all off by default."""
+
+    lens_fouling: LensFoulingParams = field(default_factory=LensFoulingParams)
+
+    @property
+    def enabled(self) -> bool:
+        return self.lens_fouling.enabled
+
+
+def content_circle(valid: np.ndarray) -> tuple[float, float, float]:
+    """(cx, cy, radius) px of the image content: its centroid and the radius of a disc of its area."""
+    ys, xs = np.nonzero(valid)
+    if len(xs) == 0:
+        raise ValueError("the frame has no content pixels")
+    return float(xs.mean()), float(ys.mean()), math.sqrt(len(xs) / math.pi)
+
+
+def render_artefacts(rgb: np.ndarray, valid: np.ndarray, params: ArtefactsParams, seed: int
+                     ) -> dict[str, np.ndarray]:
+    """(H, W, 3) uint8 frame and its (H, W) bool content mask -> {"rgb": the frame with the
+    enabled artefacts (uint8; unchanged where none lies), "artefacts": (H, W) uint8 class codes
+    (synth.artefacts.classes; 0 outside the content)}. Deterministic in `seed`."""
+    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3 or valid.shape != rgb.shape[:2]:
+        raise ValueError(f"need an (H, W, 3) uint8 frame and its (H, W) mask, got {rgb.shape} {rgb.dtype}, "
+                         f"{valid.shape}")
+    classes = np.zeros(rgb.shape[:2], np.uint8)
+    out = rgb
+    if params.lens_fouling.enabled:
+        coverage = fouling_coverage(rgb.shape[:2], content_circle(valid), params.lens_fouling, seed) * valid
+        touched = coverage > 0
+        if touched.any():
+            lin = apply_lens_fouling(to_linear(rgb), coverage, params.lens_fouling)
+            lin[~valid] = 0.0
+            fouled = to_uint8(lin)
+            out = np.where(touched[..., None], fouled, rgb)
+        classes[fouling_mask(coverage) & valid] = ARTEFACT_CLASSES["lens_fouling"]
+    return {"rgb": out, "artefacts": classes}
