@@ -384,12 +384,14 @@ domain_defaults:
 organ_defaults:
   small-intestine:
     texture:
-      base_color: [0.94, 0.58, 0.42]
-      dark_color: [0.86, 0.42, 0.29]
-      pale_color: [0.97, 0.74, 0.54]
+      # yellower and brighter than the colon, fewer vessels (before issue 36's paler in-vivo look:
+      # base [0.94, 0.58, 0.42], dark [0.86, 0.42, 0.29], pale [0.97, 0.74, 0.54], vessels 0.6 / 0.18)
+      base_color: [0.96, 0.75, 0.53]
+      dark_color: [0.9, 0.6, 0.42]
+      pale_color: [0.98, 0.84, 0.66]
       color_variation: 0.5
-      vessel_density: 0.6
-      vessel_opacity: 0.18
+      vessel_density: 0.45
+      vessel_opacity: 0.1
       bump_height_m: 3.0e-05
       texel_size_m: 0.0001
       roughness: 0.22
@@ -421,12 +423,14 @@ organ_defaults:
     render: {chunk_length_m: 0.04}
   stomach:
     texture:
-      base_color: [0.94, 0.56, 0.44]
-      dark_color: [0.86, 0.38, 0.32]
-      pale_color: [0.97, 0.71, 0.6]
+      # paler orange than the colon, few vessels (before issue 36's paler in-vivo look: base
+      # [0.94, 0.56, 0.44], dark [0.86, 0.38, 0.32], pale [0.97, 0.71, 0.6], vessels 0.4 / 0.15)
+      base_color: [0.97, 0.72, 0.58]
+      dark_color: [0.91, 0.58, 0.47]
+      pale_color: [0.99, 0.82, 0.71]
       color_variation: 0.5
-      vessel_density: 0.4
-      vessel_opacity: 0.15
+      vessel_density: 0.3
+      vessel_opacity: 0.08
       texel_size_m: 0.00028
       roughness: 0.12
       specular: 0.6

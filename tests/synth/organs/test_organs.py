@@ -279,8 +279,15 @@ def _sha(tex):
     return hashlib.sha256(data).hexdigest()
 
 
+# the texture code's output is pinned on the colours of its first version (the defaults until
+# issue 36's paler in-vivo look), so that the hash says the code is unchanged
+LEGACY_COLOURS = {"base_color": (0.90, 0.50, 0.42), "dark_color": (0.78, 0.30, 0.26),
+                  "pale_color": (0.95, 0.68, 0.56), "vessel_color": (0.55, 0.12, 0.14), "vessel_density": 1.0,
+                  "vessel_width_px": 5.0, "vessel_opacity": 0.5}
+
+
 def test_colon_family_is_the_original_texture():
-    params = MucosaParams(height_px=128, width_px=256)
+    params = MucosaParams(height_px=128, width_px=256, **LEGACY_COLOURS)
     assert _sha(make_mucosa(params, np.random.default_rng(0))) == COLON_TEXTURE_SHA256
     assert _sha(make_mucosa(params, np.random.default_rng(0), family="colon")) == COLON_TEXTURE_SHA256
     assert family_params("colon", params) == params

@@ -69,7 +69,9 @@ def test_frames_look_like_capsule_video(small_sequence):
     # the light control brings the frame to a real capsule's brightness (median L 95-140)
     assert 80 < np.median(lum[seen]) < 160
     assert (rgb[..., 0] >= rgb[..., 1])[seen].mean() > 0.95  # reddish tissue
-    assert lum.max() > 200 and lum.max() > 1.9 * np.median(lum[seen])  # specular highlights
+    # specular highlights, well above the median (the paler in-vivo mucosa of issue 36 raised the
+    # median: 1.83 x it on this frame; with texture.specular=0, 1.34 x)
+    assert lum.max() > 200 and lum.max() > 1.7 * np.median(lum[seen])
 
 
 def _ray_triangle_depth(origin, direction, tris):
