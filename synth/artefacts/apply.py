@@ -47,8 +47,7 @@ def render_artefacts(rgb: np.ndarray, valid: np.ndarray, params: ArtefactsParams
         touched = coverage > 0
         if touched.any():
             lin = apply_lens_fouling(to_linear(rgb), coverage, params.lens_fouling)
-            lin[~valid] = 0.0
-            fouled = to_uint8(lin)
-            out = np.where(touched[..., None], fouled, rgb)
+            out = rgb.copy()
+            out[touched] = to_uint8(lin[touched][None])[0]
         classes[fouling_mask(coverage) & valid] = ARTEFACT_CLASSES["lens_fouling"]
     return {"rgb": out, "artefacts": classes}

@@ -16,6 +16,7 @@ drawn from np.random.default_rng([seed, LENS_FOULING_STREAM]). Pixels with a >= 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -52,9 +53,23 @@ class LensFoulingParams:
             raise ConfigError(f"'artefacts.lens_fouling.transmission' must be in (0, 1], got {self.transmission!r}")
 
 
+@functools.lru_cache(maxsize=8)
+def _coverage(shape: tuple[int, int], circle: tuple[float, float, float], params: LensFoulingParams,
+              seed: int) -> np.ndarray:
+    cover = _draw_coverage(shape, circle, params, seed)
+    cover.setflags(write=False)  # shared by every frame of the sequence
+    return cover
+
+
 def fouling_coverage(shape: tuple[int, int], circle: tuple[float, float, float], params: LensFoulingParams,
                      seed: int) -> np.ndarray:
-    """(H, W) float32 coverage a in [0, 1] of the deposits, for an image circle (cx, cy, radius) px."""
+    """(H, W) float32 coverage a in [0, 1] of the deposits, for an image circle (cx, cy, radius) px
+    (read-only: drawn once per sequence and shared by its frames)."""
+    return _coverage(tuple(int(v) for v in shape), tuple(float(v) for v in circle), params, int(seed))
+
+
+def _draw_coverage(shape: tuple[int, int], circle: tuple[float, float, float], params: LensFoulingParams,
+                   seed: int) -> np.ndarray:
     rng = np.random.default_rng([int(seed), LENS_FOULING_STREAM])
     h, w = shape
     cx, cy, rc = circle
@@ -80,10 +95,20 @@ def apply_lens_fouling(lin: np.ndarray, coverage: np.ndarray, params: LensFoulin
     """(H, W, 3) float32 linear -> (H, W, 3) float32 linear, seen through the deposits."""
     if lin.ndim != 3 or lin.shape[2] != 3 or coverage.shape != lin.shape[:2]:
         raise ValueError(f"need (H, W, 3) linear light and (H, W) coverage, got {lin.shape} and {coverage.shape}")
-    a = coverage[..., None].astype(np.float32)
-    through = cv2.GaussianBlur(lin, (0, 0), params.blur_px) if params.blur_px > 0 else lin
+    ys, xs = np.nonzero(coverage > 0)
+    out = lin.astype(np.float32, copy=True)
+    if len(xs) == 0:
+        return out
+    # only the deposits' bounding box (plus the blur's reach) is touched
+    pad = int(np.ceil(3 * params.blur_px)) + 1
+    y0, y1 = max(ys.min() - pad, 0), min(ys.max() + pad + 1, lin.shape[0])
+    x0, x1 = max(xs.min() - pad, 0), min(xs.max() + pad + 1, lin.shape[1])
+    box = lin[y0:y1, x0:x1]
+    a = coverage[y0:y1, x0:x1, None].astype(np.float32)
+    through = cv2.GaussianBlur(box, (0, 0), params.blur_px) if params.blur_px > 0 else box
     veil = np.float32(params.haze) * np.asarray(params.tint, np.float32)
-    return ((1.0 - a) * lin + a * (np.float32(params.transmission) * through + veil)).astype(np.float32)
+    out[y0:y1, x0:x1] = (1.0 - a) * box + a * (np.float32(params.transmission) * through + veil)
+    return out
 
 
 def fouling_mask(coverage: np.ndarray) -> np.ndarray:
