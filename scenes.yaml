@@ -211,6 +211,8 @@ polyps:
 randomize:
   enabled: false
   domains: []  # e.g. [in-vivo, ex-vivo]: each sequence's domain drawn from its seed
+  artefacts: [lens_fouling]  # each on in a sequence with artefact_probability (its own block's parameters)
+  artefact_probability: 0.3
   texture_families: []
   color_jitter: 0.08
   vessel_density_scale: [0.5, 1.6]

@@ -38,7 +38,7 @@ from synth.organs.registry import ORGAN_SPECS
 from synth.organs.scaffold import ScaffoldParams
 from synth.organs.small_intestine import SmallIntestineParams
 from synth.organs.stomach import StomachParams
-from synth.randomize import RandomizeParams, sample_domain
+from synth.randomize import RandomizeParams, sample_artefacts, sample_domain, with_artefacts
 from synth.render.lighting import LightingParams
 from synth.resources import camera_render_defaults, default_scenes_path, load_yaml, read_config_text
 from synth.texture.mucosa import MucosaParams
@@ -207,6 +207,9 @@ def load_config(path: str | Path | None = None, overrides: list[dict] | None = N
     if domains and (drawn := sample_domain(domains, cfg.seed)) != cfg.domain:
         # the drawn domain's defaults (domain_defaults) apply as if it had been chosen
         cfg = config_from_dict(resolve_organ_defaults(data, [*overrides, {"domain": drawn}]))
+    if cfg.randomize.enabled and cfg.randomize.artefacts:
+        cfg = with_artefacts(cfg, sample_artefacts(cfg.randomize.artefacts, cfg.randomize.artefact_probability,
+                                                   cfg.seed))
     if max_memory_bytes != math.inf:
         check_memory(cfg, max_memory_bytes, workers)
     return cfg

@@ -317,6 +317,12 @@ def _domains() -> Sequence[str]:
     return DOMAINS
 
 
+def _artefacts() -> Sequence[str]:
+    from synth.artefacts.classes import RENDERED
+
+    return RENDERED
+
+
 def _k(name: str, tp: Any, unit: str, bounds: str | tuple[str, ...] | None, description: str, **kw: Any) -> Key:
     if isinstance(bounds, tuple):
         parsed: Bounds | tuple[Bounds, ...] | None = tuple(interval(b) for b in bounds)

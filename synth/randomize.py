@@ -25,6 +25,8 @@ class RandomizeParams:
     domains: scene domains (in-vivo, ex-vivo) to draw each sequence's domain from, uniformly
     with its own stream of the seed (empty: keep the configured domain); the drawn domain's
     defaults apply as if it had been chosen.
+    artefacts: the artefacts (synth.artefacts) a sequence may draw, each switched on with
+    `artefact_probability` from its own stream of the seed, with its configured parameters.
     texture_families: families to draw the organ's texture family from (empty: keep the
     organ's own). color_jitter: std of a per-channel multiplicative factor (log-normal) on
     every texture colour, shared hue shift across colours plus per-colour noise.
@@ -36,6 +38,8 @@ class RandomizeParams:
 
     enabled: bool = False
     domains: tuple[str, ...] = ()
+    artefacts: tuple[str, ...] = ("lens_fouling",)
+    artefact_probability: float = 0.3
     texture_families: tuple[str, ...] = ()
     color_jitter: float = 0.08
     vessel_density_scale: tuple[float, float] = (0.5, 1.6)
@@ -50,6 +54,20 @@ class RandomizeParams:
 
 
 DOMAIN_STREAM = 7_000_001  # np.random.default_rng([seed, DOMAIN_STREAM]) draws the domain
+ARTEFACT_STREAM = 7_000_002  # ... and [seed, ARTEFACT_STREAM] the artefacts that are on
+
+
+def sample_artefacts(names: tuple[str, ...], probability: float, seed: int) -> tuple[str, ...]:
+    """The artefacts of `names` that are on in sequence `seed`: each with `probability`, from
+    its own random stream (one draw per name, in the order given)."""
+    rng = np.random.default_rng([int(seed), ARTEFACT_STREAM])
+    return tuple(name for name in names if rng.random() < probability)
+
+
+def with_artefacts(cfg: Any, names: tuple[str, ...]) -> Any:
+    """`cfg` (a RenderConfig) with the artefacts `names` switched on."""
+    blocks = {name: dataclasses.replace(getattr(cfg.artefacts, name), enabled=True) for name in names}
+    return dataclasses.replace(cfg, artefacts=dataclasses.replace(cfg.artefacts, **blocks)) if blocks else cfg
 
 
 def sample_domain(domains: tuple[str, ...], seed: int) -> str:

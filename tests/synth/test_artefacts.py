@@ -146,3 +146,24 @@ def test_clean_twin_without_an_artefact_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--clean-twin needs an artefact on" in err
     assert not any(tmp_path.iterdir())
+
+
+def test_randomize_switches_artefacts_on_with_their_probability_from_the_seed():
+    from synth.randomize import sample_artefacts
+
+    on = [bool(sample_artefacts(("lens_fouling",), 0.3, s)) for s in range(400)]
+    assert 0.24 < np.mean(on) < 0.36  # binomial(400, 0.3): +-2.6 sigma
+    assert on == [bool(sample_artefacts(("lens_fouling",), 0.3, s)) for s in range(400)]  # from the seed
+    seed = on.index(True)
+    cfg = load_config(None, [{"seed": seed, "randomize": {"enabled": True}}])
+    assert cfg.artefacts.lens_fouling.enabled
+    assert not load_config(None, [{"seed": seed}]).artefacts.enabled  # randomization off: as configured
+    never = load_config(None, [{"seed": seed, "randomize": {"enabled": True, "artefacts": []}}])
+    assert not never.artefacts.enabled
+    off = on.index(False)
+    assert not load_config(None, [{"seed": off, "randomize": {"enabled": True}}]).artefacts.enabled
+
+
+def test_randomize_refuses_an_unknown_artefact(tmp_path, capsys):
+    assert_render_refused(tmp_path, capsys, ["randomize.enabled=true", "randomize.artefacts=[confetti]"],
+                          "randomize.artefacts")
