@@ -124,8 +124,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="lens and sensor effects preset (realistic: all on; none: all off; default: scenes.yaml's "
                         "effects with the camera preset's calibrated response)")
     r.add_argument("--clean-twin", action="store_true",
-                   help="also write each sequence without its artefacts into <name>_clean beside it: the same "
-                        "trajectory, light-control gains and noise seeds (needs an artefacts.* block on)")
+                   help="also write each sequence that has artefacts without them into <name>_clean beside it: "
+                        "the same trajectory, light-control gains and noise seeds (needs an artefact on)")
     r.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     budget = default_memory_budget() / GB
     share = f"{DEFAULT_MEMORY_FRACTION:.0%}".replace("%", "%%")  # argparse formats help texts with %
@@ -213,7 +213,11 @@ def _render(args: argparse.Namespace) -> list:
                                                 else None}], max_memory_bytes=budget, workers=workers)
         for k in range(args.sequences)]
     if args.clean_twin:
-        cfgs = [twin for c in cfgs for twin in (c, clean_twin_config(c))]
+        # a twin for every sequence with an artefact on (with --randomize, some seeds draw none)
+        if not any(c.artefacts.enabled for c in cfgs):
+            raise ConfigError("--clean-twin needs an artefact on (e.g. --set artefacts.lens_fouling.enabled=true, "
+                              "or --randomize drawing one); none is")
+        cfgs = [twin for c in cfgs for twin in ((c, clean_twin_config(c)) if c.artefacts.enabled else (c,))]
     if args.ray is not None:
         if args.export_mesh:
             raise ConfigError("--export-mesh is not available with --ray")
@@ -245,9 +249,6 @@ def clean_twin_config(cfg):
     from synth.artefacts.apply import ArtefactsParams
     from synth.config import MAX_NAME_LENGTH
 
-    if not cfg.artefacts.enabled:
-        raise ConfigError("--clean-twin needs an artefact on (e.g. --set artefacts.lens_fouling.enabled=true); "
-                          "none is")
     name = cfg.sequence_name + CLEAN_TWIN_SUFFIX
     if len(name) > MAX_NAME_LENGTH:
         raise ConfigError(f"--clean-twin: the twin's folder name {name!r} is longer than {MAX_NAME_LENGTH} "

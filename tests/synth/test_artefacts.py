@@ -167,3 +167,18 @@ def test_randomize_switches_artefacts_on_with_their_probability_from_the_seed():
 def test_randomize_refuses_an_unknown_artefact(tmp_path, capsys):
     assert_render_refused(tmp_path, capsys, ["randomize.enabled=true", "randomize.artefacts=[confetti]"],
                           "randomize.artefacts")
+
+
+@pytest.mark.gl
+def test_clean_twins_of_randomized_sequences_only_where_an_artefact_was_drawn(tmp_path):
+    from synth.cli import main as synth_main
+    from synth.randomize import sample_artefacts
+
+    seeds = [s for s in range(40) if sample_artefacts(("lens_fouling",), 0.3, s)]
+    start = next(s for s in seeds if s + 1 not in seeds)  # one sequence with an artefact, the next without
+    args = ["render", "--frames", "2", "--seed", str(start), "--sequences", "2", "--randomize", "--clean-twin",
+            "--out", str(tmp_path), "--name", "r", "--effects", "none", "--no-progress", "--workers", "1",
+            "--set", "texture.height_px=64", "--set", "texture.width_px=128"]
+    assert synth_main(args) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r_000", "r_000_clean", "r_001"]
+    assert (tmp_path / "r_000" / "Artefacts").is_dir() and not (tmp_path / "r_001" / "Artefacts").exists()
