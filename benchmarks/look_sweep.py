@@ -34,8 +34,7 @@ def _real_range() -> dict[str, tuple[float, float]]:
     sets = realism.load_reference_sets(REFERENCE_DIR, CAMERAS)
     per_set = {cam: realism_look.set_look([realism_look.frame_look(x, realism.content_mask(x)) for x in frames])
                for cam, frames in sets.items()}
-    return {k: (min(v[k] for v in per_set.values()), max(v[k] for v in per_set.values()))
-            for k in realism_look.LOOK_KEYS}
+    return realism_look.look_range(list(per_set.values()))
 
 
 def _render(folder: Path, camera: str, seed: int, frames: int, overrides: list[str]) -> Path:

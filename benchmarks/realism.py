@@ -184,8 +184,7 @@ def main() -> None:
                 print(_distance_row(f"{label} -> {r}", d, f" {d['vs_real_level']:10.2f}"))
 
     # the look statistics (synth.realism_look): medians per frame, the real tissue sets' range
-    look_range = {k: [min(ref_look[n][k] for n in tissue), max(ref_look[n][k] for n in tissue)]
-                  for k in realism_look.LOOK_KEYS}
+    look_range = {k: list(v) for k, v in realism_look.look_range([ref_look[n] for n in tissue]).items()}
     print()
     print(f"{'look (median per frame)':22s} " + " ".join(f"{k:>16s}" for k in realism_look.LOOK_KEYS))
     for name, look in [*ref_look.items(), *ours_look.items()]:

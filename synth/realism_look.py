@@ -126,6 +126,13 @@ def frame_look(rgb: np.ndarray, mask: np.ndarray) -> dict[str, float]:
             "spectral_slope": spectral_slope(rgb, mask), "saturation": sat, "hue_deg": hue}
 
 
+def look_range(set_looks: list[dict[str, float]]) -> dict[str, tuple[float, float]]:
+    """(lowest, highest) of each look statistic over sets' `set_look`s (the real range)."""
+    if not set_looks:
+        raise ValueError("no sets")
+    return {k: (min(s[k] for s in set_looks), max(s[k] for s in set_looks)) for k in LOOK_KEYS}
+
+
 def set_look(looks: list[dict[str, float]]) -> dict[str, float]:
     """Medians over a set's frames of each look statistic."""
     if not looks:

@@ -32,18 +32,20 @@ def content_circle(valid: np.ndarray) -> tuple[float, float, float]:
     return float(xs.mean()), float(ys.mean()), math.sqrt(len(xs) / math.pi)
 
 
-def render_artefacts(rgb: np.ndarray, valid: np.ndarray, params: ArtefactsParams, seed: int
-                     ) -> dict[str, np.ndarray]:
+def render_artefacts(rgb: np.ndarray, valid: np.ndarray, params: ArtefactsParams, seed: int,
+                     circle: tuple[float, float, float] | None = None) -> dict[str, np.ndarray]:
     """(H, W, 3) uint8 frame and its (H, W) bool content mask -> {"rgb": the frame with the
     enabled artefacts (uint8; unchanged where none lies), "artefacts": (H, W) uint8 class codes
-    (synth.artefacts.classes; 0 outside the content)}. Deterministic in `seed`."""
+    (synth.artefacts.classes; 0 outside the content)}. Deterministic in `seed`. `circle`: the
+    mask's `content_circle`, when the caller has it (it is the same for every frame)."""
     if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3 or valid.shape != rgb.shape[:2]:
         raise ValueError(f"need an (H, W, 3) uint8 frame and its (H, W) mask, got {rgb.shape} {rgb.dtype}, "
                          f"{valid.shape}")
     classes = np.zeros(rgb.shape[:2], np.uint8)
     out = rgb
     if params.lens_fouling.enabled:
-        coverage = fouling_coverage(rgb.shape[:2], content_circle(valid), params.lens_fouling, seed) * valid
+        circle = circle if circle is not None else content_circle(valid)
+        coverage = fouling_coverage(rgb.shape[:2], circle, params.lens_fouling, seed) * valid
         touched = coverage > 0
         if touched.any():
             lin = apply_lens_fouling(to_linear(rgb), coverage, params.lens_fouling)

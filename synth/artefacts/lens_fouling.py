@@ -53,14 +53,6 @@ class LensFoulingParams:
             raise ConfigError(f"'artefacts.lens_fouling.transmission' must be in (0, 1], got {self.transmission!r}")
 
 
-@functools.lru_cache(maxsize=8)
-def _coverage(shape: tuple[int, int], circle: tuple[float, float, float], params: LensFoulingParams,
-              seed: int) -> np.ndarray:
-    cover = _draw_coverage(shape, circle, params, seed)
-    cover.setflags(write=False)  # shared by every frame of the sequence
-    return cover
-
-
 def fouling_coverage(shape: tuple[int, int], circle: tuple[float, float, float], params: LensFoulingParams,
                      seed: int) -> np.ndarray:
     """(H, W) float32 coverage a in [0, 1] of the deposits, for an image circle (cx, cy, radius) px
@@ -68,8 +60,9 @@ def fouling_coverage(shape: tuple[int, int], circle: tuple[float, float, float],
     return _coverage(tuple(int(v) for v in shape), tuple(float(v) for v in circle), params, int(seed))
 
 
-def _draw_coverage(shape: tuple[int, int], circle: tuple[float, float, float], params: LensFoulingParams,
-                   seed: int) -> np.ndarray:
+@functools.lru_cache(maxsize=8)
+def _coverage(shape: tuple[int, int], circle: tuple[float, float, float], params: LensFoulingParams,
+              seed: int) -> np.ndarray:
     rng = np.random.default_rng([int(seed), LENS_FOULING_STREAM])
     h, w = shape
     cx, cy, rc = circle
@@ -88,7 +81,9 @@ def _draw_coverage(shape: tuple[int, int], circle: tuple[float, float, float], p
         d = np.hypot(xx - x0, yy - y0)
         cover = np.maximum(cover, np.clip((boundary - d) / edge + 0.5, 0.0, 1.0))
     # smoothstep: a soft, not a linear, edge
-    return (cover * cover * (3.0 - 2.0 * cover)).astype(np.float32)
+    out = (cover * cover * (3.0 - 2.0 * cover)).astype(np.float32)
+    out.setflags(write=False)  # shared by every frame of the sequence
+    return out
 
 
 def apply_lens_fouling(lin: np.ndarray, coverage: np.ndarray, params: LensFoulingParams) -> np.ndarray:

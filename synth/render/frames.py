@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from synth.artefacts.apply import render_artefacts
+from synth.artefacts.apply import content_circle, render_artefacts
 from synth.deform.scene_flow import wall_scene_flow
 from synth.effects import EffectContext, render_effects
 from synth.geometry.render_plan import view_sample_masks
@@ -50,12 +50,17 @@ def make_renderer(scene: Scene, timer: StageTimer | None = None, probe: bool = F
     )
 
 
+def effect_seed(scene: Scene) -> int:
+    """The seed of the scene's lens, sensor and artefact draws (the rig's back stream has its own)."""
+    stream = 1 if scene.rig is not None and scene.back is None else 0
+    return scene.config.seed + stream * EFFECT_SEED_STREAM_OFFSET
+
+
 def effect_context(scene: Scene, i: int, depth) -> EffectContext:
     """Per-frame inputs of the lens and sensor effects (stateless: any frame alone)."""
     poses, times = scene.trajectory.poses, scene.trajectory.times
-    stream = 1 if scene.rig is not None and scene.back is None else 0  # the rig's back stream
     return EffectContext(
-        frame_index=i, time_s=float(times[i]), seed=scene.config.seed + stream * EFFECT_SEED_STREAM_OFFSET,
+        frame_index=i, time_s=float(times[i]), seed=effect_seed(scene),
         depth=depth, camera=scene.camera,
         T_prev_from_cur=invert_pose(poses[i - 1]) @ poses[i] if i > 0 else None,
         mask=scene.plan.maps.valid, depth_of_field_m=scene.camera.depth_of_field_m,
@@ -92,7 +97,7 @@ def render_frames(
     maps = scene.plan.maps
     effects = scene.effects
     artefacts = scene.config.artefacts
-    artefact_seed = effect_context(scene, 0, None).seed  # the rig's back stream draws its own
+    circle = content_circle(maps.valid) if artefacts.enabled else None  # the dome's deposits: once
     gains = scene.light_gains
     options = stream_options(scene.config, bool(scene.polyps))
     names = ("rgb", "depth", "labels") if scene.polyps else ("rgb", "depth")
@@ -104,7 +109,8 @@ def render_frames(
                 layers = distort_layers(atlas, maps, names)
             if artefacts.enabled:  # on the dome and in the scene, before the sensor (effects)
                 with timer("artefacts"):
-                    layers.update(render_artefacts(layers["rgb"], maps.valid, artefacts, artefact_seed))
+                    layers.update(render_artefacts(layers["rgb"], maps.valid, artefacts, effect_seed(scene),
+                                                   circle))
             if effects.enabled:
                 with timer("effects"):
                     layers.update(render_effects(layers["rgb"], effect_context(scene, i, layers["depth"]), effects))

@@ -36,6 +36,16 @@ def _show(path: object) -> str:
 KINDS = ("sequence", "run")
 
 
+def _meta_names_format(meta: Path) -> bool:
+    """Whether `meta` is a readable file whose head names this format (the head only: a huge
+    meta.json is not read whole). False when unreadable: the folder may still be a VR-Caps one."""
+    try:
+        with open(meta, "rb") as f:
+            return FORMAT.encode() in f.read(4096)
+    except OSError:
+        return False
+
+
 def folder_kind(path: Path) -> str | None:
     """'sequence' (a synth sequence: meta.json of this format, or a VR-Caps-style folder with
     Frames/ and cam.txt), 'run' (a learn run: config.json beside metrics.jsonl or a checkpoint),
@@ -43,14 +53,8 @@ def folder_kind(path: Path) -> str | None:
     try:
         if not path.is_dir():
             return None
-        meta = path / META_JSON
-        if meta.is_file():
-            try:
-                with open(meta, "rb") as f:  # the head only: a huge meta.json is not read whole
-                    if FORMAT.encode() in f.read(4096):
-                        return "sequence"
-            except OSError:  # an unreadable meta.json: the folder may still be a VR-Caps one (below)
-                pass
+        if _meta_names_format(path / META_JSON):
+            return "sequence"
         if (path / "Frames").is_dir() and (path / CAM_TXT).is_file():
             return "sequence"
         run_files = ("metrics.jsonl", "last.pt", "best.pt")

@@ -86,7 +86,7 @@ def stream_options(cfg: Any, polyps: bool) -> StreamOptions:
     out = cfg.output
     return StreamOptions(write_exr=out.write_exr, write_normals=out.write_normals, write_flow=out.write_flow,
                          write_scene_flow=out.write_scene_flow, polyps=polyps,
-                         artefacts=bool(getattr(cfg, "artefacts", None) and cfg.artefacts.enabled))
+                         artefacts=cfg.artefacts.enabled)
 
 
 def build_meta(scene: Any, layout: SequenceLayout, status: str, gl: dict[str, str], min_wall_m: float,

@@ -100,8 +100,8 @@ def _normals(f: FrameLayers) -> bytes:
 
 
 def _artefact_codes(f: FrameLayers) -> np.ndarray:
-    if f.artefacts is None or f.artefacts.dtype != np.uint8 or f.artefacts.shape != f.depth.shape:
-        raise ValueError("the artefacts stream needs an (H, W) uint8 class map")
+    if f.artefacts is None or f.artefacts.shape != f.depth.shape:  # encode_class_png checks the dtype
+        raise ValueError("the artefacts stream needs the frame's (H, W) class map")
     return f.artefacts
 
 
