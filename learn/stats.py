@@ -10,11 +10,18 @@ draws the training runs with replacement, then, within each drawn run, its test 
 replacement, and takes the statistic (mean or median) of the pooled drawn values; the 2.5th and
 97.5th percentiles of B resamples give the 95% interval.
 
-Paired comparisons: the test sequences are the units. Each sequence's relative difference is
-averaged over the training seeds that share it; the effect is the median of those per-sequence
-differences with a percentile bootstrap interval over the sequences, and the test is Wilcoxon
-signed-rank (scipy.stats.wilcoxon, two-sided) on the same values. Verdicts: Holm-adjusted
-p < alpha, and the direction of the signed ranks.
+Paired comparisons: the effect is the mean relative gain (each seed triple's mean over its trained
+models and test sequences, the triples weighted equally) with a Student-t 95% interval, and the
+test a t-test of it (nested_t_test): per triple a crossed models x sequences design, so that the
+training seeds' noise (and the thread count's) and the test sequences' spread both enter, with
+Satterthwaite's degrees of freedom; rows with one model per triple are tested over the triples'
+means. Testing the sequences as independent units (the method before: Wilcoxon over sequences)
+ignores that the sequences of one model share its training noise: simulated, it says "different"
+in 10-34% of null experiments where the models differ (benchmarks/false_positive_rate.py), and a
+retrain at another thread count moved one of its p-values from 1.6e-7 to 0.12. The per-sequence
+median gain, its bootstrap interval over the sequences and the win count stay as descriptions.
+Verdicts: Holm-adjusted p < alpha, and the sign of the mean gain; Holm p in [0.01, 0.2] is
+flagged as near the threshold.
 """
 
 from __future__ import annotations
@@ -28,12 +35,16 @@ ALPHA = 0.05
 N_BOOT = 2000
 CONFIDENCE = 0.95
 BETTER, WORSE, NO_DIFFERENCE = "better", "worse", "no difference shown"
+NEAR = (0.01, 0.2)  # Holm p in this band: near the threshold (a retrain can move the verdict)
 METHOD = ("row metrics: two-stage percentile bootstrap (training runs drawn with replacement, then each drawn "
           f"run's test sequences with replacement; {N_BOOT} resamples, {CONFIDENCE:.0%} interval); comparisons: the "
-          "per-sequence relative gains averaged over the training seeds that share a sequence, their median "
-          "with a percentile bootstrap interval over the sequences, and a Wilcoxon signed-rank test, two-sided, "
-          f"on the same gains; verdicts at alpha = {ALPHA} after Holm's correction over every comparison of the "
-          "report")
+          "mean relative gain (seed triples weighted equally) with a Student-t "
+          f"{CONFIDENCE:.0%} interval and a two-sided nested t-test: per seed triple a crossed trained models x test "
+          "sequences design (mean squares pooled over the triples, Satterthwaite's degrees of freedom; the triples' "
+          "training data held fixed), or a t-test of the triples' means where a triple has one trained model; the "
+          "per-sequence median gain with a bootstrap interval over the sequences and the win count describe; "
+          f"verdicts at alpha = {ALPHA} after Holm's correction over every comparison of the report, Holm p in "
+          f"[{NEAR[0]}, {NEAR[1]}] marked as near the threshold")
 
 
 def _groups(groups: Sequence[Sequence[float]]) -> list[np.ndarray]:
@@ -115,17 +126,56 @@ def relative_difference(value: np.ndarray, reference: np.ndarray, higher_is_bett
     return np.where(reference == 0, np.where(value == reference, 0.0, np.nan), gain)
 
 
-def wilcoxon_p(differences: Sequence[float]) -> float:
-    """Two-sided Wilcoxon signed-rank p-value of `differences` against zero (scipy's default
-    method; zero differences dropped, as scipy's 'wilcox' zero method). 1.0 when every
-    difference is zero (nothing to rank)."""
-    from scipy.stats import wilcoxon
+def _t_result(mean: float, variance: float, df: float, confidence: float) -> tuple[float, float, float, float, float]:
+    from scipy import stats
 
-    d = np.asarray(differences, dtype=float)
-    d = d[np.isfinite(d)]
-    if not np.any(d != 0):
-        return 1.0
-    return float(wilcoxon(d).pvalue)
+    if not variance > 0:  # every unit agrees: p = 1 where they agree on zero, 0 on another value
+        return mean, mean, mean, 1.0 if mean == 0 else 0.0, float("inf")
+    se = float(np.sqrt(variance))
+    half = float(stats.t.ppf(0.5 + confidence / 2, df)) * se
+    return mean, mean - half, mean + half, float(2 * stats.t.sf(abs(mean) / se, df)), float(df)
+
+
+def nested_t_test(tables: Sequence[np.ndarray], confidence: float = CONFIDENCE
+                  ) -> tuple[float, float, float, float, float, str]:
+    """(mean, low, high, p, df, unit) of the gains of nested tables: one (S, n) array per seed
+    triple, its S trained models (training seeds) x its n test sequences, complete (no NaN).
+
+    The estimate is the mean of the triples' means. Its variance, conditional on the triples'
+    training data, is that of a crossed two-way random design per triple: the models' spread
+    (the seed and thread-count noise) and the sequences' spread both enter, as
+    sum_t (MS_models + MS_sequences - MS_residual) / (S_t n_t) / T^2 with mean squares pooled over
+    the triples; the degrees of freedom are Satterthwaite's. Where a triple has one model or one
+    sequence (the models' noise or the sequences' cannot be told apart), the test falls back on
+    the triples as units: a t-test of the T triple means (df T - 1), valid whatever the variance
+    components. One triple of one model: no test (p = 1, no interval). Returns the unit the
+    test used: "models x sequences", "seed triples" or "none"."""
+    tables = [np.asarray(t, dtype=float) for t in tables if np.asarray(t).size]
+    if not tables:
+        raise ValueError("no gains to test")
+    means = np.array([t.mean() for t in tables])
+    mean = float(means.mean())
+    T = len(tables)
+    df_m = sum(t.shape[0] - 1 for t in tables)
+    df_q = sum(t.shape[1] - 1 for t in tables)
+    df_e = sum((t.shape[0] - 1) * (t.shape[1] - 1) for t in tables)
+    if all(t.shape[0] >= 2 and t.shape[1] >= 2 for t in tables):
+        ss_m = sum(t.shape[1] * np.sum((t.mean(axis=1) - t.mean()) ** 2) for t in tables)
+        ss_q = sum(t.shape[0] * np.sum((t.mean(axis=0) - t.mean()) ** 2) for t in tables)
+        ss_e = sum(np.sum((t - t.mean(axis=1, keepdims=True) - t.mean(axis=0, keepdims=True) + t.mean()) ** 2)
+                   for t in tables)
+        ms = np.array([ss_m / df_m, ss_q / df_q, ss_e / df_e])
+        k = sum(1.0 / t.size for t in tables) / T**2
+        terms = np.array([k, k, -k]) * ms
+        if terms.sum() > k * ms[2]:
+            variance = float(terms.sum())
+            df = float(terms.sum() ** 2 / np.sum(terms**2 / np.array([df_m, df_q, df_e])))
+        else:  # the models' and sequences' shares estimated below zero: the residual share alone
+            variance, df = float(k * ms[2]), float(df_e)
+        return (*_t_result(mean, variance, df, confidence), "models x sequences")
+    if T < 2:
+        return mean, float("nan"), float("nan"), 1.0, float("nan"), "none"
+    return (*_t_result(mean, float(means.var(ddof=1) / T), T - 1, confidence), "seed triples")
 
 
 @dataclass(frozen=True)
@@ -135,15 +185,26 @@ class Comparison:
     row: str
     reference: str
     metric: str
-    n: int  # test sequences (the paired units)
-    wins: int  # sequences on which the row is better
+    n: int  # test sequences (described: median, interval, wins)
+    wins: int  # sequences on which the row is better (gain averaged over the seeds sharing the sequence)
     median: float  # median per-sequence relative gain (positive = better)
-    low: float
+    low: float  # bootstrap interval of `median` over the sequences
     high: float
-    p: float  # Wilcoxon signed-rank, two-sided, unadjusted
-    direction: int = 0  # sign of the signed-rank sum: +1 the row tends better, -1 worse, 0 neither
+    p: float  # nested t-test (nested_t_test), two-sided, unadjusted
+    direction: int = 0  # sign of the mean gain: +1 the row tends better, -1 worse, 0 neither
     p_holm: float = float("nan")
     verdict: str = NO_DIFFERENCE
+    n_models: int = 0  # trained models
+    effect: float = float("nan")  # mean relative gain, the triples weighted equally (positive = better)
+    effect_low: float = float("nan")  # its Student-t interval
+    effect_high: float = float("nan")
+    df: float = float("nan")  # the t-test's degrees of freedom
+    unit: str = ""  # what the test's variance came from: "models x sequences", "seed triples" or "none"
+
+    @property
+    def near(self) -> bool:
+        """The Holm p lies in the NEAR band: a retrain can move this verdict."""
+        return bool(NEAR[0] <= self.p_holm <= NEAR[1])
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -151,34 +212,28 @@ class Comparison:
 
 def paired_comparison(row: str, reference: str, metric: str, gains: dict[str, dict[str, float]],
                       rng: np.random.Generator | None = None) -> Comparison:
-    """Compare from per-sequence relative gains `gains` {training run: {sequence: gain}}. The test
-    sequences are the paired units: each sequence's gain is averaged over the runs (training
-    seeds) that share it; the comparison gives the median of those per-sequence gains with its
-    bootstrap interval (sequences drawn with replacement), the win count and the Wilcoxon
-    signed-rank p-value of the same per-sequence gains."""
+    """Compare from per-sequence relative gains `gains` {training run: {sequence: gain}}. Runs that
+    share their test sequences form a seed triple; each triple's runs x shared sequences table goes
+    to nested_t_test (the effect, its interval and the p-value). Described beside it: each
+    sequence's gain averaged over the runs (training seeds) that share it, their median with a
+    bootstrap interval (sequences drawn with replacement) and the win count."""
     per_seq: dict[str, list[float]] = {}
+    triples: dict[frozenset, list[dict[str, float]]] = {}
     for values in gains.values():
-        for seq, g in values.items():
-            if np.isfinite(g):
-                per_seq.setdefault(seq, []).append(g)
+        finite = {k: g for k, g in values.items() if np.isfinite(g)}
+        if finite:
+            triples.setdefault(frozenset(finite), []).append(finite)
+        for seq, g in finite.items():
+            per_seq.setdefault(seq, []).append(g)
     units = np.array([np.mean(v) for v in per_seq.values()])
     if not units.size:
         raise ValueError(f"{row} vs {reference} ({metric}): no paired values")
     median, low, high = hierarchical_bootstrap([[u] for u in units], "median", rng=rng)
-    return Comparison(row, reference, metric, int(units.size), int(np.sum(units > 0)), median, low, high,
-                      wilcoxon_p(units), signed_rank_direction(units))
-
-
-def signed_rank_direction(differences: Sequence[float]) -> int:
-    """+1 / -1 / 0: the sign of the Wilcoxon signed-rank sum (ranks of |d| over the non-zero d,
-    ties averaged), the direction the test's statistic points."""
-    from scipy.stats import rankdata
-
-    d = np.asarray(differences, dtype=float)
-    d = d[np.isfinite(d) & (d != 0)]
-    if not d.size:
-        return 0
-    return int(np.sign(np.sum(np.sign(d) * rankdata(np.abs(d)))))
+    tables = [np.array([[r[k] for k in sorted(keys)] for r in runs]) for keys, runs in triples.items()]
+    effect, effect_low, effect_high, p, df, unit = nested_t_test(tables)
+    return Comparison(row, reference, metric, int(units.size), int(np.sum(units > 0)), median, low, high, p,
+                      int(np.sign(effect)), n_models=sum(len(r) for r in triples.values()), effect=effect,
+                      effect_low=effect_low, effect_high=effect_high, df=df, unit=unit)
 
 
 def holm(p_values: Sequence[float]) -> np.ndarray:
@@ -194,7 +249,7 @@ def holm(p_values: Sequence[float]) -> np.ndarray:
 
 def with_verdicts(comparisons: Sequence[Comparison], alpha: float = ALPHA) -> list[Comparison]:
     """The comparisons with Holm-adjusted p-values over all of them and a verdict each:
-    `better` / `worse` where the adjusted p < alpha (by the direction of the signed ranks), else
+    `better` / `worse` where the adjusted p < alpha (by the sign of the mean gain), else
     `no difference shown`."""
     from dataclasses import replace
 

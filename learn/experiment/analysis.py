@@ -31,8 +31,8 @@ PRIMARY = {"fixed depth map": ("rmse",), "best constant depth": ("rmse",), "cons
            "zero motion": ("ate_rmse",)}
 CONTROL_PRIMARY = ("rmse", "ate_rmse")
 REAL_METHOD = ("real checkerboard frames: per-frame AbsRel on the board (median-scaled) against the best constant "
-               "depth's on the same frame, the frames as paired units; Holm's correction over the real-frame "
-               "comparisons as their own family (with 10 frames the smallest attainable two-sided p is 0.002)")
+               "depth's on the same frame, averaged over the frames per trained model, the models as the units of "
+               "the t-test; Holm's correction over the real-frame comparisons as their own family")
 
 
 def _ordered(values) -> list:

@@ -1,5 +1,5 @@
 """The experiment report's pictures: a paired plot per row (one panel per comparison: per-sequence
-gains, their median's interval, the zero line) and the median sequence's depth and trajectory
+gains, the mean gain's interval, the zero line) and the median sequence's depth and trajectory
 panels, copied from the row's evaluation figures."""
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ def _slug(text: str) -> str:
 
 def paired_plot(comparisons: list[dict], path: Path, title: str) -> None:
     """One panel per comparison: each run's per-sequence relative gain (%; small dots), the
-    seed-averaged gain per sequence (large dots, sequences sorted by it), the median gain and its
-    interval (line and band) and zero (no difference)."""
+    seed-averaged gain per sequence (large dots, sequences sorted by it), the mean gain
+    and its t interval (line and band; the test's numbers) and zero (no difference)."""
     plt = _pyplot()
     cols = min(4, len(comparisons))
     rows = -(-len(comparisons) // cols)
@@ -35,11 +35,13 @@ def paired_plot(comparisons: list[dict], path: Path, title: str) -> None:
             ax.plot([x[k] for k in g], [100 * v for v in g.values()], ".", color="0.6", ms=3)
         ax.plot(range(len(order)), [100 * mean[k] for k in order], "o", color="tab:blue", ms=4)
         ax.axhline(0, color="black", lw=0.8)
-        if np.isfinite(c.low) and np.isfinite(c.high):
-            ax.axhspan(100 * c.low, 100 * c.high, color="tab:orange", alpha=0.25)
-        ax.axhline(100 * c.median, color="tab:orange", lw=1.2)
+        if np.isfinite(c.effect_low) and np.isfinite(c.effect_high):
+            ax.axhspan(100 * c.effect_low, 100 * c.effect_high, color="tab:orange", alpha=0.25)
+        ax.axhline(100 * c.effect, color="tab:orange", lw=1.2)
         where = "real boards, " if item["test_set"] == "real checkerboards" else ""
-        ax.set_title(f"{where}vs {c.reference}: {METRICS[c.metric][0]}\n{c.verdict} ({c.wins}/{c.n})", fontsize=8)
+        near = " (near)" if c.near else ""
+        ax.set_title(f"{where}vs {c.reference}: {METRICS[c.metric][0]}\n{c.verdict}{near} ({c.wins}/{c.n}, "
+                     f"{c.n_models} models)", fontsize=8)
         ax.set_xlabel("test sequence (sorted)", fontsize=7)
         ax.set_ylabel("gain [%] (+ = better)", fontsize=7)
         ax.tick_params(labelsize=7)

@@ -1,5 +1,5 @@
 """The experiment report (report.md). Results with per-sequence numbers (every file since the
-replicate form) open with one table, rows x references, each cell the median per-sequence gain
+replicate form) open with one table, rows x references, each cell the mean gain
 [95% interval] and a verdict word; then each row's metrics with intervals, every comparison,
 the figures and notes on collapsed or restarted runs. Older results.json files (means only)
 keep their per-test-set tables."""
@@ -11,6 +11,7 @@ from pathlib import Path
 from learn.experiment.analysis import CONTROL_PRIMARY, METRICS, PRIMARY, analyse, interval
 from learn.health import COLLAPSED_DISP_SPREAD
 from learn.report import markdown_table
+from learn.stats import NEAR
 
 MIN_SEQUENCES = 10  # test sequences per test set below which the report says the verdicts rest on few draws
 
@@ -48,10 +49,18 @@ def own_pair_summary(results: dict) -> list[str]:
     return lines
 
 
+NEAR_MARK = "†"
+NEAR_NOTE = (f"{NEAR_MARK}: Holm p between {NEAR[0]} and {NEAR[1]}, near the threshold: a retrain (another seed or "
+             "thread count) can move this verdict.")
+
+
 def _cell(c, bold: bool = True) -> str:
-    """'+12.3% [+8.1, +15.0] better (27/30)': the median gain, its interval, verdict and wins."""
+    """'+12.3% [+8.1, +15.0] better (27/30, 6 models)': the mean gain, its t interval, the
+    verdict (marked where near the threshold), the wins over sequences and the models tested."""
     verdict = f"**{c.verdict}**" if bold and c.verdict != "no difference shown" else c.verdict
-    return f"{100 * c.median:+.1f}% {interval(c.low, c.high, 100, '+.1f')} {verdict} ({c.wins}/{c.n})"
+    mark = NEAR_MARK if c.near else ""
+    return (f"{100 * c.effect:+.1f}% {interval(c.effect_low, c.effect_high, 100, '+.1f')} {verdict}{mark} "
+            f"({c.wins}/{c.n}, {c.n_models} models)")
 
 
 def environment_lines(results: dict) -> list[str]:
@@ -97,12 +106,16 @@ def _summary_table(rows: dict, test: str) -> list[str]:
 
 
 def _comparison_table(items: list[dict]) -> list[str]:
-    lines = ["| row | reference | metric | n | wins | median gain [95% CI] | p (Wilcoxon) | p (Holm) | verdict |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| row | reference | metric | models | mean gain [95% CI] | p (nested t) | test unit (df) | p (Holm) | "
+             "verdict | sequences | wins | median gain [95% CI] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for item in items:
         c = item["comparison"]
-        lines.append(f"| {c.row} | {c.reference} | {METRICS[c.metric][0]} | {c.n} | {c.wins} | {100 * c.median:+.1f}% "
-                     f"{interval(c.low, c.high, 100, '+.1f')} | {c.p:.3g} | {c.p_holm:.3g} | {c.verdict} |")
+        lines.append(f"| {c.row} | {c.reference} | {METRICS[c.metric][0]} | {c.n_models} | {100 * c.effect:+.1f}% "
+                     f"{interval(c.effect_low, c.effect_high, 100, '+.1f')} | {c.p:.3g} | {c.unit} ({c.df:.3g}) | "
+                     f"{c.p_holm:.3g} | "
+                     f"{c.verdict}{NEAR_MARK if c.near else ''} | {c.n} | {c.wins} | {100 * c.median:+.1f}% "
+                     f"{interval(c.low, c.high, 100, '+.1f')} |")
     return lines + [""]
 
 
@@ -129,9 +142,10 @@ def statistics_markdown(results: dict, analysis: dict, figures: dict[str, dict[s
     lines = _replicate_lines(results, analysis) + environment_lines(results)
     for test in analysis["tests"]:
         lines.append(f"## Verdicts on `{test}`\n")
-        lines.append("Each cell: the median per-sequence gain of the row over the reference (positive = better), its "
-                     "95% interval, the verdict and the sequences won (k/n).\n")
+        lines.append("Each cell: the row's mean gain over the reference (seed triples weighted equally; positive = "
+                     "better), its 95% interval, the verdict, the sequences won (k/n) and the trained models.\n")
         lines += opening_table(analysis, test)
+        lines.append(NEAR_NOTE + "\n")
     lines.append(f"Method: {analysis['method']}.\n")
     if analysis.get("real"):
         lines.append(f"Real frames: {analysis['real']['method']}.\n")
@@ -150,7 +164,7 @@ def statistics_markdown(results: dict, analysis: dict, figures: dict[str, dict[s
         for row, fig in figures.items():
             if "paired" in fig:
                 lines.append(f"{row}: paired plot (per-sequence gains, grey: each training seed, blue: their mean; "
-                             f"orange: the median and its interval)\n\n![{row} paired]({fig['paired']})\n")
+                             f"orange: the mean gain and its interval)\n\n![{row} paired]({fig['paired']})\n")
             for kind in ("depth", "trajectory"):
                 if kind in fig:
                     lines.append(f"{row}: {kind} of its median sequence (by ATE)\n\n![{row} {kind}]({fig[kind]})\n")

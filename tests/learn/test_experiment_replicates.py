@@ -137,7 +137,8 @@ def test_analysis_finds_the_shift_and_no_difference_for_an_identical_row():
     assert analysis["rows"]["good"]["t"]["ate_rmse"]["n_runs"] == 4
     assert analysis["rows"]["good"]["t"]["ate_rmse"]["n_values"] == 48
     report = report_markdown(_results(0.2))
-    assert "| good | " in report and "**better** (24/24)" in report and "no difference shown (0/24)" in report
+    assert "| good | " in report and "**better** (24/24, 4 models)" in report
+    assert "no difference shown (0/24, 2 models)" in report
     assert "Holm" in report and "bootstrap" in report
 
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from scipy.stats import wilcoxon
+from scipy import stats
 
 from learn.stats import (
     BETTER,
@@ -10,10 +10,10 @@ from learn.stats import (
     WORSE,
     hierarchical_bootstrap,
     holm,
+    nested_t_test,
     paired_comparison,
     relative_difference,
     summarize,
-    wilcoxon_p,
     with_verdicts,
 )
 
@@ -45,19 +45,52 @@ def test_identical_samples_give_no_difference_shown():
 def test_noise_alone_gives_no_difference_shown():
     rng = np.random.default_rng(4)
     reference = rng.uniform(0.01, 0.05, 10)
-    noisy = reference * (1 + rng.normal(0, 0.3, (1, 10)))
-    assert with_verdicts([paired_comparison("a", "b", "rmse", _gains(noisy, reference))])[0].verdict == NO_DIFFERENCE
+    noisy = reference * (1 + rng.normal(0, 0.3, (3, 10)))
+    comp = with_verdicts([paired_comparison("a", "b", "rmse", _gains(noisy, reference))])[0]
+    assert comp.verdict == NO_DIFFERENCE and comp.unit == "models x sequences" and comp.n_models == 3
 
 
-def test_the_paired_p_value_is_scipys_wilcoxon_on_the_seed_averaged_gains():
+def test_the_nested_test_matches_a_hand_computed_two_by_two_case():
+    # models x sequences [[1, 2], [3, 6]]: mean 3; MS models 9, MS sequences 4, MS residual 1 (1 df each);
+    # variance (9 + 4 - 1) / 4 = 3; Satterthwaite df = 3^2 / (2.25^2 + 1^2 + 0.25^2) = 9 / 6.125
+    mean, low, high, p, df, unit = nested_t_test([np.array([[1.0, 2.0], [3.0, 6.0]])])
+    assert unit == "models x sequences" and mean == 3.0 and df == pytest.approx(9 / 6.125)
+    assert p == pytest.approx(2 * stats.t.sf(3 / np.sqrt(3), 9 / 6.125), rel=1e-12)
+    half = stats.t.ppf(0.975, 9 / 6.125) * np.sqrt(3)
+    assert (low, high) == pytest.approx((3 - half, 3 + half))
+
+
+def test_one_model_per_triple_falls_back_on_scipys_t_test_of_the_triple_means():
     rng = np.random.default_rng(5)
-    reference = rng.uniform(0.01, 0.05, 15)
-    values = reference * (1 + rng.normal(-0.05, 0.2, (3, 15)))
-    comp = paired_comparison("a", "b", "ate", _gains(values, reference))
-    units = np.mean([relative_difference(v, reference) for v in values], axis=0)
-    assert comp.p == pytest.approx(wilcoxon(units).pvalue, rel=1e-12)
-    assert comp.wins == int(np.sum(units > 0))
-    assert wilcoxon_p([0.1, -0.2, 0.3, 0.4, 0.5]) == pytest.approx(wilcoxon([0.1, -0.2, 0.3, 0.4, 0.5]).pvalue)
+    tables = [rng.normal(0.05, 0.2, (1, 10)) for _ in range(4)]  # four triples, one model each
+    mean, _, _, p, df, unit = nested_t_test(tables)
+    triple_means = [t.mean() for t in tables]
+    assert unit == "seed triples" and df == 3 and mean == pytest.approx(np.mean(triple_means))
+    assert p == pytest.approx(stats.ttest_1samp(triple_means, 0).pvalue, rel=1e-12)
+    assert nested_t_test([np.ones((1, 5))])[3:] == (1.0, pytest.approx(np.nan, nan_ok=True), "none")
+
+
+def test_paired_comparison_groups_runs_by_their_test_sequences():
+    rng = np.random.default_rng(8)
+    gains = {f"{t}.s{s}": {f"{t}/q{j}": float(g) for j, g in enumerate(rng.normal(0.1, 0.1, 10))}
+             for t in "abc" for s in (0, 1)}
+    comp = paired_comparison("a", "b", "ate", gains)
+    tables = [np.array([[gains[f"{t}.s{s}"][f"{t}/q{j}"] for j in sorted(range(10), key=str)] for s in (0, 1)])
+              for t in "abc"]
+    assert comp.n_models == 6 and comp.n == 30 and comp.unit == "models x sequences"
+    assert comp.p == pytest.approx(nested_t_test(tables)[3], rel=1e-12)
+
+
+def test_the_nested_test_keeps_its_false_positive_rate_where_models_differ():
+    # The transfer design under the null: 3 triples x 2 seeds x 10 sequences, a model (seed) effect as
+    # large as the sequences' spread. Testing the sequences as units rejects about a third of these
+    # (benchmarks/false_positive_rate.py); the nested test about 5%.
+    rng = np.random.default_rng(2027)
+    hits = 0
+    for _ in range(1000):
+        gains = rng.normal(0, 1, (3, 2, 1)) + rng.normal(0, 1, (3, 1, 10)) + rng.normal(0, 0.3, (3, 2, 10))
+        hits += nested_t_test(list(gains))[3] < 0.05
+    assert 0.03 <= hits / 1000 <= 0.07
 
 
 def test_relative_difference_signs_and_zero_references():
@@ -76,7 +109,7 @@ def test_holm_matches_a_hand_computed_case():
 def test_holm_turns_a_lone_significant_p_into_no_difference_among_many():
     rng = np.random.default_rng(6)
     reference = rng.uniform(0.01, 0.05, 8)
-    values = reference * (1 - 0.05 + rng.normal(0, 0.02, (1, 8)))
+    values = reference * (1 - 0.01 + rng.normal(0, 0.02, (6, 8)))  # six seeds
     one = paired_comparison("a", "b", "rmse", _gains(values, reference))
     assert one.p < 0.05 and with_verdicts([one])[0].verdict == BETTER
     assert with_verdicts([one] * 20)[0].verdict == NO_DIFFERENCE  # 20 x p > 0.05
