@@ -34,10 +34,14 @@
 # no difference shown, Holm p 0.039 -> 0.84), 3 of 89 in the whole report. Six seeds do not make
 # the row thread-proof either: the per-sequence test treats the 10 test sequences of a triple as
 # independent although they share its trained models (docs/statistics.md).
-# Motion: the committed reports (docs/reports/transfer*) were rendered with the motion of format
-# versions 1-3 (trajectory.model spline at a fixed frame rate). Since the motion models landed, a
-# fresh run renders the in-vivo source with the capsule model, the ex-vivo target with the robot
-# model and PillCam's adaptive frame rate, so its numbers are a new experiment (not yet run).
+# Motion: the reports of 2026-12-24 morning (kept in git history, commit fcfa405) were rendered with
+# the motion of format versions 1-3 (spline at a fixed frame rate) and the look before issue 36.
+# Second run, declared 2026-12-24 13:10 UTC before any of it ran: the same seed triples, rendered
+# with the current motion models (capsule in vivo, robot arm ex vivo, PillCam's adaptive frame
+# rate) and the clinical look (crumpled ex-vivo tissue, wet sparkle, pale in-vivo mucosa); every
+# row at training seeds [0, 1], so that the nested test (docs/statistics.md) sees each row's
+# model noise; trained with --deterministic (one torch thread, the same weights on any core
+# count), replicates a and b side by side, then c. Wall times per replicate: in the issue note.
 #   One replicate: learn experiment experiments/transfer.yaml --out reports/transfer --replicate a
 #   The report (everything cached): learn experiment experiments/transfer.yaml --out reports/transfer
 name: transfer
@@ -60,19 +64,18 @@ replicates:
     b: {source: 3201, target: 3202, target_test: 3210}  # 3210-3219
     c: {source: 3301, target: 3302, target_test: 3310}  # 3310-3319
   test_count: 10
-  train_seeds: [0]
+  train_seeds: [0, 1]
 fixed_depth_from: {target_test: [target]}
 train: {epochs: 6, max_steps_per_epoch: 40, size: [64, 64], batch_size: 4, lr: 3.0e-4}
 runs:
   source: {variant: supervised, train_set: source}
-  stats_only: {variant: endosfm, train_set: target, init: source, train_seeds: [0, 1],
+  stats_only: {variant: endosfm, train_set: target, init: source,
                train: {epochs: 1, bn_stats_only: true, smooth_weight: 0.01}}
-  pose_prior: {variant: endosfm, train_set: target, init: stats_only, train_seeds: [0, 1],
+  pose_prior: {variant: endosfm, train_set: target, init: stats_only,
                train: {lr: 1.0e-4, depth_lr_scale: 0.0, smooth_weight: 0.01, rotation_prior_weight: 1.0,
                        translation_length_prior_weight: 1.0}}
   target_scratch: {variant: endosfm, train_set: target, train: {smooth_weight: 0.01}}
-  target_supervised: {variant: supervised, train_set: target, train: {epochs: 3},
-                      train_seeds: [0, 1, 2, 3, 4, 5]}
+  target_supervised: {variant: supervised, train_set: target, train: {epochs: 3}}
 controls: [stats_only]
 max_depth_m: 0.2
 real_frames: ../../shared/reference_frames

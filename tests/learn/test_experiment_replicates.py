@@ -38,10 +38,10 @@ def write(tmp_path, cfg):
 def test_transfer_yaml_expands_to_every_recipe_on_every_seed_triple():
     spec = load_spec(REPO / "experiments" / "transfer.yaml")
     names = [r.name for r in spec.runs]
-    assert len(names) == 3 * (1 + 2 + 2 + 1 + 6) and len(set(names)) == len(names)
+    assert len(names) == 3 * 5 * 2 and len(set(names)) == len(names)  # seed triples x recipes x training seeds
     runs = {r.name: r for r in spec.runs}
     assert runs["pose_prior@b.s1"].init == "stats_only@b.s1" and runs["pose_prior@b.s1"].train["seed"] == 1
-    assert runs["stats_only@a.s1"].init == "source@a.s0"  # the source has one seed: every seed starts from it
+    assert runs["stats_only@a.s1"].init == "source@a.s1"  # each training seed starts from the source's own
     assert runs["pose_prior@c.s0"].tests == ("target_test@c",) and runs["source@a.s0"].init is None
     assert [s.seed for s in spec.test_sets["target_test@b"]] == list(range(3210, 3220))
     assert spec.train_sets["source@c"][0].seed == 3301 and spec.fixed_depth_from["target_test@a"] == ("target@a",)
