@@ -211,7 +211,7 @@ polyps:
 randomize:
   enabled: false
   domains: []  # e.g. [in-vivo, ex-vivo]: each sequence's domain drawn from its seed
-  artefacts: [lens_fouling]  # each on in a sequence with artefact_probability (its own block's parameters)
+  artefacts: [lens_fouling, bubbles]  # each on in a sequence with artefact_probability (its own block's parameters)
   artefact_probability: 0.3
   texture_families: []
   color_jitter: 0.08
@@ -348,6 +348,10 @@ texture_family: null  # null: the organ's own family (colon, small-intestine, st
 # Clinical artefacts (synth/artefacts/, docs/look.md), each off by default; a render with any of
 # them on also writes Artefacts/artefact_NNNNNN.png, the per-pixel class codes (docs/look.md).
 artefacts:
+  # bubbles: clusters on the wall and floating above it, real geometry shaded as clear films
+  bubbles: {enabled: false, clusters_per_cm2: 0.08, per_cluster: [3, 25], radius_m: [0.0003, 0.002], spread_m: 0.003,
+    embed: 0.3, floating_fraction: 0.15, float_height_m: [0.0005, 0.003], clearance_m: 0.004, end_margin_m: 0.02,
+    roughness: 0.1, rim: 1.6, magnification: 0.7}
   # smears and droplets of mucus or water on the dome: blur, attenuation and a veil of LED light
   lens_fouling: {enabled: false, count: 2, radius_frac: [0.08, 0.25], edge_frac: 0.3, blur_px: 4.0,
     transmission: 0.85, haze: 0.12, tint: [1.0, 0.97, 0.85]}

@@ -1,5 +1,5 @@
 """Cost of the clinical look: the ex-vivo render with and without the crumpled relief and wet
-sparkle, the in-vivo render with and without lens fouling, each timed end to end in one run
+sparkle, the in-vivo render with and without lens fouling, both with bubbles, each timed end to end in one run
 (`synth render`, fresh folders), and lens fouling's own cost per frame.
 
     python benchmarks/look_cost.py --frames 60
@@ -33,6 +33,8 @@ CASES = {
     "ex-vivo colon, default (crumpled, film)": (["--domain", "ex-vivo"], []),
     "in-vivo colon, default": ([], []),
     "in-vivo colon, lens fouling": ([], ["artefacts.lens_fouling.enabled=true"]),
+    "in-vivo colon, bubbles (default density)": ([], ["artefacts.bubbles.enabled=true"]),
+    "ex-vivo colon, bubbles (default density)": (["--domain", "ex-vivo"], ["artefacts.bubbles.enabled=true"]),
 }
 
 
@@ -55,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
                 raise SystemExit(f"render failed: {label}")
             dt = time.perf_counter() - t0
             result[label] = {"seconds": round(dt, 2), "fps": round(args.frames / dt, 2)}
-            print(f"{label:>42}: {dt:7.2f} s  {args.frames / dt:6.2f} frames/s")
+            print(f"{label:>44}: {dt:7.2f} s  {args.frames / dt:6.2f} frames/s")
         rng = np.random.default_rng(0)
         rgb = rng.integers(0, 255, (320, 320, 3), dtype=np.uint8)
         yy, xx = np.indices((320, 320))

@@ -318,9 +318,12 @@ def _domains() -> Sequence[str]:
 
 
 def _artefacts() -> Sequence[str]:
-    from synth.artefacts.classes import RENDERED
+    """The artefact blocks of the config (synth.artefacts.apply.ArtefactsParams' fields)."""
+    import dataclasses
 
-    return RENDERED
+    from synth.artefacts.apply import ArtefactsParams
+
+    return tuple(f.name for f in dataclasses.fields(ArtefactsParams))
 
 
 def _k(name: str, tp: Any, unit: str, bounds: str | tuple[str, ...] | None, description: str, **kw: Any) -> Key:

@@ -320,6 +320,22 @@ _TABLE: tuple[Key, ...] = (
     _k("effects.compression.enabled", B, "", None, "JPEG round trip"),
     _k("effects.compression.quality", INT, "", "[1, 100]", "JPEG quality"),
     # -- artefacts (synth/artefacts/): clinical artefacts, with their class map ------------------
+    _k("artefacts.bubbles.enabled", B, "", None, "clusters of gas bubbles on and above the wall (geometry, class 1)"),
+    _k("artefacts.bubbles.clusters_per_cm2", F, "1/cm^2", "[0, 10]", "clusters per cm^2 of wall (Poisson mean)"),
+    _k("artefacts.bubbles.per_cluster", tuple[int, int], "", "[1, 200]", "bubbles per cluster, low and high",
+       ordered=True),
+    _k("artefacts.bubbles.radius_m", F2, "m", "[0.00005, 0.01]", "bubble radius range (log-uniform)", ordered=True),
+    _k("artefacts.bubbles.spread_m", F, "m", "[0, 0.05]", "sd of a cluster's bubbles along the wall"),
+    _k("artefacts.bubbles.embed", F, "fraction", "[0, 0.5]", "share of a wall bubble's diameter below the wall"),
+    _k("artefacts.bubbles.floating_fraction", F, "fraction", "[0, 1]", "share of clusters floating above the wall"),
+    _k("artefacts.bubbles.float_height_m", F2, "m", "[0, 0.02]", "height of a floating cluster above the wall",
+       ordered=True),
+    _k("artefacts.bubbles.clearance_m", F, "m", "[0, 0.05]", "no bubble nearer the camera path than this + radius"),
+    _k("artefacts.bubbles.end_margin_m", F, "m", "[0, 1]", "no cluster this close to the organ's ends"),
+    _k("artefacts.bubbles.roughness", F, "", "[0.01, 1]", "GGX roughness of the film's highlight"),
+    _k("artefacts.bubbles.rim", F, "factor", "[0, 10]", "brightness of the rim's reflection of the wall"),
+    _k("artefacts.bubbles.magnification", F, "factor", "[0, 2]", "footprint of the wall seen through a bubble, "
+       "of its radius"),
     _k("artefacts.lens_fouling.enabled", B, "", None, "smears and droplets on the dome (image space, class 5)"),
     _k("artefacts.lens_fouling.count", INT, "", "[1, 20]", "deposits on the dome"),
     _k("artefacts.lens_fouling.radius_frac", F2, "fraction", "[0.01, 1]", "deposit radius range, of the image "

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from synth.artefacts.bubbles import BUBBLE_STREAM, Bubble, clear_of_path, sample_bubbles
 from synth.config import ConfigError, RenderConfig
 from synth.deform.peristalsis import MAX_WAVES, Waves, check_peristalsis, most_at_once, sample_waves
 from synth.geometry.render_plan import RenderPlan, plan_render
@@ -60,6 +61,8 @@ class Scene:
     light_luminance: np.ndarray | None = None
     # the wall's peristaltic waves (None: a rigid wall)
     waves: Waves | None = None
+    # bubbles on and above the wall (synth.artefacts.bubbles; () when off)
+    bubbles: tuple[Bubble, ...] = ()
 
     @property
     def effects(self):
@@ -125,7 +128,11 @@ def build_scene(cfg: RenderConfig) -> Scene:
                   randomization=randomization, backdrops=backdrops)
     capsule = _sample_capsule_trajectory(scene, cfg.frames, camera.fps)
     waves = _sample_waves(cfg, organ, float(capsule.times[-1]), np.random.default_rng(wave_seq))
-    scene = dataclasses.replace(scene, trajectory=Trajectory(capsule.times, capsule.poses @ offset), waves=waves)
+    bubbles = clear_of_path(sample_bubbles(organ.mesh, cfg.artefacts.bubbles,
+                                           np.random.default_rng([cfg.seed, BUBBLE_STREAM])),
+                            capsule.poses[:, :3, 3], cfg.artefacts.bubbles.clearance_m)
+    scene = dataclasses.replace(scene, trajectory=Trajectory(capsule.times, capsule.poses @ offset), waves=waves,
+                                bubbles=tuple(bubbles))
     if rig is None:
         return scene
     back_camera = randomize_camera(load_camera(rig.back_camera), randomization)

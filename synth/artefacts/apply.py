@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from synth.artefacts.bubbles import BubbleParams
 from synth.artefacts.classes import ARTEFACT_CLASSES
 from synth.artefacts.lens_fouling import LensFoulingParams, apply_lens_fouling, fouling_coverage, fouling_mask
 from synth.effects.color import to_linear, to_uint8
@@ -17,11 +18,12 @@ from synth.effects.color import to_linear, to_uint8
 class ArtefactsParams:
     """The clinical artefacts (config section `artefacts`); all off by default."""
 
+    bubbles: BubbleParams = field(default_factory=BubbleParams)
     lens_fouling: LensFoulingParams = field(default_factory=LensFoulingParams)
 
     @property
     def enabled(self) -> bool:
-        return self.lens_fouling.enabled
+        return self.bubbles.enabled or self.lens_fouling.enabled
 
 
 def content_circle(valid: np.ndarray) -> tuple[float, float, float]:
@@ -33,15 +35,22 @@ def content_circle(valid: np.ndarray) -> tuple[float, float, float]:
 
 
 def render_artefacts(rgb: np.ndarray, valid: np.ndarray, params: ArtefactsParams, seed: int,
-                     circle: tuple[float, float, float] | None = None) -> dict[str, np.ndarray]:
+                     circle: tuple[float, float, float] | None = None, labels: np.ndarray | None = None
+                     ) -> dict[str, np.ndarray]:
     """(H, W, 3) uint8 frame and its (H, W) bool content mask -> {"rgb": the frame with the
-    enabled artefacts (uint8; unchanged where none lies), "artefacts": (H, W) uint8 class codes
+    image-space artefacts (uint8; unchanged where none lies), "artefacts": (H, W) uint8 class codes
     (synth.artefacts.classes; 0 outside the content)}. Deterministic in `seed`. `circle`: the
-    mask's `content_circle`, when the caller has it (it is the same for every frame)."""
+    mask's `content_circle`, when the caller has it (it is the same for every frame). `labels`:
+    the render's surface labels (synth.render.interface), which mark the bubbles (rendered in the
+    scene, in the frame already)."""
     if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3 or valid.shape != rgb.shape[:2]:
         raise ValueError(f"need an (H, W, 3) uint8 frame and its (H, W) mask, got {rgb.shape} {rgb.dtype}, "
                          f"{valid.shape}")
     classes = np.zeros(rgb.shape[:2], np.uint8)
+    if labels is not None:
+        from synth.render.interface import SURFACE_BUBBLE
+
+        classes[(labels == SURFACE_BUBBLE) & valid] = ARTEFACT_CLASSES["bubble"]
     out = rgb
     if params.lens_fouling.enabled:
         circle = circle if circle is not None else content_circle(valid)

@@ -2,8 +2,8 @@
 
 The codes are fixed (readers rely on them), listed here and in docs/look.md. Where two
 artefacts overlap, the one nearer the camera wins (lens fouling over anything behind the dome).
-Only `lens_fouling` is rendered so far; the other codes are reserved for the artefacts still to
-come, so that sequences rendered later keep the same meaning for each code.
+`bubble` and `lens_fouling` are rendered so far; the other codes are reserved for the artefacts
+still to come, so that sequences rendered later keep the same meaning for each code.
 """
 
 from __future__ import annotations
@@ -16,4 +16,4 @@ ARTEFACT_CLASSES: dict[str, int] = {
     "mucus": 4,
     "lens_fouling": 5,
 }
-RENDERED = ("lens_fouling",)  # the classes a render can produce today
+RENDERED = ("bubble", "lens_fouling")  # the classes a render can produce today

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from synth.artefacts.apply import content_circle, render_artefacts
+from synth.artefacts.bubbles import bubble_shader_defines, bubble_surface
 from synth.deform.scene_flow import wall_scene_flow
 from synth.effects import EffectContext, render_effects
 from synth.geometry.render_plan import view_sample_masks
@@ -42,9 +43,10 @@ def make_renderer(scene: Scene, timer: StageTimer | None = None, probe: bool = F
         platform=cfg.gl, znear=cfg.render.znear_m, zfar=cfg.render.zfar_m,
         chunk_length_m=cfg.render.chunk_length_m, timer=timer,
         extra_surfaces=[p.mesh for p in scene.polyps], extra_tint=cfg.polyps.tint,
+        bubbles=bubble_surface(list(scene.bubbles), scene.organ.mesh, cfg.artefacts.bubbles),
         used_pixels=view_sample_masks(scene.plan), probe_views=coarse.views if coarse else (),
         backdrops=scene.backdrops, waves=scene.waves,
-        sparkle_defines=shader_defines(cfg.sparkle, cfg.seed),
+        sparkle_defines={**shader_defines(cfg.sparkle, cfg.seed), **bubble_shader_defines(cfg.artefacts.bubbles)},
         # portal culling needs a closed lumen; the ex-vivo channel is open above
         occlusion_culling=cfg.domain == "in-vivo",
     )
@@ -100,7 +102,7 @@ def render_frames(
     circle = content_circle(maps.valid) if artefacts.enabled else None  # the dome's deposits: once
     gains = scene.light_gains
     options = stream_options(scene.config, bool(scene.polyps))
-    names = ("rgb", "depth", "labels") if scene.polyps else ("rgb", "depth")
+    names = ("rgb", "depth", "labels") if scene.polyps or scene.bubbles else ("rgb", "depth")
     try:
         for i in indices:
             gain = 1.0 if gains is None else float(gains[i])
@@ -110,7 +112,7 @@ def render_frames(
             if artefacts.enabled:  # on the dome and in the scene, before the sensor (effects)
                 with timer("artefacts"):
                     layers.update(render_artefacts(layers["rgb"], maps.valid, artefacts, effect_seed(scene),
-                                                   circle))
+                                                   circle, layers.get("labels")))
             if effects.enabled:
                 with timer("effects"):
                     layers.update(render_effects(layers["rgb"], effect_context(scene, i, layers["depth"]), effects))

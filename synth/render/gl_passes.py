@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from synth.profiling import StageTimer
+from synth.render.interface import SURFACE_BUBBLE, SURFACE_POLYP, SURFACE_WALL
 
 SHADER_DIR = Path(__file__).with_name("shaders")
 
@@ -221,7 +222,10 @@ def offscreen_renderer(width: int, height: int, n_spot_lights: int):
             depth = np.where((ndc < 1.0) & (ndc > 0.0), depth, 0.0).astype(np.float32)
             raw = GL.glReadPixels(0, 0, width, height, GL.GL_RGBA, GL.GL_UNSIGNED_BYTE)
             rgba = np.frombuffer(raw, dtype=np.uint8).reshape(height, width, 4)[::-1]
-            labels = (rgba[..., 3] > 127).astype(np.uint8)
+            # alpha carries the surface label: 255 polyp, 64 bubble, 0 wall (the shader's material emissive r)
+            alpha = rgba[..., 3]
+            labels = np.where(alpha > 191, SURFACE_POLYP, np.where(alpha > 31, SURFACE_BUBBLE, SURFACE_WALL))
+            labels = labels.astype(np.uint8)
             return np.ascontiguousarray(rgba[..., :3]), depth, labels
 
     class EndoscopeOffscreenRenderer(pyrender.OffscreenRenderer):

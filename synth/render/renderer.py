@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from synth.artefacts.bubbles import BubbleSurface
 from synth.deform.peristalsis import MAX_WAVES, Waves, octahedral_encode, wall_coordinates
 from synth.geometry.culling import frustum_planes, spheres_in_frustum
 from synth.geometry.render_plan import PinholeView, unused_rectangles
@@ -28,6 +29,8 @@ from synth.render.lighting import LightingParams, led_positions, lobe_expression
 from synth.render.occlusion import OcclusionQueries, camera_chunk, guarding_portals, ring_radii, tube_portals
 from synth.texture.mucosa import MucosaTexture
 
+BUBBLE_LABEL_ALPHA = 64 / 255  # the bubbles' surface label in the colour buffer's alpha (gl_passes)
+BUBBLE_TILE_M = 0.01  # bubbles are drawn in 1 cm tiles, culled by the frustum like the organ chunks
 __all__ = ["LightingParams", "PyrenderEndoscopeRenderer", "Renderer", "led_positions"]
 
 
@@ -74,6 +77,7 @@ class PyrenderEndoscopeRenderer:
         backdrops: Sequence[tuple[SurfaceMesh, MucosaTexture]] = (),
         waves: Waves | None = None,
         sparkle_defines: dict[str, str] | None = None,
+        bubbles: BubbleSurface | None = None,
     ) -> None:
         self.views = tuple(views)
         self.probe_views = tuple(probe_views)
@@ -119,6 +123,20 @@ class PyrenderEndoscopeRenderer:
             parts += [(s.vertices, s.normals, s.uv, s.faces, label_material,
                        _wall_attributes(s.vertices, mesh.centerline) if waves is not None else None)
                       for s in extra_surfaces]
+        n_before_bubbles = len(parts)
+        bubble_colors = None
+        if bubbles is not None:  # clear films over the wall's texture: the BUBBLES shader block (emissive g)
+            bubble_colors = np.concatenate([bubbles.wall_normals, np.ones((len(bubbles.wall_normals), 1))],
+                                           axis=1).astype(np.float32)
+            bubbles = bubbles.mesh
+            bubble_material = pyrender.MetallicRoughnessMaterial(
+                baseColorTexture=albedo, metallicFactor=0.0, roughnessFactor=texture.roughness,
+                baseColorFactor=[1.0, 1.0, 1.0, 1.0], emissiveFactor=[BUBBLE_LABEL_ALPHA, 1.0, 0.0])
+            bubble_wall = _wall_attributes(bubbles.vertices, mesh.centerline) if waves is not None else None
+            parts += [(bubbles.vertices, bubbles.normals, bubbles.uv, f, bubble_material, bubble_wall)
+                      for f in tile_faces(bubbles.vertices, bubbles.faces, BUBBLE_TILE_M)]
+        self._bubble_chunks = list(range(n_before_bubbles, len(parts)))
+        bubble_parts = set(self._bubble_chunks)
         for surface, tex in backdrops:  # e.g. the ex-vivo foam scaffold: own texture, label 0
             # the shader scales every relief by the organ texture's height scale
             relief = np.clip(tex.height.astype(np.float64) * (tex.height_scale_m / texture.height_scale_m), 0, 255)
@@ -132,10 +150,14 @@ class PyrenderEndoscopeRenderer:
         self._chunks, centres, radii = [], [], []
         for k, (verts, norms, uvs, faces, mat, wall_attr) in enumerate(parts):
             used, local_faces = np.unique(faces, return_inverse=True)
+            # a bubble's vertices carry the wall's normal under it (the BUBBLES block shades the wall
+            # seen through it with that normal) as colour_0
+            colors = {"color_0": bubble_colors[used]} if k in bubble_parts else {}
             primitive = pyrender.Primitive(
                 positions=verts[used], normals=norms[used], texcoord_0=uvs[used],
                 indices=local_faces.reshape(-1, 3).astype(np.int32), material=mat,
                 **({} if wall_attr is None else {"tangents": wall_attr[0][used], "texcoord_1": wall_attr[1][used]}),
+                **colors,
             )
             chunk = pyrender.Mesh([primitive], name=f"chunk{k:04d}")
             self._chunks.append(self.scene.add(chunk, name=chunk.name))
@@ -220,6 +242,8 @@ class PyrenderEndoscopeRenderer:
             self.scene.main_camera_node = self._camera_nodes[k]
             self.scene.set_pose(self._camera_nodes[k], cv_pose_to_gl(view.pose(pose_c2w)))
             visible = self.visible_chunks(pose_c2w, k)
+            if k >= len(self.views):  # the light control meters the scene without its bubbles (clean twin)
+                visible[self._bubble_chunks] = False
             for node, vis in zip(self._chunks, visible, strict=True):
                 node.mesh.is_visible = bool(vis)
             dist = np.linalg.norm(self._chunk_centres - pose_c2w[:3, 3], axis=1)

@@ -52,6 +52,10 @@ uvec3 pcg3d(uvec3 v)
 }
 #endif
 
+#ifdef COLOR_0_LOC
+in vec3 bubble_wall_normal;
+#endif
+
 out vec4 frag_color;
 
 const float PI = 3.141592653589793;
@@ -78,6 +82,54 @@ void main()
     float det = dot(dpdx, r1);
     vec3 grad = sign(det) * (dFdx(relief) * r1 + dFdy(relief) * r2);
     n = normalize(abs(det) * n - grad);
+#endif
+#ifdef BUBBLES
+    // A bubble (synth.artefacts.bubbles): a clear water film. The wall behind it shows through
+    // (its texture is in albedo, lit with the normal of the wall under the bubble) times the
+    // film's transmission (1 - F); the film reflects the LEDs (sharp GGX lobes: the bright spots).
+    if (material.emissive_factor.g > 0.5) {
+        vec3 nb = normalize(frag_normal);
+        if (dot(nb, v) < 0.0) nb = -nb;
+        vec3 nw = v;  // the wall under the bubble
+#ifdef COLOR_0_LOC
+        nw = normalize(bubble_wall_normal);
+        if (dot(nw, v) < 0.0) nw = -nw;
+#endif
+        float c = max(dot(nb, v), 1e-4);
+        float xb = 1.0 - c;
+        float Fb = F0 + (1.0 - F0) * xb * xb * xb * xb * xb;
+        float wall_light = 0.0;
+        float film_spec = 0.0;
+        for (int i = 0; i < N_LEDS; i++) {
+            vec3 to_light = spot_lights[i].position - frag_position;
+            float inv_d = inversesqrt(max(dot(to_light, to_light), 1e-10));
+            vec3 l = to_light * inv_d;
+            float cos_t = max(-dot(l, spot_lights[0].direction), 0.0);
+            float cone = clamp(cos_t * spot_lights[0].light_angle_scale + spot_lights[0].light_angle_offset, 0.0, 1.0);
+            float irr = LED_LOBE(cos_t) * cone * (inv_d * inv_d);
+            wall_light += irr * max(dot(nw, l), 0.0);
+            vec3 h = normalize(l + v);
+            float ndh = max(dot(nb, h), 0.0);
+            float vdh = max(dot(v, h), 1e-2);
+            float t = ndh * ndh * (BUBBLE_ALPHA2 - 1.0) + 1.0;
+            float xh = 1.0 - vdh;
+            float Fh = F0 + (1.0 - F0) * xh * xh * xh * xh * xh;
+            float tv = t * vdh;
+            film_spec += irr * max(dot(nb, l), 0.0) * Fh / (tv * tv);
+        }
+        film_spec *= BUBBLE_ALPHA2 * 0.25 / PI;
+        vec3 radiance_b = spot_lights[0].color * spot_lights[0].intensity * (LED_REF_DIST * LED_REF_DIST);
+        vec3 wall = ambient_light * albedo + radiance_b * albedo * wall_light;
+        // toward the rim the view through the film bends away (a darker band), and at the very edge
+        // the film reflects the lit wall around it (a bright outline)
+        float dark = 1.0 - 0.35 * (1.0 - smoothstep(0.2, 0.6, c));
+        float edge = 1.0 - smoothstep(0.05, 0.3, c);
+        vec3 color_b = wall * ((1.0 - Fb) * dark + BUBBLE_RIM * edge) + radiance_b * PI * film_spec;
+        color_b = max(EXPOSURE * color_b - vec3(BLACK_LEVEL), 0.0) / (1.0 - BLACK_LEVEL);
+        color_b = vec3(1.0) - exp(-color_b);
+        frag_color = vec4(linear_to_srgb(clamp(color_b, 0.0, 1.0)), material.emissive_factor.r);
+        return;
+    }
 #endif
     float alpha = max(material.roughness_factor * material.roughness_factor, 1e-3);
     float a2 = alpha * alpha;

@@ -35,6 +35,12 @@ uniform mat4 M;
 uniform mat4 V;
 uniform mat4 P;
 
+#ifdef COLOR_0_LOC
+// a bubble's vertex (synth.artefacts.bubbles): the normal of the wall under its bubble
+layout(location = COLOR_0_LOC) in vec4 color_0;
+out vec3 bubble_wall_normal;
+#endif
+
 out vec3 frag_position;
 out vec3 frag_normal;
 out vec2 uv_0;
@@ -72,6 +78,9 @@ void main()
     frag_position = world.xyz;
     mat3 rot = mat3(model);  // rigid model transforms only
     frag_normal = rot * n;
+#ifdef COLOR_0_LOC
+    bubble_wall_normal = rot * color_0.xyz;
+#endif
 #ifdef TEXCOORD_0_LOC
     uv_0 = texcoord_0;
 #else
