@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from synth.errors import ConfigError
-from synth.organs.polyps import SurfaceMesh
+from synth.organs.polyps import SurfaceMesh, plane_frame
 from synth.organs.tube import OrganMesh
 
 BUBBLE_STREAM = 7_000_003  # np.random.default_rng([seed, BUBBLE_STREAM]) places the bubbles
@@ -77,14 +77,6 @@ class Bubble:
     cluster: int = 0
 
 
-def _frame(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors spanning the plane normal to `normal`."""
-    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = np.cross(normal, helper)
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(normal, e1)
-
-
 def _vertex_areas(mesh: OrganMesh) -> np.ndarray:
     """(V,) m^2: a third of the area of every face around each vertex."""
     v = mesh.vertices.astype(float)
@@ -113,7 +105,7 @@ def sample_bubbles(mesh: OrganMesh, params: BubbleParams, rng: np.random.Generat
     for k in range(int(rng.poisson(params.clusters_per_cm2 * 1e4 * float(area.sum())))):
         seed_vertex = int(rng.choice(candidates, p=area / area.sum()))
         base = mesh.vertices[seed_vertex].astype(float)
-        e1, e2 = _frame(normals[seed_vertex])
+        e1, e2 = plane_frame(normals[seed_vertex])
         floating = rng.random() < params.floating_fraction
         lift = rng.uniform(*params.float_height_m) if floating else 0.0
         count = int(rng.integers(params.per_cluster[0], params.per_cluster[1] + 1))

@@ -59,7 +59,8 @@ class Polyp:
     mesh: SurfaceMesh
 
 
-def _frame(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def plane_frame(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors (3,) spanning the plane normal to the unit vector `axis`."""
     helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     e1 = np.cross(axis, helper)
     e1 /= np.linalg.norm(e1)
@@ -69,7 +70,7 @@ def _frame(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _ellipsoid(centre: np.ndarray, axis: np.ndarray, r: float, c: float, lobes: np.ndarray,
                n_lat: int = 24, n_lon: int = 32) -> SurfaceMesh:
     """A lobulated ellipsoid (equatorial radius r, polar semi-axis c along `axis`)."""
-    e1, e2 = _frame(axis)
+    e1, e2 = plane_frame(axis)
     lat = np.linspace(0.0, math.pi, n_lat + 1)
     lon = np.linspace(0.0, 2.0 * math.pi, n_lon + 1)
     la, lo = np.meshgrid(lat, lon, indexing="ij")
@@ -95,7 +96,7 @@ def _ellipsoid(centre: np.ndarray, axis: np.ndarray, r: float, c: float, lobes: 
 def _cylinder(p0: np.ndarray, p1: np.ndarray, r0: float, r1: float, n_len: int = 8, n_around: int = 20
               ) -> SurfaceMesh:
     axis = (p1 - p0) / np.linalg.norm(p1 - p0)
-    e1, e2 = _frame(axis)
+    e1, e2 = plane_frame(axis)
     t = np.linspace(0.0, 1.0, n_len + 1)
     ang = np.linspace(0.0, 2.0 * math.pi, n_around + 1)
     tt, aa = np.meshgrid(t, ang, indexing="ij")
@@ -161,7 +162,7 @@ def sample_polyps(mesh: OrganMesh, radius: np.ndarray, params: PolypParams,
             protrusion = h * (1.0 + params.lobulation)
         else:
             tilt = math.radians(rng.uniform(0, params.max_tilt_deg))
-            e1, e2 = _frame(normal)
+            e1, e2 = plane_frame(normal)
             phi = rng.uniform(0, 2 * math.pi)
             axis = math.cos(tilt) * normal + math.sin(tilt) * (math.cos(phi) * e1 + math.sin(phi) * e2)
             r_head = 0.5 * diameter
