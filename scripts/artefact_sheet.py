@@ -3,8 +3,8 @@
 
     python scripts/artefact_sheet.py [--out docs/artefacts.png]
 
-Rows: lens fouling on an in-vivo MiroCam colon and on an ex-vivo PillCam colon (the artefacts
-rendered so far; docs/look.md).
+Rows: lens fouling on an in-vivo MiroCam colon and on an ex-vivo PillCam colon, bubbles on an
+in-vivo MiroCam colon and on an ex-vivo HighCam colon (the artefacts rendered so far; docs/look.md).
 """
 
 from __future__ import annotations
@@ -21,12 +21,17 @@ from synth.cli import main as synth_main
 from synth.io.images import read_class_png, read_rgb_png
 
 TILE = 260
-CLASS_COLORS = {ARTEFACT_CLASSES["lens_fouling"]: (60, 220, 60)}  # RGB overlay per rendered class
-ROWS = {
-    "in-vivo MiroCam colon": ["--camera", "mirocam", "--seed", "2"],
-    "ex-vivo PillCam colon": ["--camera", "pillcam", "--domain", "ex-vivo", "--seed", "1"],
+CLASS_COLORS = {ARTEFACT_CLASSES["lens_fouling"]: (60, 220, 60), ARTEFACT_CLASSES["bubble"]: (60, 140, 255)}
+FOULING = ["artefacts.lens_fouling.enabled=true", "artefacts.lens_fouling.count=3"]
+BUBBLES = ["artefacts.bubbles.enabled=true"]
+ROWS = {  # label: (render flags, --set overrides, artefact)
+    "in-vivo MiroCam colon": (["--camera", "mirocam", "--seed", "2"], FOULING, "lens_fouling"),
+    "ex-vivo PillCam colon": (["--camera", "pillcam", "--domain", "ex-vivo", "--seed", "1"], FOULING, "lens_fouling"),
+    "in-vivo MiroCam colon ": (["--camera", "mirocam", "--seed", "5"],
+                               [*BUBBLES, "artefacts.bubbles.clusters_per_cm2=0.3"], "bubble"),
+    "ex-vivo HighCam colon": (["--camera", "highcam", "--domain", "ex-vivo", "--seed", "3"],
+                              [*BUBBLES, "artefacts.bubbles.clusters_per_cm2=0.5"], "bubble"),
 }
-SETS = ["artefacts.lens_fouling.enabled=true", "artefacts.lens_fouling.count=3"]
 
 
 def _tile(rgb: np.ndarray, label: str) -> np.ndarray:
@@ -47,15 +52,15 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for k, (label, flags) in enumerate(ROWS.items()):
+        for k, (label, (flags, sets, artefact)) in enumerate(ROWS.items()):
             out = Path(tmp) / str(k)
             cmd = ["render", *flags, "--frames", str(args.frames), "--out", str(out), "--name", "seq",
                    "--clean-twin", "--no-progress"]
-            for s in SETS:
+            for s in sets:
                 cmd += ["--set", s]
             if synth_main(cmd) != 0:
                 raise SystemExit(f"render failed: {label}")
-            i = args.frames // 2
+            i = 2 if artefact == "bubble" else args.frames // 2
             rgb = read_rgb_png(out / "seq" / "Frames" / f"image_{i:06d}.png")
             classes = read_class_png(out / "seq" / "Artefacts" / f"artefact_{i:06d}.png")
             clean = read_rgb_png(out / "seq_clean" / "Frames" / f"image_{i:06d}.png")
@@ -63,7 +68,8 @@ def main(argv: list[str] | None = None) -> int:
             for code, color in CLASS_COLORS.items():
                 sel = classes == code
                 overlay[sel] = (0.45 * overlay[sel] + 0.55 * np.array(color)).astype(np.uint8)
-            rows.append(np.concatenate([_tile(rgb, f"{label}: lens fouling"), _tile(overlay, "class map (5)"),
+            title = f"{label.strip()}: {artefact.replace('_', ' ')}"
+            rows.append(np.concatenate([_tile(rgb, title), _tile(overlay, f"class map ({ARTEFACT_CLASSES[artefact]})"),
                                         _tile(clean, "clean twin")], axis=1))
     sheet = np.concatenate(rows, axis=0)
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -107,7 +107,11 @@ void main()
             float cos_t = max(-dot(l, spot_lights[0].direction), 0.0);
             float cone = clamp(cos_t * spot_lights[0].light_angle_scale + spot_lights[0].light_angle_offset, 0.0, 1.0);
             float irr = LED_LOBE(cos_t) * cone * (inv_d * inv_d);
+#ifdef WRAP
+            wall_light += irr * max((dot(nw, l) + WRAP) / (1.0 + WRAP), 0.0);  // as the wall's own diffuse
+#else
             wall_light += irr * max(dot(nw, l), 0.0);
+#endif
             vec3 h = normalize(l + v);
             float ndh = max(dot(nb, h), 0.0);
             float vdh = max(dot(v, h), 1e-2);
