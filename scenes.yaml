@@ -211,7 +211,7 @@ polyps:
 randomize:
   enabled: false
   domains: []  # e.g. [in-vivo, ex-vivo]: each sequence's domain drawn from its seed
-  artefacts: [lens_fouling, bubbles]  # each on in a sequence with artefact_probability (its own block's parameters)
+  artefacts: [lens_fouling, bubbles, fluid]  # each on in a sequence with artefact_probability (its own block's parameters)
   artefact_probability: 0.3
   texture_families: []
   color_jitter: 0.08
@@ -352,6 +352,10 @@ artefacts:
   bubbles: {enabled: false, clusters_per_cm2: 0.08, per_cluster: [3, 25], radius_m: [0.0003, 0.002], spread_m: 0.003,
     embed: 0.3, floating_fraction: 0.15, float_height_m: [0.0005, 0.003], clearance_m: 0.004, end_margin_m: 0.02,
     roughness: 0.1, rim: 1.6, magnification: 0.7}
+  # pools of green-yellow fluid lying in the lumen: attenuate and scatter the light (depth unchanged)
+  fluid: {enabled: false, pools_per_m: 3.0, length_m: [0.02, 0.08], level: [-0.6, 0.2],
+    extinction_per_m: [25.0, 18.0, 70.0], albedo: [0.55, 0.6, 0.18], scatter_gain: 0.1, up: [0.0, 1.0, 0.0],
+    mask_min_path_m: 0.0005, end_margin_m: 0.05, lateral: 1.5}
   # smears and droplets of mucus or water on the dome: blur, attenuation and a veil of LED light
   lens_fouling: {enabled: false, count: 2, radius_frac: [0.08, 0.25], edge_frac: 0.3, blur_px: 4.0,
     transmission: 0.85, haze: 0.12, tint: [1.0, 0.97, 0.85]}
@@ -382,6 +386,8 @@ domain_defaults:
     # 0.02-0.05; LowCam 0 / 0). Looking straight along the open channel, too much dark room.
     # the opened organ's wet film glints (the sparkle section; its crumpled folds: the ex_vivo section)
     sparkle: {enabled: true}
+    # the bench's up is +z (the channel opens above); liquid pools in the bottom of the channel
+    artefacts: {fluid: {up: [0.0, 0.0, 1.0], level: [-0.9, -0.6]}}
     peristalsis: {enabled: false}  # tissue on a scaffold does not contract
     trajectory: {model: robot, speed_median_mm_s: 8.0, roll_std_deg: 10.0, jitter_mm: 0.2, clearance_m: 0.002,
       end_margin_m: 0.03, lateral_fraction: 0.4, view_tilt_deg: 25.0}

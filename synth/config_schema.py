@@ -336,6 +336,20 @@ _TABLE: tuple[Key, ...] = (
     _k("artefacts.bubbles.rim", F, "factor", "[0, 10]", "brightness of the rim's reflection of the wall"),
     _k("artefacts.bubbles.magnification", F, "factor", "[0, 2]", "footprint of the wall seen through a bubble, "
        "of its radius"),
+    _k("artefacts.fluid.enabled", B, "", None, "pools of turbid fluid in the lumen (a medium in the shader, class 2)"),
+    _k("artefacts.fluid.pools_per_m", F, "1/m", "[0, 200]", "pools per metre of centerline (Poisson mean, at most "
+       "16)"),
+    _k("artefacts.fluid.length_m", F2, "m", "[0.001, 1]", "pool length range along the centerline", ordered=True),
+    _k("artefacts.fluid.level", F2, "fraction", "[-2, 2]", "pool surface above the centerline, of the wall radius",
+       ordered=True),
+    _k("artefacts.fluid.extinction_per_m", F3, "1/m", "[0, 100000]", "extinction coefficient R, G, B"),
+    _k("artefacts.fluid.albedo", F3, "", COLOR, "single-scattering colour (linear R, G, B)"),
+    _k("artefacts.fluid.scatter_gain", F, "factor", "[0, 10]", "share of the LED light scattered back"),
+    _k("artefacts.fluid.up", F3, "", "[-1, 1]", "world up (gravity is -up); in vivo +y, ex vivo +z"),
+    _k("artefacts.fluid.mask_min_path_m", F, "m", "[0, 1]", "path through fluid from which a pixel is class 2"),
+    _k("artefacts.fluid.end_margin_m", F, "m", "[0, 1]", "no pool this close to the organ's ends"),
+    _k("artefacts.fluid.lateral", F, "factor", "[0.1, 10]", "pool half width across the centerline, of the wall "
+       "radius"),
     _k("artefacts.lens_fouling.enabled", B, "", None, "smears and droplets on the dome (image space, class 5)"),
     _k("artefacts.lens_fouling.count", INT, "", "[1, 20]", "deposits on the dome"),
     _k("artefacts.lens_fouling.radius_frac", F2, "fraction", "[0.01, 1]", "deposit radius range, of the image "

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from synth.artefacts.bubbles import BUBBLE_STREAM, Bubble, clear_of_path, sample_bubbles
+from synth.artefacts.fluid import FLUID_STREAM, Pool, sample_pools
 from synth.config import ConfigError, RenderConfig
 from synth.deform.peristalsis import MAX_WAVES, Waves, check_peristalsis, most_at_once, sample_waves
 from synth.geometry.render_plan import RenderPlan, plan_render
@@ -63,6 +64,8 @@ class Scene:
     waves: Waves | None = None
     # bubbles on and above the wall (synth.artefacts.bubbles; () when off)
     bubbles: tuple[Bubble, ...] = ()
+    # pools of turbid fluid in the lumen (synth.artefacts.fluid; () when off)
+    pools: tuple[Pool, ...] = ()
 
     @property
     def effects(self):
@@ -131,8 +134,10 @@ def build_scene(cfg: RenderConfig) -> Scene:
     bubbles = clear_of_path(sample_bubbles(organ.mesh, cfg.artefacts.bubbles,
                                            np.random.default_rng([cfg.seed, BUBBLE_STREAM])),
                             capsule.poses[:, :3, 3], cfg.artefacts.bubbles.clearance_m)
+    pools = sample_pools(organ.mesh.centerline, organ.radius.mean(axis=1), cfg.artefacts.fluid,
+                         np.random.default_rng([cfg.seed, FLUID_STREAM]))
     scene = dataclasses.replace(scene, trajectory=Trajectory(capsule.times, capsule.poses @ offset), waves=waves,
-                                bubbles=tuple(bubbles))
+                                bubbles=tuple(bubbles), pools=tuple(pools))
     if rig is None:
         return scene
     back_camera = randomize_camera(load_camera(rig.back_camera), randomization)

@@ -10,6 +10,7 @@ import numpy as np
 
 from synth.artefacts.bubbles import BubbleParams
 from synth.artefacts.classes import ARTEFACT_CLASSES
+from synth.artefacts.fluid import FluidParams
 from synth.artefacts.lens_fouling import LensFoulingParams, apply_lens_fouling, fouling_coverage, fouling_mask
 from synth.effects.color import to_linear, to_uint8
 
@@ -19,11 +20,12 @@ class ArtefactsParams:
     """The clinical artefacts (config section `artefacts`); all off by default."""
 
     bubbles: BubbleParams = field(default_factory=BubbleParams)
+    fluid: FluidParams = field(default_factory=FluidParams)
     lens_fouling: LensFoulingParams = field(default_factory=LensFoulingParams)
 
     @property
     def enabled(self) -> bool:
-        return self.bubbles.enabled or self.lens_fouling.enabled
+        return self.bubbles.enabled or self.fluid.enabled or self.lens_fouling.enabled
 
 
 def content_circle(valid: np.ndarray) -> tuple[float, float, float]:
@@ -47,10 +49,11 @@ def render_artefacts(rgb: np.ndarray, valid: np.ndarray, params: ArtefactsParams
         raise ValueError(f"need an (H, W, 3) uint8 frame and its (H, W) mask, got {rgb.shape} {rgb.dtype}, "
                          f"{valid.shape}")
     classes = np.zeros(rgb.shape[:2], np.uint8)
-    if labels is not None:
-        from synth.render.interface import SURFACE_BUBBLE
+    if labels is not None:  # the fluid lies in front of the surface, the dome in front of both
+        from synth.render.interface import FLUID_BIT, SURFACE_BUBBLE, SURFACE_MASK
 
-        classes[(labels == SURFACE_BUBBLE) & valid] = ARTEFACT_CLASSES["bubble"]
+        classes[((labels & SURFACE_MASK) == SURFACE_BUBBLE) & valid] = ARTEFACT_CLASSES["bubble"]
+        classes[((labels & FLUID_BIT) > 0) & valid] = ARTEFACT_CLASSES["fluid"]
     out = rgb
     if params.lens_fouling.enabled:
         circle = circle if circle is not None else content_circle(valid)

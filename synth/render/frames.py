@@ -13,6 +13,7 @@ import numpy as np
 
 from synth.artefacts.apply import content_circle, render_artefacts
 from synth.artefacts.bubbles import bubble_shader_defines, bubble_surface
+from synth.artefacts.fluid import fluid_shader_defines
 from synth.deform.scene_flow import wall_scene_flow
 from synth.effects import EffectContext, render_effects
 from synth.geometry.render_plan import view_sample_masks
@@ -46,7 +47,8 @@ def make_renderer(scene: Scene, timer: StageTimer | None = None, probe: bool = F
         bubbles=bubble_surface(list(scene.bubbles), scene.organ.mesh, cfg.artefacts.bubbles),
         used_pixels=view_sample_masks(scene.plan), probe_views=coarse.views if coarse else (),
         backdrops=scene.backdrops, waves=scene.waves,
-        sparkle_defines={**shader_defines(cfg.sparkle, cfg.seed), **bubble_shader_defines(cfg.artefacts.bubbles)},
+        sparkle_defines={**shader_defines(cfg.sparkle, cfg.seed), **bubble_shader_defines(cfg.artefacts.bubbles),
+                         **fluid_shader_defines(list(scene.pools), cfg.artefacts.fluid)},
         # portal culling needs a closed lumen; the ex-vivo channel is open above
         occlusion_culling=cfg.domain == "in-vivo",
     )
@@ -102,7 +104,7 @@ def render_frames(
     circle = content_circle(maps.valid) if artefacts.enabled else None  # the dome's deposits: once
     gains = scene.light_gains
     options = stream_options(scene.config, bool(scene.polyps))
-    names = ("rgb", "depth", "labels") if scene.polyps or scene.bubbles else ("rgb", "depth")
+    names = ("rgb", "depth", "labels") if scene.polyps or scene.bubbles or scene.pools else ("rgb", "depth")
     try:
         for i in indices:
             gain = 1.0 if gains is None else float(gains[i])

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from synth.profiling import StageTimer
-from synth.render.interface import SURFACE_BUBBLE, SURFACE_POLYP, SURFACE_WALL
+from synth.render.interface import FLUID_BIT
 
 SHADER_DIR = Path(__file__).with_name("shaders")
 
@@ -104,6 +104,7 @@ def offscreen_renderer(width: int, height: int, n_spot_lights: int):
         _view_projection = np.eye(4)
         _passed = None  # portals whose query passed in the current view
         waves_now = None  # (centres (K,), amplitudes (K,), sigma) of the active waves, or None
+        medium_off = 0  # 1 while a probe view renders: the turbid fluid (if any) is left out
 
         def _compute_max_n_lights(self, flags):
             return [1, max(n_spot_lights, 1), 1]
@@ -141,6 +142,7 @@ def offscreen_renderer(width: int, height: int, n_spot_lights: int):
                 program.set_uniform(b + "light_angle_offset", -np.cos(light.outerConeAngle) * scale)
                 program.set_uniform(b + "color", light.color)
                 program.set_uniform(b + "intensity", light.intensity)
+            program.set_uniform("medium_off", int(self.medium_off))  # ignored by programs without fluid
             if self.waves_now is not None:  # peristalsis: the waves at this frame's time
                 centres, amplitudes, sigma = self.waves_now
                 program.set_uniform("n_waves", int(len(centres)))
@@ -222,10 +224,10 @@ def offscreen_renderer(width: int, height: int, n_spot_lights: int):
             depth = np.where((ndc < 1.0) & (ndc > 0.0), depth, 0.0).astype(np.float32)
             raw = GL.glReadPixels(0, 0, width, height, GL.GL_RGBA, GL.GL_UNSIGNED_BYTE)
             rgba = np.frombuffer(raw, dtype=np.uint8).reshape(height, width, 4)[::-1]
-            # alpha carries the surface label: 255 polyp, 64 bubble, 0 wall (the shader's material emissive r)
+            # alpha: 32 x the surface label (the material's emissive r: 0 wall, 32 polyp, 64 bubble)
+            # + 16 where the view crosses fluid
             alpha = rgba[..., 3]
-            labels = np.where(alpha > 191, SURFACE_POLYP, np.where(alpha > 31, SURFACE_BUBBLE, SURFACE_WALL))
-            labels = labels.astype(np.uint8)
+            labels = ((alpha >> 5) | (((alpha >> 4) & 1) * FLUID_BIT)).astype(np.uint8)
             return np.ascontiguousarray(rgba[..., :3]), depth, labels
 
     class EndoscopeOffscreenRenderer(pyrender.OffscreenRenderer):

@@ -29,7 +29,8 @@ from synth.render.lighting import LightingParams, led_positions, lobe_expression
 from synth.render.occlusion import OcclusionQueries, camera_chunk, guarding_portals, ring_radii, tube_portals
 from synth.texture.mucosa import MucosaTexture
 
-BUBBLE_LABEL_ALPHA = 64 / 255  # the bubbles' surface label in the colour buffer's alpha (gl_passes)
+POLYP_LABEL_ALPHA = 32 / 255  # the surface labels in the colour buffer's alpha (gl_passes decodes them)
+BUBBLE_LABEL_ALPHA = 64 / 255
 BUBBLE_TILE_M = 0.01  # bubbles are drawn in 1 cm tiles, culled by the frustum like the organ chunks
 __all__ = ["LightingParams", "PyrenderEndoscopeRenderer", "Renderer", "led_positions"]
 
@@ -118,7 +119,7 @@ class PyrenderEndoscopeRenderer:
         if extra_surfaces:
             label_material = pyrender.MetallicRoughnessMaterial(
                 baseColorTexture=albedo, metallicFactor=1.0, roughnessFactor=texture.roughness,
-                baseColorFactor=[*extra_tint, 1.0], emissiveFactor=[1.0, 0.0, 0.0], doubleSided=True,
+                baseColorFactor=[*extra_tint, 1.0], emissiveFactor=[POLYP_LABEL_ALPHA, 0.0, 0.0], doubleSided=True,
             )
             parts += [(s.vertices, s.normals, s.uv, s.faces, label_material,
                        _wall_attributes(s.vertices, mesh.centerline) if waves is not None else None)
@@ -242,7 +243,8 @@ class PyrenderEndoscopeRenderer:
             self.scene.main_camera_node = self._camera_nodes[k]
             self.scene.set_pose(self._camera_nodes[k], cv_pose_to_gl(view.pose(pose_c2w)))
             visible = self.visible_chunks(pose_c2w, k)
-            if k >= len(self.views):  # the light control meters the scene without its bubbles (clean twin)
+            probe = k >= len(self.views)
+            if probe:  # the light control meters the scene without its bubbles and fluid (clean twin)
                 visible[self._bubble_chunks] = False
             for node, vis in zip(self._chunks, visible, strict=True):
                 node.mesh.is_visible = bool(vis)
@@ -251,6 +253,7 @@ class PyrenderEndoscopeRenderer:
             gl_renderer = self._offscreen._renderer
             gl_renderer.draw_order = [self._chunks[j] for j in order if visible[j]]
             gl_renderer.mask_rects = self._mask_rects[k]
+            gl_renderer.medium_off = int(probe)
             if gl_renderer.occlusion is not None:
                 chunk = camera_chunk(pose_c2w[:3, 3], self._centerline, self._ring_radii, self._ring_chunk,
                                      self._ring_spacing)

@@ -45,7 +45,7 @@ from synth.io.images import (
     read_rgb_png,
     read_scene_flow_exr,
 )
-from synth.render.interface import SURFACE_POLYP
+from synth.render.interface import SURFACE_MASK, SURFACE_POLYP
 
 INDEX_WIDTH = 6  # sortable up to 1,000,000 frames
 FLOW_MAX_PX = 511.0  # range of the KITTI flow encoding
@@ -157,7 +157,7 @@ STREAMS: tuple[Stream, ...] = (
            decode=lambda p, meta: read_depth_exr(p), carry="nearest",
            encoding=lambda o: {"channel": "Z", "dtype": "float32", "unit": "m"}, meta_key="depth_exr"),
     Stream("mask", "Masks", "mask_", ".png", "8-bit polyp mask, 255 = polyp",
-           enabled=lambda o: o.polyps, encode=lambda f: encode_mask_png(f.labels == SURFACE_POLYP),
+           enabled=lambda o: o.polyps, encode=lambda f: encode_mask_png((f.labels & SURFACE_MASK) == SURFACE_POLYP),
            decode=lambda p, meta: read_mask_png(p), carry="nearest"),
     Stream("artefacts", "Artefacts", "artefact_", ".png", "8-bit artefact class codes (synth.artefacts.classes)",
            enabled=lambda o: o.artefacts, encode=lambda f: encode_class_png(_artefact_codes(f)),

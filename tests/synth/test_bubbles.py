@@ -13,7 +13,7 @@ from synth.artefacts.bubbles import BubbleParams, bubble_shader_defines, bubble_
 from synth.artefacts.classes import ARTEFACT_CLASSES
 from synth.artefacts.lens_fouling import LensFoulingParams
 from synth.errors import ConfigError
-from synth.render.interface import SURFACE_BUBBLE, SURFACE_POLYP
+from synth.render.interface import FLUID_BIT, SURFACE_BUBBLE, SURFACE_POLYP
 from tests.synth.refusal import assert_render_refused
 
 R = 0.01  # tube radius (m)
@@ -136,6 +136,13 @@ def test_the_class_map_marks_bubble_labels_and_lens_fouling_wins_over_them():
     assert (classes == ARTEFACT_CLASSES["lens_fouling"]).any()
     fouled_bubble = (classes == ARTEFACT_CLASSES["lens_fouling"]) & (labels == SURFACE_BUBBLE)
     assert fouled_bubble.any()  # the dome is in front of the bubbles
+    # the fluid lies in front of the surface: a bubble seen through fluid is fluid
+    wet = labels.copy()
+    wet[20:40, 20:40] |= FLUID_BIT
+    bubbles_on = ArtefactsParams(bubbles=BubbleParams(enabled=True))
+    classes = render_artefacts(rgb, valid, bubbles_on, 0, labels=wet)["artefacts"]
+    assert np.all(classes[20:40, 20:40] == ARTEFACT_CLASSES["fluid"])
+    assert np.all(classes[10:20, 10:30] == ARTEFACT_CLASSES["bubble"])
 
 
 @pytest.mark.gl

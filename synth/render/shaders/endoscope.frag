@@ -60,6 +60,83 @@ out vec4 frag_color;
 
 const float PI = 3.141592653589793;
 
+#ifdef TURBID_MEDIUM
+// Turbid fluid (synth.artefacts.fluid, whose path_in_fluid is this block's NumPy twin): pools
+// below a level surface, each cut to a slab along the centerline; light through them is
+// attenuated and the LEDs' light scattered back.
+uniform int medium_off;  // 1 while the light control's probes render (they meter without fluid)
+const vec4 pool_centre_level[POOL_COUNT] = POOL_CENTRE_LEVEL;  // centre (m), level above it (m)
+const vec4 pool_axis_half[POOL_COUNT] = POOL_AXIS_HALF;  // unit axis, half length (m)
+const vec4 pool_across_one[POOL_COUNT] = POOL_ACROSS_ONE;  // unit vectors across the axis, half width (m)
+const vec4 pool_across_two[POOL_COUNT] = POOL_ACROSS_TWO;
+
+
+void clip_below(float f0, float df, inout float t0, inout float t1)
+{
+    // narrow [t0, t1] to where f0 + t df <= 0
+    if (df > 0.0) t1 = min(t1, -f0 / df);
+    else if (df < 0.0) t0 = max(t0, -f0 / df);
+    else if (f0 > 0.0) t1 = -1.0;
+}
+
+// narrow [t0, t1] to where |(a + t d - c) . axis| <= half (rel = a - c)
+void clip_slab(vec4 axis_half, vec3 rel, vec3 d, inout float t0, inout float t1)
+{
+    float along = dot(rel, axis_half.xyz);
+    float d_along = dot(d, axis_half.xyz);
+    clip_below(along - axis_half.w, d_along, t0, t1);
+    clip_below(-along - axis_half.w, -d_along, t0, t1);
+}
+
+// the camera-to-surface ray through the pools: returns the colour seen, and the path (m) in fluid
+vec3 through_medium(vec3 color, vec3 a, vec3 b, out float path)
+{
+    path = 0.0;
+    if (medium_off == 1) return color;
+    vec3 d = b - a;
+    float len = length(d);
+    float best = 0.0;
+    vec3 mid = a;
+    for (int k = 0; k < POOL_COUNT; k++) {
+        vec3 c = pool_centre_level[k].xyz;
+        float t0 = 0.0;
+        float t1 = 1.0;
+        clip_below(dot(a - c, POOL_UP_DIR) - pool_centre_level[k].w, dot(d, POOL_UP_DIR), t0, t1);
+        clip_slab(pool_axis_half[k], a - c, d, t0, t1);
+        clip_slab(pool_across_one[k], a - c, d, t0, t1);
+        clip_slab(pool_across_two[k], a - c, d, t0, t1);
+        float seg = max(t1 - t0, 0.0) * len;
+        path += seg;
+        if (seg > best) {
+            best = seg;
+            mid = a + d * (0.5 * (t0 + t1));
+        }
+    }
+    if (path <= 0.0) return color;
+    float irr = 0.0;
+    for (int i = 0; i < N_LEDS; i++) {
+        vec3 to_light = spot_lights[i].position - mid;
+        float inv_d = inversesqrt(max(dot(to_light, to_light), 1e-10));
+        float cos_t = max(-dot(to_light * inv_d, spot_lights[0].direction), 0.0);
+        float cone = clamp(cos_t * spot_lights[0].light_angle_scale + spot_lights[0].light_angle_offset, 0.0, 1.0);
+        irr += LED_LOBE(cos_t) * cone * (inv_d * inv_d);
+    }
+    vec3 radiance = spot_lights[0].color * spot_lights[0].intensity * (LED_REF_DIST * LED_REF_DIST);
+    vec3 T = exp(-POOL_EXTINCTION * path);
+    return color * T + POOL_ALBEDO * (vec3(1.0) - T) * radiance * irr;
+}
+#endif
+
+// alpha: the surface label from the material's emissive r (synth.render.gl_passes decodes it),
+// plus 16/255 where the view crosses fluid
+float label_alpha(float path)
+{
+#ifdef TURBID_MEDIUM
+    if (path >= POOL_MIN_PATH) return material.emissive_factor.r + 16.0 / 255.0;
+#endif
+    return material.emissive_factor.r;
+}
+
 vec3 srgb_to_linear(vec3 c) { return pow(c, vec3(2.2)); }
 vec3 linear_to_srgb(vec3 c) { return pow(c, vec3(1.0 / 2.2)); }
 
@@ -129,9 +206,13 @@ void main()
         float dark = 1.0 - 0.35 * (1.0 - smoothstep(0.2, 0.6, c));
         float edge = 1.0 - smoothstep(0.05, 0.3, c);
         vec3 color_b = wall * ((1.0 - Fb) * dark + BUBBLE_RIM * edge) + radiance_b * PI * film_spec;
+        float path_b = 0.0;
+#ifdef TURBID_MEDIUM
+        color_b = through_medium(color_b, cam_pos, frag_position, path_b);
+#endif
         color_b = max(EXPOSURE * color_b - vec3(BLACK_LEVEL), 0.0) / (1.0 - BLACK_LEVEL);
         color_b = vec3(1.0) - exp(-color_b);
-        frag_color = vec4(linear_to_srgb(clamp(color_b, 0.0, 1.0)), material.emissive_factor.r);
+        frag_color = vec4(linear_to_srgb(clamp(color_b, 0.0, 1.0)), label_alpha(path_b));
         return;
     }
 #endif
@@ -218,8 +299,11 @@ void main()
 #endif
     vec3 radiance = spot_lights[0].color * spot_lights[0].intensity * (LED_REF_DIST * LED_REF_DIST);
     vec3 color = ambient_light * albedo + radiance * (albedo * diffuse + SPECULAR * PI * specular);
+    float path = 0.0;
+#ifdef TURBID_MEDIUM
+    color = through_medium(color, cam_pos, frag_position, path);
+#endif
     color = max(EXPOSURE * color - vec3(BLACK_LEVEL), 0.0) / (1.0 - BLACK_LEVEL);
     color = vec3(1.0) - exp(-color);  // soft shoulder: highlights saturate smoothly
-    // Alpha carries the surface label (0 wall, 1 polyp) from the material's emissive factor.
-    frag_color = vec4(linear_to_srgb(clamp(color, 0.0, 1.0)), material.emissive_factor.r);
+    frag_color = vec4(linear_to_srgb(clamp(color, 0.0, 1.0)), label_alpha(path));
 }
