@@ -211,7 +211,7 @@ polyps:
 randomize:
   enabled: false
   domains: []  # e.g. [in-vivo, ex-vivo]: each sequence's domain drawn from its seed
-  artefacts: [lens_fouling, bubbles, fluid]  # each on in a sequence with artefact_probability (its own block's parameters)
+  artefacts: [lens_fouling, bubbles, fluid, residue]  # each on in a sequence with artefact_probability (its own block's parameters)
   artefact_probability: 0.3
   texture_families: []
   color_jitter: 0.08
@@ -356,6 +356,10 @@ artefacts:
   fluid: {enabled: false, pools_per_m: 3.0, length_m: [0.02, 0.08], level: [-0.6, 0.2],
     extinction_per_m: [25.0, 18.0, 70.0], albedo: [0.55, 0.6, 0.18], scatter_gain: 0.1, up: [0.0, 1.0, 0.0],
     mask_min_path_m: 0.0005, end_margin_m: 0.05, lateral: 1.5}
+  # flakes and particles of residue on the wall: real geometry, rough brown-olive matter
+  residue: {enabled: false, clusters_per_cm2: 0.05, per_cluster: [5, 40], size_m: [0.0002, 0.0015], spread_m: 0.004,
+    flatness: [0.15, 0.4], jitter: 0.25, embed: 0.3, roughness: 0.8, clearance_m: 0.003, end_margin_m: 0.02,
+    color: [0.3, 0.16, 0.05], color_jitter: 0.5}
   # smears and droplets of mucus or water on the dome: blur, attenuation and a veil of LED light
   lens_fouling: {enabled: false, count: 2, radius_frac: [0.08, 0.25], edge_frac: 0.3, blur_px: 4.0,
     transmission: 0.85, haze: 0.12, tint: [1.0, 0.97, 0.85]}

@@ -48,6 +48,7 @@ from synth.config_keys import (  # noqa: F401  (re-exported: the schema's public
 
 # ---------------------------------------------------------------------------------------------
 # The table
+from synth.config_schema_artefacts import ARTEFACT_KEYS  # noqa: E402
 from synth.config_schema_motion import MOTION_KEYS  # noqa: E402
 
 F, INT, B, S = float, int, bool, str  # the types of the entries, short
@@ -319,46 +320,7 @@ _TABLE: tuple[Key, ...] = (
     _k("effects.color_response.white_clip", F, "fraction", "[0, 1)", "sensor saturation level (0: off)"),
     _k("effects.compression.enabled", B, "", None, "JPEG round trip"),
     _k("effects.compression.quality", INT, "", "[1, 100]", "JPEG quality"),
-    # -- artefacts (synth/artefacts/): clinical artefacts, with their class map ------------------
-    _k("artefacts.bubbles.enabled", B, "", None, "clusters of gas bubbles on and above the wall (geometry, class 1)"),
-    _k("artefacts.bubbles.clusters_per_cm2", F, "1/cm^2", "[0, 10]", "clusters per cm^2 of wall (Poisson mean)"),
-    _k("artefacts.bubbles.per_cluster", tuple[int, int], "", "[1, 200]", "bubbles per cluster, low and high",
-       ordered=True),
-    _k("artefacts.bubbles.radius_m", F2, "m", "[0.00005, 0.01]", "bubble radius range (log-uniform)", ordered=True),
-    _k("artefacts.bubbles.spread_m", F, "m", "[0, 0.05]", "sd of a cluster's bubbles along the wall"),
-    _k("artefacts.bubbles.embed", F, "fraction", "[0, 0.5]", "share of a wall bubble's diameter below the wall"),
-    _k("artefacts.bubbles.floating_fraction", F, "fraction", "[0, 1]", "share of clusters floating above the wall"),
-    _k("artefacts.bubbles.float_height_m", F2, "m", "[0, 0.02]", "height of a floating cluster above the wall",
-       ordered=True),
-    _k("artefacts.bubbles.clearance_m", F, "m", "[0, 0.05]", "no bubble nearer the camera path than this + radius"),
-    _k("artefacts.bubbles.end_margin_m", F, "m", "[0, 1]", "no cluster this close to the organ's ends"),
-    _k("artefacts.bubbles.roughness", F, "", "[0.01, 1]", "GGX roughness of the film's highlight"),
-    _k("artefacts.bubbles.rim", F, "factor", "[0, 10]", "brightness of the rim's reflection of the wall"),
-    _k("artefacts.bubbles.magnification", F, "factor", "[0, 2]", "footprint of the wall seen through a bubble, "
-       "of its radius"),
-    _k("artefacts.fluid.enabled", B, "", None, "pools of turbid fluid in the lumen (a medium in the shader, class 2)"),
-    _k("artefacts.fluid.pools_per_m", F, "1/m", "[0, 200]", "pools per metre of centerline (Poisson mean, at most "
-       "16)"),
-    _k("artefacts.fluid.length_m", F2, "m", "[0.001, 1]", "pool length range along the centerline", ordered=True),
-    _k("artefacts.fluid.level", F2, "fraction", "[-2, 2]", "pool surface above the centerline, of the wall radius",
-       ordered=True),
-    _k("artefacts.fluid.extinction_per_m", F3, "1/m", "[0, 100000]", "extinction coefficient R, G, B"),
-    _k("artefacts.fluid.albedo", F3, "", COLOR, "single-scattering colour (linear R, G, B)"),
-    _k("artefacts.fluid.scatter_gain", F, "factor", "[0, 10]", "share of the LED light scattered back"),
-    _k("artefacts.fluid.up", F3, "", "[-1, 1]", "world up (gravity is -up); in vivo +y, ex vivo +z"),
-    _k("artefacts.fluid.mask_min_path_m", F, "m", "[0, 1]", "path through fluid from which a pixel is class 2"),
-    _k("artefacts.fluid.end_margin_m", F, "m", "[0, 1]", "no pool this close to the organ's ends"),
-    _k("artefacts.fluid.lateral", F, "factor", "[0.1, 10]", "pool half width across the centerline, of the wall "
-       "radius"),
-    _k("artefacts.lens_fouling.enabled", B, "", None, "smears and droplets on the dome (image space, class 5)"),
-    _k("artefacts.lens_fouling.count", INT, "", "[1, 20]", "deposits on the dome"),
-    _k("artefacts.lens_fouling.radius_frac", F2, "fraction", "[0.01, 1]", "deposit radius range, of the image "
-       "circle's radius", ordered=True),
-    _k("artefacts.lens_fouling.edge_frac", F, "fraction", "[0.01, 2]", "soft edge width, of a deposit's radius"),
-    _k("artefacts.lens_fouling.blur_px", F, "px", "[0, 30]", "Gaussian std of the blur through a deposit"),
-    _k("artefacts.lens_fouling.transmission", F, "fraction", "[0.05, 1]", "light through a deposit"),
-    _k("artefacts.lens_fouling.haze", F, "", "[0, 1]", "scattered LED light a deposit adds (linear)"),
-    _k("artefacts.lens_fouling.tint", F3, "", COLOR, "colour of that light (linear R, G, B)"),
+    *ARTEFACT_KEYS,  # artefacts.* (synth.config_schema_artefacts)
     # -- domain randomization (synth/randomize.py) --------------------------------------------
     _k("randomize.enabled", B, "", None, "per-sequence variation drawn from the seed"),
     _k("randomize.domains", SN, "", None, "domains to draw each sequence's from (empty: keep domain)",

@@ -15,6 +15,7 @@ import numpy as np
 
 from synth.artefacts.bubbles import BUBBLE_STREAM, Bubble, clear_of_path, sample_bubbles
 from synth.artefacts.fluid import FLUID_STREAM, Pool, sample_pools
+from synth.artefacts.residue import RESIDUE_STREAM, Flake, flakes_clear_of_path, sample_residue
 from synth.config import ConfigError, RenderConfig
 from synth.deform.peristalsis import MAX_WAVES, Waves, check_peristalsis, most_at_once, sample_waves
 from synth.geometry.render_plan import RenderPlan, plan_render
@@ -66,6 +67,8 @@ class Scene:
     bubbles: tuple[Bubble, ...] = ()
     # pools of turbid fluid in the lumen (synth.artefacts.fluid; () when off)
     pools: tuple[Pool, ...] = ()
+    # residue flakes on the wall (synth.artefacts.residue; () when off)
+    flakes: tuple[Flake, ...] = ()
 
     @property
     def effects(self):
@@ -136,8 +139,11 @@ def build_scene(cfg: RenderConfig) -> Scene:
                             capsule.poses[:, :3, 3], cfg.artefacts.bubbles.clearance_m)
     pools = sample_pools(organ.mesh.centerline, organ.radius.mean(axis=1), cfg.artefacts.fluid,
                          np.random.default_rng([cfg.seed, FLUID_STREAM]))
+    flakes = flakes_clear_of_path(sample_residue(organ.mesh, cfg.artefacts.residue,
+                                                 np.random.default_rng([cfg.seed, RESIDUE_STREAM])),
+                                  capsule.poses[:, :3, 3], cfg.artefacts.residue.clearance_m)
     scene = dataclasses.replace(scene, trajectory=Trajectory(capsule.times, capsule.poses @ offset), waves=waves,
-                                bubbles=tuple(bubbles), pools=tuple(pools))
+                                bubbles=tuple(bubbles), pools=tuple(pools), flakes=tuple(flakes))
     if rig is None:
         return scene
     back_camera = randomize_camera(load_camera(rig.back_camera), randomization)

@@ -4,7 +4,7 @@ which turns a rendered frame into the frame with its artefacts and their class m
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -12,6 +12,7 @@ from synth.artefacts.bubbles import BubbleParams
 from synth.artefacts.classes import ARTEFACT_CLASSES
 from synth.artefacts.fluid import FluidParams
 from synth.artefacts.lens_fouling import LensFoulingParams, apply_lens_fouling, fouling_coverage, fouling_mask
+from synth.artefacts.residue import ResidueParams
 from synth.effects.color import to_linear, to_uint8
 
 
@@ -21,11 +22,12 @@ class ArtefactsParams:
 
     bubbles: BubbleParams = field(default_factory=BubbleParams)
     fluid: FluidParams = field(default_factory=FluidParams)
+    residue: ResidueParams = field(default_factory=ResidueParams)
     lens_fouling: LensFoulingParams = field(default_factory=LensFoulingParams)
 
     @property
     def enabled(self) -> bool:
-        return self.bubbles.enabled or self.fluid.enabled or self.lens_fouling.enabled
+        return any(getattr(self, f.name).enabled for f in fields(self))
 
 
 def content_circle(valid: np.ndarray) -> tuple[float, float, float]:
@@ -50,9 +52,11 @@ def render_artefacts(rgb: np.ndarray, valid: np.ndarray, params: ArtefactsParams
                          f"{valid.shape}")
     classes = np.zeros(rgb.shape[:2], np.uint8)
     if labels is not None:  # the fluid lies in front of the surface, the dome in front of both
-        from synth.render.interface import FLUID_BIT, SURFACE_BUBBLE, SURFACE_MASK
+        from synth.render.interface import FLUID_BIT, SURFACE_BUBBLE, SURFACE_MASK, SURFACE_RESIDUE
 
-        classes[((labels & SURFACE_MASK) == SURFACE_BUBBLE) & valid] = ARTEFACT_CLASSES["bubble"]
+        surface = labels & SURFACE_MASK
+        classes[(surface == SURFACE_BUBBLE) & valid] = ARTEFACT_CLASSES["bubble"]
+        classes[(surface == SURFACE_RESIDUE) & valid] = ARTEFACT_CLASSES["residue"]
         classes[((labels & FLUID_BIT) > 0) & valid] = ARTEFACT_CLASSES["fluid"]
     out = rgb
     if params.lens_fouling.enabled:

@@ -26,8 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from synth.artefacts.placement import sample_wall_clusters
 from synth.errors import ConfigError
-from synth.organs.polyps import SurfaceMesh, plane_frame
+from synth.organs.polyps import SurfaceMesh
 from synth.organs.tube import OrganMesh
 
 BUBBLE_STREAM = 7_000_003  # np.random.default_rng([seed, BUBBLE_STREAM]) places the bubbles
@@ -77,51 +78,21 @@ class Bubble:
     cluster: int = 0
 
 
-def _vertex_areas(mesh: OrganMesh) -> np.ndarray:
-    """(V,) m^2: a third of the area of every face around each vertex."""
-    v = mesh.vertices.astype(float)
-    f = mesh.faces
-    face_area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
-    return np.bincount(f.ravel(), weights=np.repeat(face_area / 3.0, 3), minlength=len(v))
-
-
 def sample_bubbles(mesh: OrganMesh, params: BubbleParams, rng: np.random.Generator) -> list[Bubble]:
     """The bubbles of `params` on the wall of `mesh` (normals into the lumen); [] when off."""
     if not params.enabled:
         return []
-    from scipy.spatial import cKDTree
 
-    line = mesh.centerline
-    s = np.where(mesh.ring >= 0, line.s[np.clip(mesh.ring, 0, None)], -1.0)
-    candidates = np.nonzero((mesh.ring >= 0) & (s > params.end_margin_m) & (s < line.s[-1] - params.end_margin_m))[0]
-    if not len(candidates):
-        return []
-    area = _vertex_areas(mesh)[candidates]
-    tree = cKDTree(mesh.vertices)
-    normals = mesh.normals.astype(float)
-    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
-    log_r = np.log(np.asarray(params.radius_m, dtype=float))
-    bubbles: list[Bubble] = []
-    for k in range(int(rng.poisson(params.clusters_per_cm2 * 1e4 * float(area.sum())))):
-        seed_vertex = int(rng.choice(candidates, p=area / area.sum()))
-        base = mesh.vertices[seed_vertex].astype(float)
-        e1, e2 = plane_frame(normals[seed_vertex])
-        floating = rng.random() < params.floating_fraction
-        lift = rng.uniform(*params.float_height_m) if floating else 0.0
-        count = int(rng.integers(params.per_cluster[0], params.per_cluster[1] + 1))
-        cluster: list[Bubble] = []
-        for _try in range(4 * count):
-            if len(cluster) == count:
-                break
-            offset = rng.normal(0.0, params.spread_m, 2)
-            radius = float(np.exp(rng.uniform(*log_r)))
-            _, v = tree.query(base + offset[0] * e1 + offset[1] * e2)
-            height = lift + radius if floating else radius * (1.0 - 2.0 * params.embed)
-            centre = mesh.vertices[v].astype(float) + normals[v] * height
-            if all(np.linalg.norm(centre - b.centre) > 0.8 * (radius + b.radius) for b in cluster):
-                cluster.append(Bubble(centre, radius, int(v), k))
-        bubbles += cluster
-    return bubbles
+    def place(vertex: np.ndarray, normal: np.ndarray, radius: float, cluster: dict) -> np.ndarray:
+        if "lift" not in cluster:  # drawn once per cluster, at its first bubble
+            floating = cluster["rng"].random() < params.floating_fraction
+            cluster["lift"] = cluster["rng"].uniform(*params.float_height_m) if floating else None
+        lift = cluster["lift"]
+        return vertex + normal * (radius * (1.0 - 2.0 * params.embed) if lift is None else lift + radius)
+
+    items = sample_wall_clusters(mesh, params.clusters_per_cm2, params.per_cluster, params.radius_m,
+                                 params.spread_m, params.end_margin_m, rng, place)
+    return [Bubble(i.centre, i.size, i.wall_vertex, i.cluster) for i in items]
 
 
 def clear_of_path(bubbles: list[Bubble], path: np.ndarray, clearance_m: float) -> list[Bubble]:

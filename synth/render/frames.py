@@ -14,6 +14,7 @@ import numpy as np
 from synth.artefacts.apply import content_circle, render_artefacts
 from synth.artefacts.bubbles import bubble_shader_defines, bubble_surface
 from synth.artefacts.fluid import fluid_shader_defines
+from synth.artefacts.residue import residue_surfaces
 from synth.deform.scene_flow import wall_scene_flow
 from synth.effects import EffectContext, render_effects
 from synth.geometry.render_plan import view_sample_masks
@@ -45,6 +46,8 @@ def make_renderer(scene: Scene, timer: StageTimer | None = None, probe: bool = F
         chunk_length_m=cfg.render.chunk_length_m, timer=timer,
         extra_surfaces=[p.mesh for p in scene.polyps], extra_tint=cfg.polyps.tint,
         bubbles=bubble_surface(list(scene.bubbles), scene.organ.mesh, cfg.artefacts.bubbles),
+        residue=residue_surfaces(list(scene.flakes), scene.organ.mesh, cfg.artefacts.residue),
+        residue_roughness=cfg.artefacts.residue.roughness,
         used_pixels=view_sample_masks(scene.plan), probe_views=coarse.views if coarse else (),
         backdrops=scene.backdrops, waves=scene.waves,
         sparkle_defines={**shader_defines(cfg.sparkle, cfg.seed), **bubble_shader_defines(cfg.artefacts.bubbles),
@@ -104,7 +107,8 @@ def render_frames(
     circle = content_circle(maps.valid) if artefacts.enabled else None  # the dome's deposits: once
     gains = scene.light_gains
     options = stream_options(scene.config, bool(scene.polyps))
-    names = ("rgb", "depth", "labels") if scene.polyps or scene.bubbles or scene.pools else ("rgb", "depth")
+    labelled = scene.polyps or scene.bubbles or scene.pools or scene.flakes
+    names = ("rgb", "depth", "labels") if labelled else ("rgb", "depth")
     try:
         for i in indices:
             gain = 1.0 if gains is None else float(gains[i])

@@ -31,6 +31,7 @@ from synth.texture.mucosa import MucosaTexture
 
 POLYP_LABEL_ALPHA = 32 / 255  # the surface labels in the colour buffer's alpha (gl_passes decodes them)
 BUBBLE_LABEL_ALPHA = 64 / 255
+RESIDUE_LABEL_ALPHA = 96 / 255
 BUBBLE_TILE_M = 0.01  # bubbles are drawn in 1 cm tiles, culled by the frustum like the organ chunks
 __all__ = ["LightingParams", "PyrenderEndoscopeRenderer", "Renderer", "led_positions"]
 
@@ -79,6 +80,8 @@ class PyrenderEndoscopeRenderer:
         waves: Waves | None = None,
         sparkle_defines: dict[str, str] | None = None,
         bubbles: BubbleSurface | None = None,
+        residue: Sequence[tuple[SurfaceMesh, tuple[float, float, float]]] = (),
+        residue_roughness: float = 0.8,
     ) -> None:
         self.views = tuple(views)
         self.probe_views = tuple(probe_views)
@@ -136,8 +139,16 @@ class PyrenderEndoscopeRenderer:
             bubble_wall = _wall_attributes(bubbles.vertices, mesh.centerline) if waves is not None else None
             parts += [(bubbles.vertices, bubbles.normals, bubbles.uv, f, bubble_material, bubble_wall)
                       for f in tile_faces(bubbles.vertices, bubbles.faces, BUBBLE_TILE_M)]
-        self._bubble_chunks = list(range(n_before_bubbles, len(parts)))
-        bubble_parts = set(self._bubble_chunks)
+        bubble_parts = set(range(n_before_bubbles, len(parts)))
+        for surface, rgb in residue:  # untextured, rough and dry: the shader's ordinary lighting
+            flake_material = pyrender.MetallicRoughnessMaterial(
+                metallicFactor=0.0, roughnessFactor=residue_roughness, baseColorFactor=[*rgb, 1.0],
+                emissiveFactor=[RESIDUE_LABEL_ALPHA, 0.0, 0.0], doubleSided=True)
+            flake_wall = _wall_attributes(surface.vertices, mesh.centerline) if waves is not None else None
+            parts += [(surface.vertices, surface.normals, surface.uv, f, flake_material, flake_wall)
+                      for f in tile_faces(surface.vertices, surface.faces, BUBBLE_TILE_M)]
+        # the artefacts drawn as geometry: hidden from the light control's probes (clean twin)
+        self._artefact_chunks = list(range(n_before_bubbles, len(parts)))
         for surface, tex in backdrops:  # e.g. the ex-vivo foam scaffold: own texture, label 0
             # the shader scales every relief by the organ texture's height scale
             relief = np.clip(tex.height.astype(np.float64) * (tex.height_scale_m / texture.height_scale_m), 0, 255)
@@ -245,7 +256,7 @@ class PyrenderEndoscopeRenderer:
             visible = self.visible_chunks(pose_c2w, k)
             probe = k >= len(self.views)
             if probe:  # the light control meters the scene without its bubbles and fluid (clean twin)
-                visible[self._bubble_chunks] = False
+                visible[self._artefact_chunks] = False
             for node, vis in zip(self._chunks, visible, strict=True):
                 node.mesh.is_visible = bool(vis)
             dist = np.linalg.norm(self._chunk_centres - pose_c2w[:3, 3], axis=1)

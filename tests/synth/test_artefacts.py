@@ -160,7 +160,10 @@ def test_randomize_switches_artefacts_on_with_their_probability_from_the_seed():
     assert not load_config(None, [{"seed": seed}]).artefacts.enabled  # randomization off: as configured
     never = load_config(None, [{"seed": seed, "randomize": {"enabled": True, "artefacts": []}}])
     assert not never.artefacts.enabled
-    off = on.index(False)
+    from synth.randomize import RandomizeParams
+
+    default = RandomizeParams().artefacts  # every artefact --randomize may draw
+    off = next(s for s in range(400) if not sample_artefacts(default, 0.3, s))
     assert not load_config(None, [{"seed": off, "randomize": {"enabled": True}}]).artefacts.enabled
 
 

@@ -15,16 +15,8 @@ from synth.artefacts.lens_fouling import LensFoulingParams
 from synth.errors import ConfigError
 from synth.render.interface import FLUID_BIT, SURFACE_BUBBLE, SURFACE_POLYP
 from tests.synth.refusal import assert_render_refused
-
-R = 0.01  # tube radius (m)
-
-
-def _tube(length: float = 0.2):
-    from synth.geometry.centerline import centerline_from_control_points
-    from synth.organs.tube import tube_mesh
-
-    line = centerline_from_control_points(np.array([[0, 0, z] for z in np.linspace(-0.05, length, 6)]), 0.0005)
-    return tube_mesh(line, np.full((len(line.s), 256), R), 0.02)
+from tests.synth.tube_scene import R
+from tests.synth.tube_scene import straight_tube as _tube
 
 
 def test_off_gives_no_bubbles_and_no_shader_block():
@@ -149,43 +141,22 @@ def test_the_class_map_marks_bubble_labels_and_lens_fouling_wins_over_them():
 def test_gl_bubbles_are_spheres_in_the_depth_with_their_label_and_change_nothing_else():
     """A camera on a straight tube's axis looks at its wall with and without bubbles: the bubble
     pixels' depth lies on the spheres and in front of the wall; every other pixel is unchanged."""
-    from synth.geometry.camera import PinholeRender
-    from synth.geometry.render_plan import PinholeView
-    from synth.render.lighting import LightingParams
-    from synth.render.renderer import PyrenderEndoscopeRenderer
-    from synth.texture.mucosa import MucosaParams, make_mucosa
+    from tests.synth.tube_scene import render_tube, side_pose, straight_tube, unproject
 
-    tube = _tube()
+    tube = straight_tube()
     params = BubbleParams(enabled=True, clusters_per_cm2=1.0, radius_m=(0.0005, 0.0015), floating_fraction=0.2)
     bubbles = sample_bubbles(tube, params, np.random.default_rng(7))
-    size, f = 96, 40.0
-    view = PinholeView("front", np.eye(3), PinholeRender(size, size, f, (size - 1) / 2, (size - 1) / 2))
-    texture = make_mucosa(MucosaParams(height_px=64, width_px=128), np.random.default_rng(0))
-    c, s = math.cos(math.radians(60)), math.sin(math.radians(60))
-    pose = np.eye(4)
-    pose[:3, :3] = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-    pose[2, 3] = 0.05
-
-    def render(surface, defines):
-        r = PyrenderEndoscopeRenderer(tube, texture, [view], LightingParams(), 4, zfar=1.0, occlusion_culling=False,
-                                      sparkle_defines=defines, bubbles=surface)
-        try:
-            return r.render(pose)
-        finally:
-            r.close()
-
-    on = render(bubble_surface(bubbles, tube, params), bubble_shader_defines(params))
-    off = render(None, {})
+    pose = side_pose()
+    on = render_tube(tube, pose, sparkle_defines=bubble_shader_defines(params),
+                     bubbles=bubble_surface(bubbles, tube, params))
+    off = render_tube(tube, pose)
     mask = on["labels"] == SURFACE_BUBBLE
     assert 0.02 < mask.mean() < 0.9 and not (off["labels"] == SURFACE_BUBBLE).any()
     np.testing.assert_array_equal(on["depth"][~mask], off["depth"][~mask])
     np.testing.assert_array_equal(on["rgb"][~mask], off["rgb"][~mask])
     assert np.all(on["depth"][mask] < off["depth"][mask] + 1e-6)
     # the bubble pixels unproject onto a sphere: within the 320/1280-face meshes' facet error
-    v, u = np.nonzero(mask)
-    z = on["depth"][mask]
-    cam = np.stack([(u - (size - 1) / 2) / f * z, (v - (size - 1) / 2) / f * z, z], axis=-1)
-    world = cam @ pose[:3, :3].T + pose[:3, 3]
+    world = unproject(on["depth"], pose, mask)
     centres = np.array([b.centre for b in bubbles])
     radii = np.array([b.radius for b in bubbles])
     gap = np.abs(np.linalg.norm(world[:, None] - centres[None], axis=-1) - radii[None])

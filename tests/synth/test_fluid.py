@@ -85,43 +85,24 @@ def test_gl_fluid_marks_and_tints_the_pixels_whose_ray_crosses_the_pool_and_keep
     """A camera on a straight tube's axis looks down at a pool in its lower half: the fluid bit is
     set where the NumPy twin's path from the camera to the unprojected surface point is long enough,
     the light there loses more blue than red, and depth and every other pixel are unchanged."""
-    from synth.geometry.camera import PinholeRender
-    from synth.geometry.centerline import centerline_from_control_points
-    from synth.geometry.render_plan import PinholeView
-    from synth.organs.tube import tube_mesh
-    from synth.render.lighting import LightingParams
-    from synth.render.renderer import PyrenderEndoscopeRenderer
     from synth.texture.mucosa import MucosaParams, make_mucosa
+    from tests.synth.tube_scene import render_tube, straight_tube, unproject
 
-    line = centerline_from_control_points(np.array([[0, 0, z] for z in np.linspace(-0.05, 0.2, 6)]), 0.0005)
-    tube = tube_mesh(line, np.full((len(line.s), 256), 0.01), 0.02)
+    tube = straight_tube()
     pool = Pool(np.array([0.0, 0.0, 0.08]), np.array([0.0, 0.0, 1.0]), 0.04, -0.003,
                 (np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])), 0.015)
     params = FluidParams(enabled=True, extinction_per_m=(40.0, 30.0, 150.0))
-    size, f = 96, 40.0
-    view = PinholeView("front", np.eye(3), PinholeRender(size, size, f, (size - 1) / 2, (size - 1) / 2))
     texture = make_mucosa(MucosaParams(height_px=16, width_px=32, color_variation=0.0, vessel_density=0.0,
                                        bump_height_m=0.0), np.random.default_rng(0))
     c, s = math.cos(math.radians(30)), math.sin(math.radians(30))
     pose = np.eye(4)  # looking along +z, pitched 30 degrees toward -y (world up is +y; OpenCV y points down)
     pose[:3, :3] = np.array([[1, 0, 0], [0, c, s], [0, -s, c]])
     pose[:3, 3] = [0.0, 0.0, 0.04]
-
-    def render(defines):
-        r = PyrenderEndoscopeRenderer(tube, texture, [view], LightingParams(), 4, zfar=1.0, occlusion_culling=False,
-                                      sparkle_defines=defines)
-        try:
-            return r.render(pose)
-        finally:
-            r.close()
-
-    on, off = render(fluid_shader_defines([pool], params)), render({})
+    on = render_tube(tube, pose, texture, sparkle_defines=fluid_shader_defines([pool], params))
+    off = render_tube(tube, pose, texture)
     np.testing.assert_array_equal(on["depth"], off["depth"])
-    depth = off["depth"]
-    v, u = np.mgrid[0:size, 0:size]
-    valid = depth > 0
-    cam = np.stack([(u - (size - 1) / 2) / f * depth, (v - (size - 1) / 2) / f * depth, depth], axis=-1)
-    world = cam[valid] @ pose[:3, :3].T + pose[:3, 3]
+    valid = off["depth"] > 0
+    world = unproject(off["depth"], pose, valid)
     path = path_in_fluid(np.broadcast_to(pose[:3, 3], world.shape), world, [pool], UP)
     wet = (on["labels"][valid] & FLUID_BIT) > 0
     want = path >= params.mask_min_path_m
