@@ -211,7 +211,7 @@ polyps:
 randomize:
   enabled: false
   domains: []  # e.g. [in-vivo, ex-vivo]: each sequence's domain drawn from its seed
-  artefacts: [lens_fouling, bubbles, fluid, residue]  # each on in a sequence with artefact_probability (its own block's parameters)
+  artefacts: [lens_fouling, bubbles, fluid, residue, mucus]  # each on in a sequence with artefact_probability (its own block's parameters)
   artefact_probability: 0.3
   texture_families: []
   color_jitter: 0.08
@@ -360,6 +360,9 @@ artefacts:
   residue: {enabled: false, clusters_per_cm2: 0.05, per_cluster: [5, 40], size_m: [0.0002, 0.0015], spread_m: 0.004,
     flatness: [0.15, 0.4], jitter: 0.25, embed: 0.3, roughness: 0.8, clearance_m: 0.003, end_margin_m: 0.02,
     color: [0.3, 0.16, 0.05], color_jitter: 0.5}
+  # strands of mucus arching between points of the wall: real geometry, pale and glossy
+  mucus: {enabled: false, strands_per_cm2: 0.02, span_m: [0.004, 0.02], radius_m: [0.0002, 0.0008],
+    lift_m: [0.001, 0.005], color: [0.8, 0.62, 0.35], roughness: 0.2, clearance_m: 0.003, end_margin_m: 0.02}
   # smears and droplets of mucus or water on the dome: blur, attenuation and a veil of LED light
   lens_fouling: {enabled: false, count: 2, radius_frac: [0.08, 0.25], edge_frac: 0.3, blur_px: 4.0,
     transmission: 0.85, haze: 0.12, tint: [1.0, 0.97, 0.85]}

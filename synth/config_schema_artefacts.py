@@ -59,6 +59,17 @@ ARTEFACT_KEYS: tuple[Key, ...] = (
     _k("artefacts.residue.end_margin_m", F, "m", "[0, 1]", "no cluster this close to the organ's ends"),
     _k("artefacts.residue.color", F3, "", COLOR, "mean albedo of the flakes (linear R, G, B)"),
     _k("artefacts.residue.color_jitter", F, "", "[0, 2]", "log spread of the four shades about it"),
+    _k("artefacts.mucus.enabled", B, "", None, "strands of mucus arching between points of the wall (geometry, "
+       "class 4)"),
+    _k("artefacts.mucus.strands_per_cm2", F, "1/cm^2", "[0, 10]", "strands per cm^2 of wall (Poisson mean)"),
+    _k("artefacts.mucus.span_m", F2, "m", "[0.0005, 0.1]", "distance between a strand's two ends", ordered=True),
+    _k("artefacts.mucus.radius_m", F2, "m", "[0.00001, 0.005]", "strand radius at its ends (log-uniform)",
+       ordered=True),
+    _k("artefacts.mucus.lift_m", F2, "m", "[0, 0.05]", "height of the strand's arch above the wall", ordered=True),
+    _k("artefacts.mucus.color", F3, "", COLOR, "albedo of the strands (linear R, G, B)"),
+    _k("artefacts.mucus.roughness", F, "", "[0.01, 1]", "GGX roughness of the wet strands"),
+    _k("artefacts.mucus.clearance_m", F, "m", "[0, 0.05]", "no strand nearer the camera path than this + radius"),
+    _k("artefacts.mucus.end_margin_m", F, "m", "[0, 1]", "no strand this close to the organ's ends"),
     _k("artefacts.lens_fouling.enabled", B, "", None, "smears and droplets on the dome (image space, class 5)"),
     _k("artefacts.lens_fouling.count", INT, "", "[1, 20]", "deposits on the dome"),
     _k("artefacts.lens_fouling.radius_frac", F2, "fraction", "[0.01, 1]", "deposit radius range, of the image "

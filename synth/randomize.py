@@ -38,7 +38,7 @@ class RandomizeParams:
 
     enabled: bool = False
     domains: tuple[str, ...] = ()
-    artefacts: tuple[str, ...] = ("lens_fouling", "bubbles", "fluid", "residue")
+    artefacts: tuple[str, ...] = ("lens_fouling", "bubbles", "fluid", "residue", "mucus")
     artefact_probability: float = 0.3
     texture_families: tuple[str, ...] = ()
     color_jitter: float = 0.08

@@ -15,6 +15,7 @@ import numpy as np
 
 from synth.artefacts.bubbles import BUBBLE_STREAM, Bubble, clear_of_path, sample_bubbles
 from synth.artefacts.fluid import FLUID_STREAM, Pool, sample_pools
+from synth.artefacts.mucus import MUCUS_STREAM, Strand, sample_strands, strands_clear_of_path
 from synth.artefacts.residue import RESIDUE_STREAM, Flake, flakes_clear_of_path, sample_residue
 from synth.config import ConfigError, RenderConfig
 from synth.deform.peristalsis import MAX_WAVES, Waves, check_peristalsis, most_at_once, sample_waves
@@ -69,6 +70,8 @@ class Scene:
     pools: tuple[Pool, ...] = ()
     # residue flakes on the wall (synth.artefacts.residue; () when off)
     flakes: tuple[Flake, ...] = ()
+    # mucus strands between points of the wall (synth.artefacts.mucus; () when off)
+    strands: tuple[Strand, ...] = ()
 
     @property
     def effects(self):
@@ -142,8 +145,12 @@ def build_scene(cfg: RenderConfig) -> Scene:
     flakes = flakes_clear_of_path(sample_residue(organ.mesh, cfg.artefacts.residue,
                                                  np.random.default_rng([cfg.seed, RESIDUE_STREAM])),
                                   capsule.poses[:, :3, 3], cfg.artefacts.residue.clearance_m)
+    strands = strands_clear_of_path(sample_strands(organ.mesh, cfg.artefacts.mucus,
+                                                   np.random.default_rng([cfg.seed, MUCUS_STREAM])),
+                                    capsule.poses[:, :3, 3], cfg.artefacts.mucus.clearance_m)
     scene = dataclasses.replace(scene, trajectory=Trajectory(capsule.times, capsule.poses @ offset), waves=waves,
-                                bubbles=tuple(bubbles), pools=tuple(pools), flakes=tuple(flakes))
+                                bubbles=tuple(bubbles), pools=tuple(pools), flakes=tuple(flakes),
+                                strands=tuple(strands))
     if rig is None:
         return scene
     back_camera = randomize_camera(load_camera(rig.back_camera), randomization)

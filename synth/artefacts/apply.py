@@ -12,6 +12,7 @@ from synth.artefacts.bubbles import BubbleParams
 from synth.artefacts.classes import ARTEFACT_CLASSES
 from synth.artefacts.fluid import FluidParams
 from synth.artefacts.lens_fouling import LensFoulingParams, apply_lens_fouling, fouling_coverage, fouling_mask
+from synth.artefacts.mucus import MucusParams
 from synth.artefacts.residue import ResidueParams
 from synth.effects.color import to_linear, to_uint8
 
@@ -23,6 +24,7 @@ class ArtefactsParams:
     bubbles: BubbleParams = field(default_factory=BubbleParams)
     fluid: FluidParams = field(default_factory=FluidParams)
     residue: ResidueParams = field(default_factory=ResidueParams)
+    mucus: MucusParams = field(default_factory=MucusParams)
     lens_fouling: LensFoulingParams = field(default_factory=LensFoulingParams)
 
     @property
@@ -52,12 +54,13 @@ def render_artefacts(rgb: np.ndarray, valid: np.ndarray, params: ArtefactsParams
                          f"{valid.shape}")
     classes = np.zeros(rgb.shape[:2], np.uint8)
     if labels is not None:  # the fluid lies in front of the surface, the dome in front of both
-        from synth.render.interface import FLUID_BIT, SURFACE_BUBBLE, SURFACE_MASK, SURFACE_RESIDUE
+        from synth.render import interface as surf
 
-        surface = labels & SURFACE_MASK
-        classes[(surface == SURFACE_BUBBLE) & valid] = ARTEFACT_CLASSES["bubble"]
-        classes[(surface == SURFACE_RESIDUE) & valid] = ARTEFACT_CLASSES["residue"]
-        classes[((labels & FLUID_BIT) > 0) & valid] = ARTEFACT_CLASSES["fluid"]
+        surface = labels & surf.SURFACE_MASK
+        for label, name in ((surf.SURFACE_BUBBLE, "bubble"), (surf.SURFACE_RESIDUE, "residue"),
+                            (surf.SURFACE_MUCUS, "mucus")):
+            classes[(surface == label) & valid] = ARTEFACT_CLASSES[name]
+        classes[((labels & surf.FLUID_BIT) > 0) & valid] = ARTEFACT_CLASSES["fluid"]
     out = rgb
     if params.lens_fouling.enabled:
         circle = circle if circle is not None else content_circle(valid)

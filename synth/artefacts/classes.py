@@ -2,8 +2,7 @@
 
 The codes are fixed (readers rely on them), listed here and in docs/look.md. Where two
 artefacts overlap, the one nearer the camera wins (lens fouling over anything behind the dome).
-`bubble`, `fluid`, `residue` and `lens_fouling` are rendered so far; the other codes are reserved for the artefacts
-still to come, so that sequences rendered later keep the same meaning for each code.
+Every class is rendered (bubbles, fluid, residue and mucus in the scene, lens fouling on the dome).
 """
 
 from __future__ import annotations
@@ -16,4 +15,4 @@ ARTEFACT_CLASSES: dict[str, int] = {
     "mucus": 4,
     "lens_fouling": 5,
 }
-RENDERED = ("bubble", "fluid", "residue", "lens_fouling")  # the classes a render can produce today
+RENDERED = ("bubble", "fluid", "residue", "mucus", "lens_fouling")  # the classes a render can produce today

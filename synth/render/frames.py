@@ -14,6 +14,7 @@ import numpy as np
 from synth.artefacts.apply import content_circle, render_artefacts
 from synth.artefacts.bubbles import bubble_shader_defines, bubble_surface
 from synth.artefacts.fluid import fluid_shader_defines
+from synth.artefacts.mucus import strand_surface
 from synth.artefacts.residue import residue_surfaces
 from synth.deform.scene_flow import wall_scene_flow
 from synth.effects import EffectContext, render_effects
@@ -48,6 +49,7 @@ def make_renderer(scene: Scene, timer: StageTimer | None = None, probe: bool = F
         bubbles=bubble_surface(list(scene.bubbles), scene.organ.mesh, cfg.artefacts.bubbles),
         residue=residue_surfaces(list(scene.flakes), scene.organ.mesh, cfg.artefacts.residue),
         residue_roughness=cfg.artefacts.residue.roughness,
+        mucus=_mucus(scene),
         used_pixels=view_sample_masks(scene.plan), probe_views=coarse.views if coarse else (),
         backdrops=scene.backdrops, waves=scene.waves,
         sparkle_defines={**shader_defines(cfg.sparkle, cfg.seed), **bubble_shader_defines(cfg.artefacts.bubbles),
@@ -55,6 +57,13 @@ def make_renderer(scene: Scene, timer: StageTimer | None = None, probe: bool = F
         # portal culling needs a closed lumen; the ex-vivo channel is open above
         occlusion_culling=cfg.domain == "in-vivo",
     )
+
+
+def _mucus(scene: Scene):
+    """The renderer's mucus argument: (strands' surface, colour, roughness), or None."""
+    surface = strand_surface(list(scene.strands))
+    params = scene.config.artefacts.mucus
+    return None if surface is None else (surface, params.color, params.roughness)
 
 
 def effect_seed(scene: Scene) -> int:
@@ -107,7 +116,7 @@ def render_frames(
     circle = content_circle(maps.valid) if artefacts.enabled else None  # the dome's deposits: once
     gains = scene.light_gains
     options = stream_options(scene.config, bool(scene.polyps))
-    labelled = scene.polyps or scene.bubbles or scene.pools or scene.flakes
+    labelled = scene.polyps or scene.bubbles or scene.pools or scene.flakes or scene.strands
     names = ("rgb", "depth", "labels") if labelled else ("rgb", "depth")
     try:
         for i in indices:

@@ -224,7 +224,7 @@ def offscreen_renderer(width: int, height: int, n_spot_lights: int):
             depth = np.where((ndc < 1.0) & (ndc > 0.0), depth, 0.0).astype(np.float32)
             raw = GL.glReadPixels(0, 0, width, height, GL.GL_RGBA, GL.GL_UNSIGNED_BYTE)
             rgba = np.frombuffer(raw, dtype=np.uint8).reshape(height, width, 4)[::-1]
-            # alpha: 32 x the surface label (the material's emissive r: 0 wall, 32 polyp, 64 bubble, 96 residue)
+            # alpha: 32 x the surface label (the material's emissive r: 0 wall, 32 polyp, ..., 128 mucus)
             # + 16 where the view crosses fluid
             alpha = rgba[..., 3]
             labels = ((alpha >> 5) | (((alpha >> 4) & 1) * FLUID_BIT)).astype(np.uint8)

@@ -32,6 +32,7 @@ from synth.texture.mucosa import MucosaTexture
 POLYP_LABEL_ALPHA = 32 / 255  # the surface labels in the colour buffer's alpha (gl_passes decodes them)
 BUBBLE_LABEL_ALPHA = 64 / 255
 RESIDUE_LABEL_ALPHA = 96 / 255
+MUCUS_LABEL_ALPHA = 128 / 255
 BUBBLE_TILE_M = 0.01  # bubbles are drawn in 1 cm tiles, culled by the frustum like the organ chunks
 __all__ = ["LightingParams", "PyrenderEndoscopeRenderer", "Renderer", "led_positions"]
 
@@ -82,6 +83,7 @@ class PyrenderEndoscopeRenderer:
         bubbles: BubbleSurface | None = None,
         residue: Sequence[tuple[SurfaceMesh, tuple[float, float, float]]] = (),
         residue_roughness: float = 0.8,
+        mucus: tuple[SurfaceMesh, tuple[float, float, float], float] | None = None,
     ) -> None:
         self.views = tuple(views)
         self.probe_views = tuple(probe_views)
@@ -147,6 +149,14 @@ class PyrenderEndoscopeRenderer:
             flake_wall = _wall_attributes(surface.vertices, mesh.centerline) if waves is not None else None
             parts += [(surface.vertices, surface.normals, surface.uv, f, flake_material, flake_wall)
                       for f in tile_faces(surface.vertices, surface.faces, BUBBLE_TILE_M)]
+        if mucus is not None:  # pale, glossy strands: the shader's ordinary lighting
+            strands, rgb, roughness = mucus
+            mucus_material = pyrender.MetallicRoughnessMaterial(
+                metallicFactor=0.0, roughnessFactor=roughness, baseColorFactor=[*rgb, 1.0],
+                emissiveFactor=[MUCUS_LABEL_ALPHA, 0.0, 0.0], doubleSided=True)
+            strand_wall = _wall_attributes(strands.vertices, mesh.centerline) if waves is not None else None
+            parts += [(strands.vertices, strands.normals, strands.uv, f, mucus_material, strand_wall)
+                      for f in tile_faces(strands.vertices, strands.faces, BUBBLE_TILE_M)]
         # the artefacts drawn as geometry: hidden from the light control's probes (clean twin)
         self._artefact_chunks = list(range(n_before_bubbles, len(parts)))
         for surface, tex in backdrops:  # e.g. the ex-vivo foam scaffold: own texture, label 0
