@@ -142,21 +142,16 @@ class PyrenderEndoscopeRenderer:
             parts += [(bubbles.vertices, bubbles.normals, bubbles.uv, f, bubble_material, bubble_wall)
                       for f in tile_faces(bubbles.vertices, bubbles.faces, BUBBLE_TILE_M)]
         bubble_parts = set(range(n_before_bubbles, len(parts)))
-        for surface, rgb in residue:  # untextured, rough and dry: the shader's ordinary lighting
-            flake_material = pyrender.MetallicRoughnessMaterial(
-                metallicFactor=0.0, roughnessFactor=residue_roughness, baseColorFactor=[*rgb, 1.0],
-                emissiveFactor=[RESIDUE_LABEL_ALPHA, 0.0, 0.0], doubleSided=True)
-            flake_wall = _wall_attributes(surface.vertices, mesh.centerline) if waves is not None else None
-            parts += [(surface.vertices, surface.normals, surface.uv, f, flake_material, flake_wall)
-                      for f in tile_faces(surface.vertices, surface.faces, BUBBLE_TILE_M)]
-        if mucus is not None:  # pale, glossy strands: the shader's ordinary lighting
-            strands, rgb, roughness = mucus
-            mucus_material = pyrender.MetallicRoughnessMaterial(
+        # residue flakes (rough, dry) and mucus strands (glossy): untextured, the ordinary lighting
+        plain = [(surface, rgb, residue_roughness, RESIDUE_LABEL_ALPHA) for surface, rgb in residue]
+        plain += [(mucus[0], mucus[1], mucus[2], MUCUS_LABEL_ALPHA)] if mucus is not None else []
+        for surface, rgb, roughness, label in plain:
+            plain_material = pyrender.MetallicRoughnessMaterial(
                 metallicFactor=0.0, roughnessFactor=roughness, baseColorFactor=[*rgb, 1.0],
-                emissiveFactor=[MUCUS_LABEL_ALPHA, 0.0, 0.0], doubleSided=True)
-            strand_wall = _wall_attributes(strands.vertices, mesh.centerline) if waves is not None else None
-            parts += [(strands.vertices, strands.normals, strands.uv, f, mucus_material, strand_wall)
-                      for f in tile_faces(strands.vertices, strands.faces, BUBBLE_TILE_M)]
+                emissiveFactor=[label, 0.0, 0.0], doubleSided=True)
+            plain_wall = _wall_attributes(surface.vertices, mesh.centerline) if waves is not None else None
+            parts += [(surface.vertices, surface.normals, surface.uv, f, plain_material, plain_wall)
+                      for f in tile_faces(surface.vertices, surface.faces, BUBBLE_TILE_M)]
         # the artefacts drawn as geometry: hidden from the light control's probes (clean twin)
         self._artefact_chunks = list(range(n_before_bubbles, len(parts)))
         for surface, tex in backdrops:  # e.g. the ex-vivo foam scaffold: own texture, label 0
