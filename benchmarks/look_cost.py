@@ -1,6 +1,7 @@
 """Cost of the clinical look: the ex-vivo render with and without the crumpled relief and wet
-sparkle, the in-vivo render with and without lens fouling, both with bubbles, each timed end to end in one run
-(`synth render`, fresh folders), and lens fouling's own cost per frame.
+sparkle, the in-vivo render without artefacts, with each artefact at its default density and with
+all of them, each timed end to end in one run (`synth render`, fresh folders), and lens fouling's
+own cost per frame.
 
     python benchmarks/look_cost.py --frames 60
 
@@ -34,7 +35,11 @@ CASES = {
     "in-vivo colon, default": ([], []),
     "in-vivo colon, lens fouling": ([], ["artefacts.lens_fouling.enabled=true"]),
     "in-vivo colon, bubbles (default density)": ([], ["artefacts.bubbles.enabled=true"]),
-    "ex-vivo colon, bubbles (default density)": (["--domain", "ex-vivo"], ["artefacts.bubbles.enabled=true"]),
+    "in-vivo colon, fluid (default)": ([], ["artefacts.fluid.enabled=true"]),
+    "in-vivo colon, residue (default density)": ([], ["artefacts.residue.enabled=true"]),
+    "in-vivo colon, mucus (default density)": ([], ["artefacts.mucus.enabled=true"]),
+    "in-vivo colon, every artefact": ([], [f"artefacts.{a}.enabled=true" for a in
+                                          ("bubbles", "fluid", "residue", "mucus", "lens_fouling")]),
 }
 
 

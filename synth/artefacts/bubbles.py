@@ -32,7 +32,7 @@ from synth.organs.polyps import SurfaceMesh
 from synth.organs.tube import OrganMesh
 
 BUBBLE_STREAM = 7_000_003  # np.random.default_rng([seed, BUBBLE_STREAM]) places the bubbles
-ICO_SUBDIVISIONS, ICO_SUBDIVISIONS_FINE = 2, 3  # 320 / 1280 faces per bubble
+ICO_SUBDIVISIONS, ICO_SUBDIVISIONS_FINE = 1, 2  # 80 / 320 faces per bubble
 FINE_RADIUS_M = 0.001  # bubbles this large get the finer sphere (smooth rims up close)
 
 
@@ -123,7 +123,7 @@ class BubbleSurface:
 
 
 def bubble_surface(bubbles: list[Bubble], mesh: OrganMesh, params: BubbleParams) -> BubbleSurface | None:
-    """One renderable surface of every bubble (icospheres: 320 faces below FINE_RADIUS_M, 1280 above),
+    """One renderable surface of every bubble (icospheres: 80 faces below FINE_RADIUS_M, 320 above),
     or None when there is none. Each vertex's uv is the wall's under it, displaced along the wall by
     `magnification` x its offset from the bubble's axis (the wall seen through the bubble,
     magnified), inverse-distance weighted over the three nearest wall vertices (the nearest one's

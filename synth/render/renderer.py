@@ -33,7 +33,7 @@ POLYP_LABEL_ALPHA = 32 / 255  # the surface labels in the colour buffer's alpha 
 BUBBLE_LABEL_ALPHA = 64 / 255
 RESIDUE_LABEL_ALPHA = 96 / 255
 MUCUS_LABEL_ALPHA = 128 / 255
-BUBBLE_TILE_M = 0.01  # bubbles are drawn in 1 cm tiles, culled by the frustum like the organ chunks
+BUBBLE_TILE_M = 0.04  # the artefacts' geometry is drawn in 4 cm tiles, culled by the frustum like the organ chunks
 __all__ = ["LightingParams", "PyrenderEndoscopeRenderer", "Renderer", "led_positions"]
 
 

@@ -84,12 +84,12 @@ def test_the_bubble_surface_is_spheres_with_the_wall_normal_and_uv_of_the_wall_b
     bubbles = sample_bubbles(tube, params, np.random.default_rng(5))
     surface = bubble_surface(bubbles, tube, params)
     big = sum(b.radius >= 0.001 for b in bubbles)
-    assert len(surface.mesh.faces) == 320 * (len(bubbles) - big) + 1280 * big
+    assert len(surface.mesh.faces) == 80 * (len(bubbles) - big) + 320 * big
     assert surface.mesh.vertices.shape == surface.mesh.normals.shape == surface.wall_normals.shape
     np.testing.assert_allclose(np.linalg.norm(surface.mesh.normals, axis=1), 1.0, atol=1e-5)
     # the wall normal points into the lumen: from the bubble's wall vertex toward the axis
     order = [b for b in bubbles if b.radius < 0.001] + [b for b in bubbles if b.radius >= 0.001]
-    base = np.concatenate([np.repeat(tube.vertices[[b.wall_vertex]], 162 if b.radius < 0.001 else 642, axis=0)
+    base = np.concatenate([np.repeat(tube.vertices[[b.wall_vertex]], 42 if b.radius < 0.001 else 162, axis=0)
                            for b in order])
     radial = -base[:, :2] / np.linalg.norm(base[:, :2], axis=1, keepdims=True)
     assert np.min(np.sum(surface.wall_normals[:, :2] * radial, axis=1)) > 0.99
@@ -155,13 +155,18 @@ def test_gl_bubbles_are_spheres_in_the_depth_with_their_label_and_change_nothing
     np.testing.assert_array_equal(on["depth"][~mask], off["depth"][~mask])
     np.testing.assert_array_equal(on["rgb"][~mask], off["rgb"][~mask])
     assert np.all(on["depth"][mask] < off["depth"][mask] + 1e-6)
-    # the bubble pixels unproject onto a sphere: within the 320/1280-face meshes' facet error
+    # the bubble pixels unproject onto a sphere: within the 80/320-face meshes' facet error
     world = unproject(on["depth"], pose, mask)
     centres = np.array([b.centre for b in bubbles])
     radii = np.array([b.radius for b in bubbles])
     gap = np.abs(np.linalg.norm(world[:, None] - centres[None], axis=-1) - radii[None])
     rel = gap.min(axis=1) / radii[gap.argmin(axis=1)]
-    assert np.median(rel) < 0.01 and np.quantile(rel, 0.95) < 0.05, (np.median(rel), np.quantile(rel, 0.95))
+    # the coarser sphere's faces lie up to 6.6% of the radius inside it (at their centroids)
+    from synth.artefacts.bubbles import ICO_SUBDIVISIONS, _unit_sphere
+
+    unit, faces = _unit_sphere(ICO_SUBDIVISIONS)
+    sag = 1 - np.linalg.norm(unit[faces].mean(axis=1), axis=1).min()
+    assert np.median(rel) < 0.5 * sag and np.quantile(rel, 0.99) < sag + 0.01, (np.median(rel), sag)
     # the film's LED reflections are the brightest pixels of a bubble
     assert on["rgb"][mask].max() > on["rgb"][~mask].max() - 5
 
