@@ -45,6 +45,9 @@ render_defaults:
       gamma: [2.05, 2.2, 2.0]             # docs/calibration.md: G 2.2 assumed (not identifiable from 1 frame); R, B relative to G from the paper
       black_point: 0.0                    # docs/calibration.md: not identifiable from 1 frame
       white_clip: 0.9  # assumed, not measured: sensor-saturated highlights render white (the ISP's clip)
+    specular:  # sensor bloom: saturated glints spread into their neighbours (calibrated, docs/look.md)
+      enabled: true
+      threshold: 0.85  # the ex-vivo glint count and near-white share near the real range (docs/look.md)
     compression:
       enabled: true
       quality: 88  # docs/calibration.md: PNG with 8x8 block artefacts; IJG quality whose artefacts match (no IJG table dip)

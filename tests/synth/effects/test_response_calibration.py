@@ -258,7 +258,9 @@ def _render_defaults(name: str) -> dict:
 def test_camera_presets_carry_a_valid_calibrated_response(name):
     block = _render_defaults(name)
     params = effects_params_from_dict(block["effects"])
-    assert set(params.enabled) == set(CALIBRATED_EFFECTS)
+    # PillCam's sensor also blooms (specular, calibrated on the ex-vivo glint statistics: docs/look.md)
+    extra = {"specular"} if name.startswith("pillcam") else set()
+    assert set(params.enabled) == set(CALIBRATED_EFFECTS) | extra
     assert not params.exposure.enabled and not params.defocus.enabled
     assert params.vignetting.profile and params.vignetting.radius_px > 0
     assert params.color_response.white_balance[1] == 1.0  # green is the reference
