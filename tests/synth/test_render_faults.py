@@ -145,8 +145,9 @@ def _start_slow_render(out: Path, frames: int = 200, delay_s: float = 0.1) -> tu
 @pytest.mark.parametrize("where", ["parent", "worker"])
 def test_a_full_disk_ends_the_render_with_one_line_and_resume_completes_it(where, reference, tmp_path):
     out = tmp_path / "o"
-    # the parent renders slowly enough for the spawned worker to claim frames (and fail writing them)
-    res, seconds = _synth(out, FAKE_DISK_FULL=f"{where}:6", FAKE_RENDER_DELAY_S="0.1")
+    # the parent renders slowly enough for the spawned worker to claim frames (and fail writing them);
+    # 0.1 s per frame let the parent finish all 40 before the worker started on a loaded machine
+    res, seconds = _synth(out, FAKE_DISK_FULL=f"{where}:6", FAKE_RENDER_DELAY_S="0.25")
     line = _one_line(res.stderr)
     assert res.returncode == 2, res.stderr
     assert line.startswith("synth: error: disk full") and f"of {FRAMES} frames written" in line
