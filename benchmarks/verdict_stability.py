@@ -1,7 +1,7 @@
 """Do a report's verdict words survive a re-run? Compares two learn-experiment report folders
 (e.g. the same file with a row retrained at another thread count) comparison by comparison.
 
-    python benchmarks/verdict_stability.py reports/transfer reports/transfer_threads1 --rows target_supervised
+    python benchmarks/verdict_stability.py docs/reports/transfer_spline docs/reports/transfer_spline_threads1
 
 Prints one line per comparison whose verdict differs (with both effects and Holm p-values), then
 a JSON summary: comparisons compared, verdicts changed, those of them that changed between clear

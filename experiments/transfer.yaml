@@ -41,7 +41,10 @@
 # rate) and the clinical look (crumpled ex-vivo tissue, wet sparkle, pale in-vivo mucosa); every
 # row at training seeds [0, 1], so that the nested test (docs/statistics.md) sees each row's
 # model noise; trained with --deterministic (one torch thread, the same weights on any core
-# count), replicates a and b side by side, then c. Wall times per replicate: in the issue note.
+# count), replicates a and b side by side, then c. Measured wall times (clean worktree at 704da9d,
+# 2-core CPU, one torch thread each): a 3658 s and b 3660 s side by side with other work beside
+# them, c 2596 s beside a test suite; the report from the cached runs 250 s. Its report:
+# docs/reports/transfer (the first run's: docs/reports/transfer_spline*).
 #   One replicate: learn experiment experiments/transfer.yaml --out reports/transfer --replicate a
 #   The report (everything cached): learn experiment experiments/transfer.yaml --out reports/transfer
 name: transfer
