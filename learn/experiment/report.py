@@ -68,10 +68,14 @@ def environment_lines(results: dict) -> list[str]:
     env = results.get("environment")
     if not env:
         return []
-    return [f"Made with torch {env['torch']} on {', '.join(env['devices'])} (torch threads: {env['torch_threads']}, "
-            f"{env['processors']} processors, Python {env['python']}, commit {env.get('commit') or 'unknown'}). "
-            "A re-run reproduces the rendered sequences exactly on any machine, and the trainings only with the same "
-            "thread count, torch version and device: CPU training is not bit-reproducible across thread counts "
+    made = (f"Made with torch {env['torch']} on {', '.join(env['devices'])} (torch threads: {env['torch_threads']}, "
+            f"{env['processors']} processors, Python {env['python']}, commit {env.get('commit') or 'unknown'}). ")
+    if env.get("torch_threads") == 1 and env["devices"] == ["cpu"]:  # one thread, as --deterministic trains
+        return [made + "A re-run reproduces the rendered sequences exactly on any machine, and the trainings (on one "
+                "torch thread, as `--deterministic` trains) on any core count with the same torch version and CPU "
+                "kind; the training-seed replicates carry the seeds' variance.\n"]
+    return [made + "A re-run reproduces the rendered sequences exactly on any machine, and the trainings only with the "
+            "same thread count, torch version and device: CPU training is not bit-reproducible across thread counts "
             "(the order of floating-point reductions changes), so the training-seed replicates carry that variance.\n"]
 
 

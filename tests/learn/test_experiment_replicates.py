@@ -216,3 +216,14 @@ def test_a_second_experiment_into_the_same_report_folder_is_refused(tmp_path):
             run_experiment(REPO / "experiments" / "transfer.yaml", out, progress=False)
     assert "\n" not in str(err.value)
     assert sorted(p.name for p in out.iterdir()) == []  # nothing written
+
+
+def test_the_environment_line_says_what_a_rerun_reproduces():
+    from learn.experiment.report import environment_lines
+
+    env = {"torch": "2.13.0+cpu", "devices": ["cpu"], "processors": 2, "python": "3.11.7", "commit": "abc"}
+    one = environment_lines({"environment": {**env, "torch_threads": 1}})[0]
+    two = environment_lines({"environment": {**env, "torch_threads": 2}})[0]
+    assert "on any core count" in one and "--deterministic" in one
+    assert "only with the same thread count" in two and "on any core count" not in two
+    assert environment_lines({}) == []
