@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from synth.artefacts.placement import sample_wall_clusters
+from synth.artefacts.placement import far_from_path, sample_wall_clusters
 from synth.errors import ConfigError
 from synth.organs.polyps import SurfaceMesh
 from synth.organs.tube import OrganMesh
@@ -98,12 +98,9 @@ def sample_bubbles(mesh: OrganMesh, params: BubbleParams, rng: np.random.Generat
 def clear_of_path(bubbles: list[Bubble], path: np.ndarray, clearance_m: float) -> list[Bubble]:
     """The bubbles farther than their radius + `clearance_m` from every point of `path` (N, 3)
     metres (the camera positions)."""
-    if not bubbles:
-        return []
-    from scipy.spatial import cKDTree
-
-    dist, _ = cKDTree(np.asarray(path, dtype=float)).query(np.array([b.centre for b in bubbles]))
-    return [b for b, d in zip(bubbles, dist, strict=True) if d > b.radius + clearance_m]
+    keep = far_from_path(np.array([b.centre for b in bubbles]), np.array([b.radius for b in bubbles]), path,
+                         clearance_m)
+    return [b for b, k in zip(bubbles, keep, strict=True) if k]
 
 
 @functools.cache

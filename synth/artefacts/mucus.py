@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from synth.artefacts.placement import unit_normals, vertex_areas
+from synth.artefacts.placement import far_from_path, unit_normals, vertex_areas, wall_candidates
 from synth.errors import ConfigError
 from synth.organs.polyps import SurfaceMesh, plane_frame
 from synth.organs.tube import OrganMesh
@@ -63,9 +63,7 @@ def sample_strands(mesh: OrganMesh, params: MucusParams, rng: np.random.Generato
         return []
     from scipy.spatial import cKDTree
 
-    line = mesh.centerline
-    s = np.where(mesh.ring >= 0, line.s[np.clip(mesh.ring, 0, None)], -1.0)
-    candidates = np.nonzero((mesh.ring >= 0) & (s > params.end_margin_m) & (s < line.s[-1] - params.end_margin_m))[0]
+    candidates = wall_candidates(mesh, params.end_margin_m)
     if not len(candidates):
         return []
     area = vertex_areas(mesh)[candidates]
@@ -91,12 +89,9 @@ def sample_strands(mesh: OrganMesh, params: MucusParams, rng: np.random.Generato
 
 def strands_clear_of_path(strands: list[Strand], path: np.ndarray, clearance_m: float) -> list[Strand]:
     """The strands whose every curve point is farther than `clearance_m` + radius from `path`."""
-    if not strands:
-        return []
-    from scipy.spatial import cKDTree
-
-    tree = cKDTree(np.asarray(path, dtype=float))
-    return [s for s in strands if tree.query(s.curve)[0].min() > clearance_m + s.radius]
+    keep = far_from_path(np.array([s.curve for s in strands]), np.array([s.radius for s in strands]), path,
+                         clearance_m)
+    return [s for s, k in zip(strands, keep, strict=True) if k]
 
 
 def strand_surface(strands: list[Strand]) -> SurfaceMesh | None:

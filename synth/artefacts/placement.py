@@ -42,6 +42,28 @@ def unit_normals(mesh: OrganMesh) -> np.ndarray:
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
 
 
+def wall_candidates(mesh: OrganMesh, end_margin_m: float) -> np.ndarray:
+    """Indices of the wall vertices farther than `end_margin_m` (along the centerline) from the
+    organ's ends (cap centres excluded)."""
+    line = mesh.centerline
+    s = np.where(mesh.ring >= 0, line.s[np.clip(mesh.ring, 0, None)], -1.0)
+    return np.nonzero((mesh.ring >= 0) & (s > end_margin_m) & (s < line.s[-1] - end_margin_m))[0]
+
+
+def far_from_path(points: np.ndarray, reach: np.ndarray, path: np.ndarray, clearance_m: float) -> np.ndarray:
+    """(N,) bool: whether each of N items, given by its points (N, 3) or (N, K, 3) m and its reach
+    (N,) m (its radius), keeps more than reach + `clearance_m` from every point of `path` (M, 3)."""
+    from scipy.spatial import cKDTree
+
+    points = np.asarray(points, dtype=float)
+    if not len(points):
+        return np.zeros(0, bool)
+    dist, _ = cKDTree(np.asarray(path, dtype=float)).query(points.reshape(-1, 3))
+    nearest = dist.reshape(points.shape[:-1])
+    nearest = nearest.min(axis=1) if nearest.ndim == 2 else nearest
+    return nearest > np.asarray(reach, dtype=float) + clearance_m
+
+
 def sample_wall_clusters(mesh: OrganMesh, clusters_per_cm2: float, per_cluster: tuple[int, int],
                          size_m: tuple[float, float], spread_m: float, end_margin_m: float,
                          rng: np.random.Generator,
@@ -51,9 +73,7 @@ def sample_wall_clusters(mesh: OrganMesh, clusters_per_cm2: float, per_cluster: 
     first call (e.g. whether the cluster floats); it is drawn from nothing but `rng` in order."""
     from scipy.spatial import cKDTree
 
-    line = mesh.centerline
-    s = np.where(mesh.ring >= 0, line.s[np.clip(mesh.ring, 0, None)], -1.0)
-    candidates = np.nonzero((mesh.ring >= 0) & (s > end_margin_m) & (s < line.s[-1] - end_margin_m))[0]
+    candidates = wall_candidates(mesh, end_margin_m)
     if not len(candidates):
         return []
     area = vertex_areas(mesh)[candidates]

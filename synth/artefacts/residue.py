@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from synth.artefacts.placement import sample_wall_clusters, unit_normals
+from synth.artefacts.placement import far_from_path, sample_wall_clusters, unit_normals
 from synth.errors import ConfigError
 from synth.organs.polyps import SurfaceMesh, plane_frame
 from synth.organs.tube import OrganMesh
@@ -98,12 +98,9 @@ def sample_residue(mesh: OrganMesh, params: ResidueParams, rng: np.random.Genera
 
 def flakes_clear_of_path(flakes: list[Flake], path: np.ndarray, clearance_m: float) -> list[Flake]:
     """The flakes farther than their size + `clearance_m` from every point of `path` (N, 3) m."""
-    if not flakes:
-        return []
-    from scipy.spatial import cKDTree
-
-    dist, _ = cKDTree(np.asarray(path, dtype=float)).query(np.array([f.centre for f in flakes]))
-    return [f for f, d in zip(flakes, dist, strict=True) if d > f.axes[0] + clearance_m]
+    keep = far_from_path(np.array([f.centre for f in flakes]), np.array([f.axes[0] for f in flakes]), path,
+                         clearance_m)
+    return [f for f, k in zip(flakes, keep, strict=True) if k]
 
 
 @functools.cache
