@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from synth.effects.color import GAMMA, LUMA
+from synth.effects.color import GAMMA, LUMA, channel_max
 from synth.effects.context import EffectContext, fail
 
 NEUTRAL_GAMMA: tuple[float, float, float] = (GAMMA, GAMMA, GAMMA)
@@ -100,6 +100,6 @@ def apply_color_response(lin: np.ndarray, ctx: EffectContext, p: ColorResponsePa
                   else response_curve(out[..., c], p.gamma[c], p.black_point) for c in range(3)]
         out = np.stack(planes, axis=-1)
     if p.white_clip > 0.0:
-        w = np.clip((lin.max(axis=-1) - np.float32(p.white_clip)) / np.float32(1.0 - p.white_clip), 0.0, 1.0)
+        w = np.clip((channel_max(lin) - np.float32(p.white_clip)) / np.float32(1.0 - p.white_clip), 0.0, 1.0)
         out = out + w[..., None] * (np.float32(1.0) - out)
     return out.astype(np.float32, copy=False)

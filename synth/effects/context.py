@@ -47,6 +47,8 @@ class EffectContext:
         (= inv(pose_prev) @ pose_cur for camera-to-world poses); None for frame 0 (no motion blur).
     mask: (H, W) bool, True where the image has content; pixels outside stay 0 after every effect.
     depth_of_field_m: (near, far) in metres, the in-focus range (defocus).
+    normals: (H, W, 3) float32 standard normals the noise uses instead of its random stream
+        (e.g. synth.effects.noise.hash_normals, the GL chain's noise); None: frame_rng.
     """
 
     frame_index: int = 0
@@ -57,6 +59,7 @@ class EffectContext:
     T_prev_from_cur: np.ndarray | None = None
     mask: np.ndarray | None = None
     depth_of_field_m: tuple[float, float] | None = None
+    normals: np.ndarray | None = None
 
 
 def frame_rng(seed: int, frame_index: int, effect: str) -> np.random.Generator:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from synth.effects.color import channel_max
 from synth.effects.context import EffectContext, fail
 from synth.effects.filters import masked_gaussian
 
@@ -42,7 +43,7 @@ class SpecularParams:
 
 def apply_specular(lin: np.ndarray, ctx: EffectContext, p: SpecularParams) -> np.ndarray:
     """(H, W, 3) linear -> (H, W, 3) linear with saturated, blooming highlights."""
-    m = lin.max(axis=-1)
+    m = channel_max(lin)
     excess = np.maximum(m - np.float32(p.threshold), 0.0)
     if not excess.any():
         return lin

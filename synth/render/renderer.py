@@ -94,6 +94,7 @@ class PyrenderEndoscopeRenderer:
         all_views = self.views + self.probe_views
         max_w = max(v.pinhole.width for v in all_views)
         max_h = max(v.pinhole.height for v in all_views)
+        self._device_chains: list = []
         self._offscreen = open_context(platform, lambda: offscreen_renderer(max_w, max_h, n_leds))
         import pyrender
 
@@ -325,6 +326,16 @@ class PyrenderEndoscopeRenderer:
             color[rows, cols], depth[rows, cols], labels[rows, cols] = c, d, lab
         return dict(zip(RENDER_LAYERS, (color, depth, labels), strict=True))
 
+    def device_chain(self, params, valid: np.ndarray, camera):
+        """The lens and sensor effects `params` as GL passes on this renderer's context
+        (synth.render.device_chain.GLDeviceChain) for frames of content mask `valid` (H, W);
+        closed with the renderer."""
+        from synth.render.device_chain import GLDeviceChain
+
+        chain = GLDeviceChain(self._offscreen._platform.make_current, params, valid, camera)
+        self._device_chains.append(chain)
+        return chain
+
     def gl_info(self) -> dict[str, str]:
         """The GL context's renderer and version strings (recorded in meta.json)."""
         from OpenGL.GL import GL_RENDERER, GL_VERSION, glGetString
@@ -334,6 +345,9 @@ class PyrenderEndoscopeRenderer:
 
     def close(self) -> None:
         if self._offscreen is not None:
+            for chain in self._device_chains:
+                chain.close()
+            self._device_chains = []
             if self._offscreen._renderer.occlusion is not None:
                 self._offscreen._platform.make_current()
                 self._offscreen._renderer.occlusion.delete()
