@@ -97,6 +97,10 @@ light_control:
   min_gain: 0.05
   max_gain: 64.0
   probe_scale: 8
+  # the estimate renders the organ and backdrops decimated to cells of this size (m; 0: the full
+  # mesh). In vivo 0: the colon's own mesh is about as coarse, and its probe is occlusion-culled
+  # (benchmarks/probe_lod.py: 3 mm is slower); ex vivo 2 mm (domain_defaults): 2.3x cheaper
+  probe_cell_m: 0.0
 trajectory:
   speed_median_mm_s: 12.0
   speed_log_sigma: 0.8
@@ -188,6 +192,10 @@ render:
   # length of the organ pieces that are frustum- and occlusion-culled (no effect on the
   # output; fastest measured: colon 0.08, small intestine 0.04, see organ_defaults)
   chunk_length_m: 0.08
+  # where the lens and sensor effects 1-9 run: gl (fragment-shader passes on the render's GL
+  # context, synth/render/device_chain.py), numpy (the reference chain), auto: gl on a GPU, numpy
+  # on a software rasteriser (llvmpipe runs the GL chain slower than NumPy: docs/performance.md)
+  effects_backend: auto
 output:
   # 1e-6..1e-4 m; 65535 units must reach the deepest view (zfar_m, or 0.3 m in the colon and small
   # intestine, the stomach's length, the ex-vivo block's diagonal): 1e-5 reaches 0.655 m
@@ -369,6 +377,9 @@ artefacts:
 # Per-domain defaults, merged over the organ defaults when that domain is chosen.
 domain_defaults:
   ex-vivo:
+    # the probe's mesh at 2 mm: 36 -> 15 ms per probe, gains within 2.8% (p95) of the full mesh's
+    # (benchmarks/probe_lod.py --domain ex-vivo, 60 frames)
+    light_control: {probe_cell_m: 0.002}
     # cleaned porcine tissue: paler pink-mauve to white, little visible vasculature, wet
     texture:
       base_color: [0.86, 0.66, 0.66]

@@ -6,8 +6,10 @@
 #   1. the machine: GPU, torch, the GL renderer EGL gives;
 #   2. benchmarks/train_step.py: training images/s and peak GPU memory at 320x320 and 128x128,
 #      batch 4 (the paper's), and at 320x320 with batch 16;
+#   2b. the same step compiled (torch.compile) in channels_last, in float32 and with bfloat16 autocast;
 #   3. benchmarks/render.py: synth render frames/s through EGL on the GPU, 1 / 4 / 8 workers, and
-#      the stock-pyrender baseline;
+#      the stock-pyrender baseline; benchmarks/effects.py --gl-chain: the device look as GL passes
+#      on the GPU against the NumPy chain;
 #   4. a real run: render a 400-frame colon and a 60-frame held-out one, `learn train` 5 epochs at
 #      320x320 on the GPU (images/s from metrics.jsonl), `learn eval` on the held-out colon.
 # Results land in $OUT (the device tool's folder; default out/device_check): log.txt, one JSON per
@@ -84,7 +86,18 @@ step train_step 150 "$PY" benchmarks/train_step.py --device "$DEVICE" --sizes "$
 step train_step_batch16 90 "$PY" benchmarks/train_step.py --device "$DEVICE" --sizes "$BIG" --steps "$STEPS" \
   --batch 16 --threads 4 > "$WORK/train_step16.txt" && last_json "$WORK/train_step16.txt" > "$OUT/train_step_batch16.json"
 
+step train_step_compiled 150 "$PY" benchmarks/train_step.py --device "$DEVICE" --sizes "${SIZES[@]}" \
+  --steps "$STEPS" --threads 4 --channels-last --compile > "$WORK/train_step_c.txt" \
+  && last_json "$WORK/train_step_c.txt" > "$OUT/train_step_compiled.json"
+if [ "$DEVICE" != cpu ]; then
+  step train_step_amp 120 "$PY" benchmarks/train_step.py --device "$DEVICE" --sizes "${SIZES[@]}" \
+    --steps "$STEPS" --threads 4 --channels-last --compile --amp > "$WORK/train_step_amp.txt" \
+    && last_json "$WORK/train_step_amp.txt" > "$OUT/train_step_amp.json"
+fi
+
 # 3. Rendering through EGL.
+step effects 90 "$PY" benchmarks/effects.py --frames "$((RENDER_FRAMES / 10 + 2))" --gl-chain \
+  > "$WORK/effects.txt" && last_json "$WORK/effects.txt" > "$OUT/effects.json"
 step render 150 "$PY" benchmarks/render.py --frames "$RENDER_FRAMES" --workers "$WORKERS" \
   --baseline-frames "$BASE_FRAMES" > "$WORK/render.txt" && last_json "$WORK/render.txt" > "$OUT/render.json"
 
@@ -108,12 +121,16 @@ summary = {"steps": steps}
 meta = pathlib.Path(sys.argv[3])
 if meta.exists():
     summary["gl"] = json.loads(meta.read_text())["render"]["gl"]
-for name in ("train_step", "train_step_batch16"):
+for name in ("train_step", "train_step_batch16", "train_step_compiled", "train_step_amp"):
     f = out / f"{name}.json"
     if f.exists():
         r = json.loads(f.read_text())
         summary[name] = {str(run["size"]): {k: run.get(k) for k in ("batch", "images_per_s", "seconds_per_step",
-                         "peak_gpu_mb")} for run in r["runs"]}
+                         "peak_gpu_mb", "share_of_matmul_peak", "warm_up_s")} for run in r["runs"]}
+f = out / "effects.json"
+if f.exists():
+    r = json.loads(f.read_text())
+    summary["device_look_ms"] = {k: v for k, v in r["ms_per_frame"].items() if k.startswith("default look")}
 f = out / "render.json"
 if f.exists():
     r = json.loads(f.read_text())

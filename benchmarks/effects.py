@@ -1,8 +1,10 @@
 """Lens and sensor effects benchmark: milliseconds per frame for each effect alone and for
-the whole `realistic` chain, on real rendered MiroCam frames (default colon scene). The
-last line of output is JSON.
+the whole `realistic` chain, on real rendered MiroCam frames (default colon scene), and the
+default device look (the MiroCam preset's calibrated chain) in NumPy and as GL passes on this
+machine's GL context (`--gl-chain`; the JPEG round trip is on the CPU in both). The last line
+of output is JSON.
 
-    python benchmarks/effects.py --frames 20
+    python benchmarks/effects.py --frames 20 --gl-chain
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from pathlib import Path
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=20, help="frames rendered and timed (>= 2)")
+    parser.add_argument("--gl-chain", action="store_true", help="also time the GL device chain")
     args = parser.parse_args()
     if args.frames < 2:
         raise SystemExit("--frames must be at least 2")
@@ -33,7 +36,8 @@ def main() -> None:
     from synth.pipeline import render_sequence
 
     with tempfile.TemporaryDirectory() as tmp:
-        seq = render_sequence(load_config(None, [{"frames": args.frames, "out": tmp}]), progress=False)
+        cfg = load_config(None, [{"frames": args.frames, "out": tmp}])
+        seq = render_sequence(cfg, progress=False)
         meta = read_meta_json(seq / "meta.json")
         camera = camera_from_meta(meta)
         _, poses = read_vrcaps_csv(seq / "Poses" / "colon_position_rotation.csv")
@@ -59,6 +63,30 @@ def main() -> None:
         result["ms_per_frame"][name] = round(run(alone), 2)
     result["ms_per_frame"]["all (realistic)"] = round(run(realistic), 2)
     result["ms_per_frame"]["none"] = round(run(off), 3)
+    from synth.scene import build_scene
+
+    scene = build_scene(cfg)
+    default = scene.effects
+    result["default_look"] = list(default.enabled)
+    result["ms_per_frame"]["default look (numpy)"] = round(run(default), 2)
+    if args.gl_chain:
+        from synth.effects.apply import finish_effects
+        from synth.render.frames import make_renderer
+
+        renderer = make_renderer(scene)
+        chain = renderer.device_chain(default, mask, camera)
+
+        def run_gl() -> float:
+            start = time.perf_counter()
+            for i, (rgb, _) in enumerate(frames[1:], start=1):
+                ctx = EffectContext(frame_index=i, time_s=i / camera.fps, seed=0, camera=camera, mask=mask)
+                finish_effects(chain.apply(rgb, ctx), ctx, default)
+            return (time.perf_counter() - start) / (len(frames) - 1) * 1e3
+
+        run_gl()  # warm-up: shader compilation
+        result["ms_per_frame"]["default look (gl)"] = round(run_gl(), 2)
+        result["gl"] = renderer.gl_info()
+        renderer.close()
     print(json.dumps(result))
 
 

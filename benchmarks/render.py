@@ -8,6 +8,12 @@ mesh, so the speed-up is measured in one run. The last line of output is JSON.
     python benchmarks/render.py                       # 300 frames, workers 1 and 2
     python benchmarks/render.py --frames 20000 --workers 1 --memory   # RSS growth check
     python benchmarks/render.py --set camera=mirocam-fisheye --set effects.noise.enabled=true
+    python benchmarks/render.py --look-cost --repeats 3 --workers 1,2   # default look vs plain
+
+--look-cost also renders each worker count with every effect and the light control off (the
+"plain" render: `--effects none --set light_control.enabled=false`), alternating with the
+default runs, and reports the default look's extra cost per frame after setup (medians over
+--repeats) beside the plain render's speed-up over the stock-pyrender loop.
 """
 
 from __future__ import annotations
@@ -22,6 +28,13 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+
+import numpy as np
+
+# every effect and the light control off (`--effects none --set light_control.enabled=false`)
+PLAIN = [*(f"effects.{name}.enabled=false" for name in (
+    "vignetting", "defocus", "motion_blur", "chromatic_aberration", "sensor_blur", "noise", "exposure", "specular",
+    "color_response", "compression")), "light_control.enabled=false"]
 
 
 def _rss_mb() -> float:
@@ -150,17 +163,37 @@ def main() -> None:
     parser.add_argument("--memory", action="store_true", help="trace RSS (compare frame 100 with the end)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="scenes.yaml override for both runs, e.g. camera=mirocam-fisheye")
+    parser.add_argument("--look-cost", action="store_true",
+                        help="also render with every effect and the light control off, and compare")
+    parser.add_argument("--repeats", type=int, default=1, help="alternated repeats of each run (medians)")
     args = parser.parse_args()
     out = {"cpu_count": os.cpu_count(), "settings": args.set, "runs": []}
+    plain_sets = [*args.set, *PLAIN]
     for w in [int(x) for x in args.workers.split(",")]:
-        run = _in_child(_run_synth, args.frames, w, args.memory, args.set)
-        print(json.dumps(run), file=sys.stderr)
+        runs, plain = [], []
+        for _ in range(max(args.repeats, 1)):
+            runs.append(_in_child(_run_synth, args.frames, w, args.memory, args.set))
+            print(json.dumps(runs[-1]), file=sys.stderr)
+            if args.look_cost:
+                plain.append(_in_child(_run_synth, args.frames, w, False, plain_sets))
+                print(json.dumps({"plain": plain[-1]}), file=sys.stderr)
+        run = sorted(runs, key=lambda r: r["fps_after_setup"])[len(runs) // 2]  # the median run
+        run["fps_after_setup_all"] = [r["fps_after_setup"] for r in runs]
+        if args.look_cost:
+            fps_plain = float(np.median([r["fps_after_setup"] for r in plain]))
+            fps_default = float(np.median([r["fps_after_setup"] for r in runs]))
+            run["plain"] = sorted(plain, key=lambda r: r["fps_after_setup"])[len(plain) // 2]
+            run["plain"]["fps_after_setup_all"] = [r["fps_after_setup"] for r in plain]
+            run["default_look_cost_pct"] = round(100.0 * (fps_plain / fps_default - 1.0), 1)
         out["runs"].append(run)
     if args.baseline_frames:
         out["baseline"] = _in_child(_run_baseline, args.baseline_frames, args.set)
         print(json.dumps(out["baseline"]), file=sys.stderr)
         best = max(r["fps_after_setup"] for r in out["runs"])
         out["speedup_vs_baseline"] = round(best / out["baseline"]["fps"], 2)
+        if args.look_cost:
+            best_plain = max(r["plain"]["fps_after_setup"] for r in out["runs"])
+            out["plain_speedup_vs_baseline"] = round(best_plain / out["baseline"]["fps"], 2)
     print(json.dumps(out))
 
 

@@ -5,6 +5,7 @@ data at 320x320 and 128x128. The last line of output is JSON.
     python benchmarks/train_step.py [--device cpu] [--steps 5] [--sizes 320 128] [--threads 2]
     python benchmarks/train_step.py --sizes 128 --profile     # also: where a step's time goes
     python benchmarks/train_step.py --sizes 128 --plain       # the plain path (nn.Conv2d attention projections)
+    python benchmarks/train_step.py --sizes 128 --channels-last --compile [--amp]   # the faster paths
 
 Each run also reports the step's floating-point work (torch's FlopCounterMode: convolutions and
 matrix products, forward and backward) and the rate achieved: at 128 x 128, batch 4, a step is
@@ -70,9 +71,13 @@ def step_flops(step) -> float:
 
 
 def bench(size: int, steps: int, device: str, batch: int, show_profile: bool = False, plain: bool = False,
-          depth_lr_scale: float = 1.0) -> dict:
+          depth_lr_scale: float = 1.0, channels_last: bool = False, compile_nets: bool = False,
+          amp: bool = False) -> dict:
     cfg = TrainConfig(device=device, batch_size=batch, size=(size, size), depth_lr_scale=depth_lr_scale)
     disp_net, pose_net = build_models(cfg)
+    if channels_last:
+        disp_net, pose_net = disp_net.to(memory_format=torch.channels_last), pose_net.to(
+            memory_format=torch.channels_last)
     if plain:  # the attention's 1x1 projections as nn.Conv2d (the fast path: one matrix product)
         from learn.models.attention import SpatialAttention
 
@@ -80,12 +85,16 @@ def bench(size: int, steps: int, device: str, batch: int, show_profile: bool = F
             if isinstance(module, SpatialAttention):
                 module.projection = "conv"
     opt = build_optimizer(disp_net, pose_net, cfg)
+    if compile_nets:
+        disp_net, pose_net = torch.compile(disp_net), torch.compile(pose_net)
     K = torch.tensor([[0.5 * size, 0, size / 2 - 0.5], [0, 0.5 * size, size / 2 - 0.5], [0, 0, 1.0]])
     data = {
         "tgt": torch.rand(batch, 3, size, size), "refs": torch.rand(batch, 2, 3, size, size),
         "mask": torch.ones(batch, 1, size, size), "ref_masks": torch.ones(batch, 2, 1, size, size),
         "K": K.repeat(batch, 1, 1),
     }
+    if channels_last:
+        data = {k: v.contiguous(memory_format=torch.channels_last) if v.dim() == 4 else v for k, v in data.items()}
     if device.startswith("cuda"):
         torch.cuda.reset_peak_memory_stats()
 
@@ -99,10 +108,14 @@ def bench(size: int, steps: int, device: str, batch: int, show_profile: bool = F
             return out
         return run
 
+    autocast = torch.autocast(device_type="cuda" if device.startswith("cuda") else "cpu", dtype=torch.bfloat16,
+                              enabled=amp)
+
     def step() -> None:
         t0 = time.perf_counter()
-        loss = snippet_losses(timed_net("depth network", disp_net), timed_net("pose network", pose_net), data,
-                              cfg)["total"]
+        with autocast:
+            loss = snippet_losses(timed_net("depth network", disp_net), timed_net("pose network", pose_net), data,
+                                  cfg)["total"]
         t1 = time.perf_counter()
         parts["losses"] += t1 - t0
         opt.zero_grad(set_to_none=True)
@@ -113,7 +126,9 @@ def bench(size: int, steps: int, device: str, batch: int, show_profile: bool = F
         parts["backward"] += t2 - t1
         parts["optimiser"] += t3 - t2
 
-    flops = step_flops(step)  # also the warm-up
+    compile_start = time.perf_counter()
+    flops = step_flops(step)  # also the warm-up (and the compilation)
+    warm_s = time.perf_counter() - compile_start
     for k in parts:
         parts[k] = 0.0
     if device.startswith("cuda"):
@@ -131,7 +146,9 @@ def bench(size: int, steps: int, device: str, batch: int, show_profile: bool = F
         profile_step(step, dict(parts))
     out = {"size": size, "batch": batch, "seconds_per_step": round(sec, 3), "images_per_s": round(batch / sec, 2),
            "gflop_per_step": round(flops / 1e9, 1), "gflop_per_s": round(flops / 1e9 / sec, 1), "plain": plain,
-           "depth_lr_scale": depth_lr_scale,
+           "depth_lr_scale": depth_lr_scale, "channels_last": channels_last, "compiled": compile_nets,
+           "amp_bf16": amp,
+           "warm_up_s": round(warm_s, 1),
            "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
     if device.startswith("cuda"):
         out["peak_gpu_mb"] = round(torch.cuda.max_memory_allocated() / 2**20, 1)
@@ -149,13 +166,19 @@ def main() -> None:
     parser.add_argument("--plain", action="store_true", help="the plain path: nn.Conv2d attention projections")
     parser.add_argument("--depth-lr-scale", type=float, default=1.0,
                         help="as `learn train --depth-lr-scale` (0: the depth network frozen, its backward skipped)")
+    parser.add_argument("--channels-last", action="store_true", help="networks and images in channels_last")
+    parser.add_argument("--compile", action="store_true", help="torch.compile both networks (inductor)")
+    parser.add_argument("--amp", action="store_true", help="bfloat16 autocast of the forward pass and losses")
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
     results = {"device": args.device, "torch_threads": torch.get_num_threads(),
                "matmul_gflop_per_s": round(matmul_rate(args.device), 1),
-               "runs": [bench(s, args.steps, args.device, args.batch, args.profile, args.plain, args.depth_lr_scale)
+               "runs": [bench(s, args.steps, args.device, args.batch, args.profile, args.plain, args.depth_lr_scale,
+                              args.channels_last, args.compile, args.amp)
                         for s in args.sizes]}
+    for run in results["runs"]:
+        run["share_of_matmul_peak"] = round(run["gflop_per_s"] / results["matmul_gflop_per_s"], 3)
     print(json.dumps(results))
 
 

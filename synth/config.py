@@ -67,6 +67,7 @@ class RenderQuality:
     znear_m: float = 0.0005
     zfar_m: float = 2.0
     chunk_length_m: float = 0.08
+    effects_backend: str = "auto"
 
 
 @dataclass(frozen=True)

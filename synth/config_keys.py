@@ -60,6 +60,9 @@ class Bounds:
 _INTERVAL = re.compile(r"^\s*([\[(])\s*([^,\s]+)\s*,\s*([^,\s]+)\s*([\])])\s*$")
 
 
+# where the lens and sensor effects run (synth.render.frames.device_chain)
+EFFECTS_BACKENDS = ("auto", "gl", "numpy")
+
 def interval(text: str) -> Bounds:
     """Bounds from interval notation: '[0.05, 2.5]', '(0, 1]', '[1, 100000]'."""
     m = _INTERVAL.match(text)
@@ -287,6 +290,10 @@ def _cameras() -> Sequence[str]:
     from synth.resources import camera_names
 
     return camera_names()
+
+
+def _effects_backends() -> Sequence[str]:
+    return EFFECTS_BACKENDS
 
 
 def _platforms() -> Sequence[str]:

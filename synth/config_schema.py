@@ -35,6 +35,7 @@ from synth.config_keys import (  # noqa: F401  (re-exported: the schema's public
     _check_name,
     _check_out,
     _domains,
+    _effects_backends,
     _families,
     _k,
     _light_kinds,
@@ -262,6 +263,8 @@ _TABLE: tuple[Key, ...] = (
     _k("light_control.min_gain", F, "factor", "(0, 1]", "lowest LED drive relative to lighting.intensity"),
     _k("light_control.max_gain", F, "factor", "[1, 10000)", "highest LED drive relative to lighting.intensity"),
     _k("light_control.probe_scale", INT, "", "[1, 32]", "brightness estimate at 1/probe_scale of the render size"),
+    _k("light_control.probe_cell_m", F, "m", "[0, 0.02]", "the estimate's organ mesh decimated to this cell (0: "
+       "full mesh)"),
     *MOTION_KEYS,  # trajectory.* and frame_rate.* (synth.config_schema_motion)
     # -- render sizing (synth/geometry/render_plan.py) ----------------------------------------
     _k("render.oversample", F, "factor", "[0.25, 4]", "render size relative to the camera's (4: 16x the pixels)"),
@@ -269,6 +272,8 @@ _TABLE: tuple[Key, ...] = (
     _k("render.znear_m", F, "m", "[1e-05, 0.05]", "near clip plane (below zfar_m)"),
     _k("render.zfar_m", F, "m", "[0.05, 100]", "far clip plane"),
     _k("render.chunk_length_m", F, "m", "[0.01, 1]", "length of the culled organ pieces (speed only)"),
+    _k("render.effects_backend", S, "", None, "where effects 1-9 run: gl (passes on the render context), numpy "
+       "(the reference chain), auto (gl on a GPU, numpy on a software rasteriser)", choices=_effects_backends),
     # -- output -------------------------------------------------------------------------------
     _k("output.depth_png_unit_m", F, "m", "[1e-06, 0.0001]", "depth PNG unit (65535 units must reach the deepest "
        "view)"),

@@ -51,7 +51,9 @@ class LightControlParams:
     one step, > 1: over-corrects and rings); lag_frames >= 1: frames between a measurement and
     the gain it sets; min_gain, max_gain: the drive's range relative to `lighting.intensity`;
     probe_scale >= 1: the brightness estimate renders at 1/probe_scale of the render size and
-    samples every probe_scale-th output pixel."""
+    samples every probe_scale-th output pixel; probe_cell_m in [0, 0.02]: the estimate renders the
+    organ and backdrops decimated to this cell size (synth.geometry.decimate; 0: the full mesh;
+    benchmarks/probe_lod.py measures the error)."""
 
     enabled: bool = True
     kind: str = "alc"
@@ -61,6 +63,7 @@ class LightControlParams:
     min_gain: float = 0.05
     max_gain: float = 64.0
     probe_scale: int = 8
+    probe_cell_m: float = 0.0
 
     def __post_init__(self) -> None:
         pre = "'light_control."
@@ -75,6 +78,8 @@ class LightControlParams:
         if not (0.0 < self.min_gain <= 1.0 <= self.max_gain < 1e4):
             raise ConfigError(f"{pre}min_gain' and 'max_gain' need 0 < min_gain <= 1 <= max_gain < 10000, "
                               f"got {self.min_gain!r}, {self.max_gain!r}")
+        if not 0.0 <= self.probe_cell_m <= 0.02:
+            raise ConfigError(f"{pre}probe_cell_m' must be in [0, 0.02] m, got {self.probe_cell_m!r}")
         if not 1 <= self.probe_scale <= 32:
             raise ConfigError(f"{pre}probe_scale' must be an integer in [1, 32], got {self.probe_scale!r}")
 

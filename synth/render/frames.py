@@ -18,6 +18,7 @@ from synth.artefacts.mucus import strand_surface
 from synth.artefacts.residue import residue_surfaces
 from synth.deform.scene_flow import wall_scene_flow
 from synth.effects import EffectContext, render_effects
+from synth.effects.apply import finish_effects
 from synth.geometry.render_plan import view_sample_masks
 from synth.geometry.transforms import invert_pose
 from synth.io.atomic import atomic_write_bytes
@@ -56,6 +57,7 @@ def make_renderer(scene: Scene, timer: StageTimer | None = None, probe: bool = F
                          **fluid_shader_defines(list(scene.pools), cfg.artefacts.fluid)},
         # portal culling needs a closed lumen; the ex-vivo channel is open above
         occlusion_culling=cfg.domain == "in-vivo",
+        probe_cell_m=cfg.light_control.probe_cell_m,
     )
 
 
@@ -98,6 +100,36 @@ def expected_files(scene: Scene, layout: SequenceLayout, i: int) -> list[Path]:
     return layout.frame_files(stream_options(scene.config, bool(scene.polyps)), i, scene.config.frames)
 
 
+def effects_backend_used(backend: str, effects, gl: dict[str, str], has_gl: bool = True) -> str | None:
+    """Where effects 1-9 run ('gl' or 'numpy'; None: no effect is on) for render.effects_backend
+    `backend` on the GL context described by `gl` (Renderer.gl_info): NumPy for 'numpy', for
+    'auto' on a software rasteriser (llvmpipe runs the GL chain slower than the NumPy chain:
+    docs/performance.md), without GL (`has_gl` False: tests/fakes.py), or for effects the GL
+    chain lacks (synth.render.device_chain.gl_supported)."""
+    from synth.render.device_chain import gl_supported
+
+    if not effects.enabled:
+        return None
+    if backend == "numpy" or not has_gl or not gl_supported(effects) or (backend == "auto" and software_gl(gl)):
+        return "numpy"
+    return "gl"
+
+
+def device_chain(scene: Scene, renderer: Renderer):
+    """The GL device chain of the scene's effects on `renderer`'s context, or None where the
+    NumPy chain runs (`effects_backend_used`)."""
+    if not hasattr(renderer, "device_chain") or not scene.effects.enabled:
+        return None
+    used = effects_backend_used(scene.config.render.effects_backend, scene.effects, renderer.gl_info())
+    return renderer.device_chain(scene.effects, scene.plan.maps.valid, scene.camera) if used == "gl" else None
+
+
+def software_gl(info: dict[str, str]) -> bool:
+    """True for a CPU rasteriser (Mesa llvmpipe, softpipe, swrast)."""
+    name = info.get("renderer", "").lower()
+    return any(s in name for s in ("llvmpipe", "softpipe", "swrast", "software"))
+
+
 def render_frames(
     scene: Scene,
     layout: SequenceLayout,
@@ -115,6 +147,7 @@ def render_frames(
     artefacts = scene.config.artefacts
     circle = content_circle(maps.valid) if artefacts.enabled else None  # the dome's deposits: once
     gains = scene.light_gains
+    chain = device_chain(scene, renderer)
     options = stream_options(scene.config, bool(scene.polyps))
     labelled = scene.polyps or scene.bubbles or scene.pools or scene.flakes or scene.strands
     names = ("rgb", "depth", "labels") if labelled else ("rgb", "depth")
@@ -130,7 +163,11 @@ def render_frames(
                                                    circle, layers.get("labels")))
             if effects.enabled:
                 with timer("effects"):
-                    layers.update(render_effects(layers["rgb"], effect_context(scene, i, layers["depth"]), effects))
+                    ctx = effect_context(scene, i, layers["depth"])
+                    if chain is not None:  # effects 1-9 in GL, the JPEG round trip here
+                        layers["rgb"] = finish_effects(chain.apply(layers["rgb"], ctx), ctx, effects)
+                    else:
+                        layers.update(render_effects(layers["rgb"], ctx, effects))
             flow3d = None
             if scene.waves is not None:
                 with timer("scene_flow"):

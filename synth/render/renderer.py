@@ -16,6 +16,7 @@ import numpy as np
 from synth.artefacts.bubbles import BubbleSurface
 from synth.deform.peristalsis import MAX_WAVES, Waves, octahedral_encode, wall_coordinates
 from synth.geometry.culling import frustum_planes, spheres_in_frustum
+from synth.geometry.decimate import coarse_surface
 from synth.geometry.render_plan import PinholeView, unused_rectangles
 from synth.geometry.transforms import cv_pose_to_gl
 from synth.organs.polyps import SurfaceMesh
@@ -84,6 +85,7 @@ class PyrenderEndoscopeRenderer:
         residue: Sequence[tuple[SurfaceMesh, tuple[float, float, float]]] = (),
         residue_roughness: float = 0.8,
         mucus: tuple[SurfaceMesh, tuple[float, float, float], float] | None = None,
+        probe_cell_m: float = 0.0,
     ) -> None:
         self.views = tuple(views)
         self.probe_views = tuple(probe_views)
@@ -155,6 +157,8 @@ class PyrenderEndoscopeRenderer:
                       for f in tile_faces(surface.vertices, surface.faces, BUBBLE_TILE_M)]
         # the artefacts drawn as geometry: hidden from the light control's probes (clean twin)
         self._artefact_chunks = list(range(n_before_bubbles, len(parts)))
+        backdrop_start = len(parts)
+        backdrop_materials = []
         for surface, tex in backdrops:  # e.g. the ex-vivo foam scaffold: own texture, label 0
             # the shader scales every relief by the organ texture's height scale
             relief = np.clip(tex.height.astype(np.float64) * (tex.height_scale_m / texture.height_scale_m), 0, 255)
@@ -163,8 +167,33 @@ class PyrenderEndoscopeRenderer:
                 baseColorTexture=pyrender.Texture(source=rgba, source_channels="RGBA", sampler=sampler),
                 metallicFactor=0.0, roughnessFactor=tex.roughness, baseColorFactor=[1.0, 1.0, 1.0, 1.0],
                 doubleSided=True)
+            backdrop_materials.append(mat)
             parts += [(surface.vertices, surface.normals, surface.uv, f, mat, None)
                       for f in tile_faces(surface.vertices, surface.faces, BACKDROP_TILE_M)]
+        # the probe views draw a decimated organ and backdrop (synth.geometry.decimate) in their place
+        self._full_only: list[int] = []
+        self._probe_only: list[int] = []
+        lod_chunk: dict[int, int] = {}  # part index of a decimated organ chunk -> its organ chunk
+        if self.probe_views and probe_cell_m > 0:
+            self._full_only = list(range(n_organ_chunks)) + list(range(backdrop_start, len(parts)))
+            lod_start = len(parts)
+            v, n, uv, f, source = coarse_surface(mesh.vertices, mesh.normals, mesh.uv, mesh.faces, probe_cell_m)
+            lod_wall = _wall_attributes(v, mesh.centerline) if waves is not None else None
+            chunk_of_face = np.empty(len(mesh.faces), np.int64)
+            for k, faces_k in enumerate(organ_chunks):
+                chunk_of_face[faces_k] = k
+            which = chunk_of_face[source]  # each coarse face in its source face's chunk: the portals still apply
+            for k in range(n_organ_chunks):
+                if np.any(which == k):
+                    lod_chunk[len(parts)] = k
+                    parts.append((v, n, uv, f[which == k], material, lod_wall))
+            for (surface, _), mat in zip(backdrops, backdrop_materials, strict=True):
+                v, n, uv, f, _ = coarse_surface(surface.vertices, surface.normals, surface.uv, surface.faces,
+                                                probe_cell_m)
+                parts += [(v, n, uv, ff, mat, None) for ff in tile_faces(v, f, BACKDROP_TILE_M)]
+            self._probe_only = list(range(lod_start, len(parts)))
+        # part index -> the organ chunk whose portal guards it (organ chunks are their own)
+        self._organ_chunk_of_part = {**{k: k for k in range(n_organ_chunks)}, **lod_chunk}
         self._chunks, centres, radii = [], [], []
         for k, (verts, norms, uvs, faces, mat, wall_attr) in enumerate(parts):
             used, local_faces = np.unique(faces, return_inverse=True)
@@ -246,6 +275,8 @@ class PyrenderEndoscopeRenderer:
             gl_renderer.occlusion = OcclusionQueries(portals)
             gl_renderer.chunk_of = {id(p): k for k, node in enumerate(self._chunks[:n_organ_chunks])
                                     for p in node.mesh.primitives}
+            gl_renderer.chunk_of.update({id(p): k for j, k in lod_chunk.items()
+                                         for p in self._chunks[j].mesh.primitives})
 
     def visible_chunks(self, pose_c2w: np.ndarray, view: int = 0) -> np.ndarray:
         """Mask of the chunks that may be visible in view `view` (an index into views +
@@ -263,6 +294,9 @@ class PyrenderEndoscopeRenderer:
             probe = k >= len(self.views)
             if probe:  # the light control meters the scene without its bubbles and fluid (clean twin)
                 visible[self._artefact_chunks] = False
+                visible[self._full_only] = False
+            else:
+                visible[self._probe_only] = False
             for node, vis in zip(self._chunks, visible, strict=True):
                 node.mesh.is_visible = bool(vis)
             dist = np.linalg.norm(self._chunk_centres - pose_c2w[:3, 3], axis=1)
@@ -276,7 +310,8 @@ class PyrenderEndoscopeRenderer:
                                      self._ring_spacing)
                 guard = guarding_portals(self._n_organ_chunks, chunk)
                 gl_renderer.guard = guard
-                gl_renderer.portals = sorted({guard[j] for j in np.nonzero(visible)[0].tolist() if j in guard})
+                chunks = {self._organ_chunk_of_part.get(j, j) for j in np.nonzero(visible)[0].tolist()}
+                gl_renderer.portals = sorted({guard[k] for k in chunks if k in guard})
             self._offscreen.viewport_width = view.pinhole.width
             self._offscreen.viewport_height = view.pinhole.height
         readback_before = self.timer.seconds["readback"]
