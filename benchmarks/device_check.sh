@@ -6,7 +6,8 @@
 #   1. the machine: GPU, torch, the GL renderer EGL gives;
 #   2. benchmarks/train_step.py: training images/s and peak GPU memory at 320x320 and 128x128,
 #      batch 4 (the paper's), and at 320x320 with batch 16;
-#   2b. the same step compiled (torch.compile) in channels_last, in float32 and with bfloat16 autocast;
+#   2b. the same step compiled (torch.compile) in channels_last at the smaller size, in float32 and
+#       (GPU) with bfloat16 autocast;
 #   3. benchmarks/render.py: synth render frames/s through EGL on the GPU, 1 / 4 / 8 workers, and
 #      the stock-pyrender baseline; benchmarks/effects.py --gl-chain: the device look as GL passes
 #      on the GPU against the NumPy chain;
@@ -86,11 +87,11 @@ step train_step 150 "$PY" benchmarks/train_step.py --device "$DEVICE" --sizes "$
 step train_step_batch16 90 "$PY" benchmarks/train_step.py --device "$DEVICE" --sizes "$BIG" --steps "$STEPS" \
   --batch 16 --threads 4 > "$WORK/train_step16.txt" && last_json "$WORK/train_step16.txt" > "$OUT/train_step_batch16.json"
 
-step train_step_compiled 150 "$PY" benchmarks/train_step.py --device "$DEVICE" --sizes "${SIZES[@]}" \
+step train_step_compiled 240 "$PY" benchmarks/train_step.py --device "$DEVICE" --sizes "${SIZES[-1]}" \
   --steps "$STEPS" --threads 4 --channels-last --compile > "$WORK/train_step_c.txt" \
   && last_json "$WORK/train_step_c.txt" > "$OUT/train_step_compiled.json"
 if [ "$DEVICE" != cpu ]; then
-  step train_step_amp 120 "$PY" benchmarks/train_step.py --device "$DEVICE" --sizes "${SIZES[@]}" \
+  step train_step_amp 120 "$PY" benchmarks/train_step.py --device "$DEVICE" --sizes "${SIZES[-1]}" \
     --steps "$STEPS" --threads 4 --channels-last --compile --amp > "$WORK/train_step_amp.txt" \
     && last_json "$WORK/train_step_amp.txt" > "$OUT/train_step_amp.json"
 fi

@@ -127,8 +127,9 @@ def bench(size: int, steps: int, device: str, batch: int, show_profile: bool = F
         parts["optimiser"] += t3 - t2
 
     compile_start = time.perf_counter()
-    flops = step_flops(step)  # also the warm-up (and the compilation)
+    step()  # the warm-up (and the compilation)
     warm_s = time.perf_counter() - compile_start
+    flops = step_flops(step)
     for k in parts:
         parts[k] = 0.0
     if device.startswith("cuda"):
@@ -155,6 +156,76 @@ def bench(size: int, steps: int, device: str, batch: int, show_profile: bool = F
     return out
 
 
+def paired(size: int, batch: int, rounds: int, steps: int, device: str, compile_nets: bool) -> dict:
+    """Eager vs channels_last (and channels_last compiled) in one process, their steps alternated
+    round by round with a matmul-rate measurement in each round, so that a noisy machine's drift
+    hits every variant alike; medians over the rounds."""
+    import statistics
+
+    variants = {"eager": {}, "channels_last": {"channels_last": True}}
+    if compile_nets:
+        variants["channels_last+compile"] = {"channels_last": True, "compile_nets": True}
+    steppers = {name: make_step(size, batch, device, **kw) for name, kw in variants.items()}
+    warm = {}
+    for name, (step, _) in steppers.items():
+        t0 = time.perf_counter()
+        step()
+        warm[name] = round(time.perf_counter() - t0, 1)
+    times: dict[str, list[float]] = {name: [] for name in steppers}
+    peaks = []
+    for _ in range(rounds):
+        peaks.append(matmul_rate(device, repeats=2))
+        for name, (step, _) in steppers.items():
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                step()
+            times[name].append((time.perf_counter() - t0) / steps)
+    flops = steppers["eager"][1]
+    peak = statistics.median(peaks)
+    out = {"size": size, "batch": batch, "rounds": rounds, "steps_per_round": steps,
+           "matmul_gflop_per_s": round(peak, 1), "gflop_per_step": round(flops / 1e9, 1), "warm_up_s": warm,
+           "variants": {}}
+    for name, ts in times.items():
+        sec = statistics.median(ts)
+        out["variants"][name] = {"seconds_per_step": round(sec, 3), "all": [round(t, 3) for t in ts],
+                                 "share_of_matmul_peak": round(flops / sec / 1e9 / peak, 3)}
+    return out
+
+
+def make_step(size: int, batch: int, device: str, channels_last: bool = False, compile_nets: bool = False):
+    """(one training step of the default model on random data, the step's flops)."""
+    cfg = TrainConfig(device=device, batch_size=batch, size=(size, size))
+    disp_net, pose_net = build_models(cfg)
+    if channels_last:
+        disp_net = disp_net.to(memory_format=torch.channels_last)
+        pose_net = pose_net.to(memory_format=torch.channels_last)
+    opt = build_optimizer(disp_net, pose_net, cfg)
+    nets = (torch.compile(disp_net), torch.compile(pose_net)) if compile_nets else (disp_net, pose_net)
+    K = torch.tensor([[0.5 * size, 0, size / 2 - 0.5], [0, 0.5 * size, size / 2 - 0.5], [0, 0, 1.0]])
+    g = torch.Generator().manual_seed(0)
+    data = {"tgt": torch.rand(batch, 3, size, size, generator=g),
+            "refs": torch.rand(batch, 2, 3, size, size, generator=g), "mask": torch.ones(batch, 1, size, size),
+            "ref_masks": torch.ones(batch, 2, 1, size, size),
+            "K": K.repeat(batch, 1, 1)}
+    if channels_last:
+        data = {k: v.contiguous(memory_format=torch.channels_last) if v.dim() == 4 else v for k, v in data.items()}
+
+    def step() -> None:
+        loss = snippet_losses(nets[0], nets[1], data, cfg)["total"]
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+
+    eager = (disp_net, pose_net)
+
+    def eager_step() -> None:
+        loss = snippet_losses(eager[0], eager[1], data, cfg)["total"]
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+
+    return step, step_flops(eager_step)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--device", default="cpu")
@@ -169,9 +240,16 @@ def main() -> None:
     parser.add_argument("--channels-last", action="store_true", help="networks and images in channels_last")
     parser.add_argument("--compile", action="store_true", help="torch.compile both networks (inductor)")
     parser.add_argument("--amp", action="store_true", help="bfloat16 autocast of the forward pass and losses")
+    parser.add_argument("--paired", type=int, metavar="ROUNDS",
+                        help="eager vs channels_last (--compile: also compiled) alternated in one process")
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
+    if args.paired:
+        print(json.dumps({"device": args.device, "torch_threads": torch.get_num_threads(),
+                          "paired": [paired(s, args.batch, args.paired, args.steps, args.device, args.compile)
+                                     for s in args.sizes]}))
+        return
     results = {"device": args.device, "torch_threads": torch.get_num_threads(),
                "matmul_gflop_per_s": round(matmul_rate(args.device), 1),
                "runs": [bench(s, args.steps, args.device, args.batch, args.profile, args.plain, args.depth_lr_scale,

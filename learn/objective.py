@@ -358,6 +358,9 @@ def snippet_losses(disp_net: DispNet, pose_net: PoseNet, batch: dict, cfg: Train
     defaults to `objective_terms(cfg)`; `prior_net`: the frozen pose network of the pose
     priors (cfg.pose_prior, Endo-SfMLearner objective)."""
     terms = objective_terms(cfg) if terms is None else terms
+    if cfg.channels_last:  # the (B, C, H, W) images in channels_last, as the networks' weights
+        batch = {k: v.contiguous(memory_format=torch.channels_last) if torch.is_tensor(v) and v.dim() == 4 else v
+                 for k, v in batch.items()}
     if cfg.objective == "self-supervised":
         outputs = view_synthesis(disp_net, pose_net, batch, cfg, prior_net)
     else:

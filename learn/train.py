@@ -94,7 +94,11 @@ def build_models(cfg: TrainConfig, seed: int | None = None) -> tuple[DispNet, Po
     if cfg.bn_stats_only:
         pose_net.requires_grad_(False)
         restart_batch_norm_statistics(disp_net, pose_net)
-    return disp_net.to(cfg.device), pose_net.to(cfg.device)
+    disp_net, pose_net = disp_net.to(cfg.device), pose_net.to(cfg.device)
+    if cfg.channels_last:
+        disp_net = disp_net.to(memory_format=torch.channels_last)
+        pose_net = pose_net.to(memory_format=torch.channels_last)
+    return disp_net, pose_net
 
 
 def build_optimizer(disp_net: DispNet, pose_net: PoseNet, cfg: TrainConfig) -> torch.optim.Adam:

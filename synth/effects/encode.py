@@ -21,7 +21,10 @@ from synth.effects.context import EffectContext
 
 SHIFT = 11  # float32 bits dropped: 23 - 11 = 12 mantissa bits per bin
 TABLE_MAX = np.float32(4.0)  # linear values above it (4x over-exposed) take the float path
-_N_BINS = (int(np.array(TABLE_MAX, np.float32).view(np.uint32)) >> SHIFT) + 1
+TABLE_MIN = np.float32(2.0**-24)  # values below it share the first bin (with 0), so that the tables
+# stay small (320 KB each: 80% of the float32 bit patterns below 4 lie under 2^-24)
+_LOW = np.uint32(int(np.array(TABLE_MIN, np.float32).view(np.uint32)) >> SHIFT)
+_N_BINS = (int(np.array(TABLE_MAX, np.float32).view(np.uint32)) >> SHIFT) + 1 - int(_LOW)
 _CTX = EffectContext()
 
 
@@ -33,9 +36,11 @@ def _float_path(lin: np.ndarray, p: ColorResponseParams | None) -> np.ndarray:
 @functools.lru_cache(maxsize=8)
 def _tables(p: ColorResponseParams | None) -> tuple[np.ndarray, np.ndarray]:
     """(3 * bins,) uint8 code of each channel's bin (its low end) and (3 * bins,) bool: the bin's
-    ends give different codes. Bins are float32 bit patterns >> SHIFT from 0 to TABLE_MAX."""
-    lo_bits = (np.arange(_N_BINS, dtype=np.uint32) << np.uint32(SHIFT))
+    ends give different codes. Bins are float32 bit patterns >> SHIFT from TABLE_MIN's to
+    TABLE_MAX's; the first one reaches down to 0."""
+    lo_bits = ((np.arange(_N_BINS, dtype=np.uint32) + _LOW) << np.uint32(SHIFT))
     hi_bits = lo_bits | np.uint32((1 << SHIFT) - 1)
+    lo_bits[0] = 0
     no_clip = None if p is None else ColorResponseParams(
         enabled=True, white_balance=p.white_balance, saturation=p.saturation, gamma=p.gamma,
         black_point=p.black_point, white_clip=0.0)
@@ -51,7 +56,8 @@ def _tables(p: ColorResponseParams | None) -> tuple[np.ndarray, np.ndarray]:
 def _channel_offsets(shape: tuple[int, ...]) -> np.ndarray:
     """(H, W, 3) uint32: each channel's first table index (a full array: adding it is 5x faster
     than broadcasting over the last axis)."""
-    return np.ascontiguousarray(np.broadcast_to(np.arange(3, dtype=np.uint32) * np.uint32(_N_BINS), shape))
+    offsets = np.arange(3, dtype=np.int64) * _N_BINS - int(_LOW)  # idx >= _LOW: no wrap-around
+    return np.ascontiguousarray(np.broadcast_to(offsets.astype(np.uint32), shape))
 
 
 def lut_applies(p: ColorResponseParams | None) -> bool:
@@ -69,6 +75,7 @@ def encode_response(lin: np.ndarray, p: ColorResponseParams | None) -> np.ndarra
     codes, ambiguous = _tables(p)
     x = np.clip(lin, np.float32(0.0), TABLE_MAX, dtype=np.float32)
     idx = x.view(np.uint32) >> np.uint32(SHIFT)
+    np.maximum(idx, _LOW, out=idx)
     idx += _channel_offsets(lin.shape)
     out = np.take(codes, idx)
     amb = np.take(ambiguous, idx)
