@@ -6,8 +6,8 @@
 #   1. the machine: GPU, torch, the GL renderer EGL gives;
 #   2. benchmarks/train_step.py: training images/s and peak GPU memory at 320x320 and 128x128,
 #      batch 4 (the paper's), and at 320x320 with batch 16;
-#   2b. the same step compiled (torch.compile) in channels_last at the smaller size, in float32 and
-#       (GPU) with bfloat16 autocast;
+#   2b. the step at the smaller size in channels_last, compiled (torch.compile, float32), and on the
+#       GPU with bfloat16 autocast (not compiled: one compilation per check);
 #   3. benchmarks/render.py: synth render frames/s through EGL on the GPU, 1 / 4 / 8 workers, and
 #      the stock-pyrender baseline; benchmarks/effects.py --gl-chain: the device look as GL passes
 #      on the GPU against the NumPy chain;
@@ -92,7 +92,7 @@ step train_step_compiled 240 "$PY" benchmarks/train_step.py --device "$DEVICE" -
   && last_json "$WORK/train_step_c.txt" > "$OUT/train_step_compiled.json"
 if [ "$DEVICE" != cpu ]; then
   step train_step_amp 120 "$PY" benchmarks/train_step.py --device "$DEVICE" --sizes "${SIZES[-1]}" \
-    --steps "$STEPS" --threads 4 --channels-last --compile --amp > "$WORK/train_step_amp.txt" \
+    --steps "$STEPS" --threads 4 --channels-last --amp > "$WORK/train_step_amp.txt" \
     && last_json "$WORK/train_step_amp.txt" > "$OUT/train_step_amp.json"
 fi
 

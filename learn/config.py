@@ -139,9 +139,10 @@ class TrainConfig:
     # Both networks' batch-norm layers normalise with, and keep, their stored statistics while
     # training (eval-mode normalisation; their affine weights still train), e.g. from init.
     freeze_bn_stats: bool = False
-    # Both networks' weights and the batch's images in channels_last memory format (a
-    # training step 13% faster on a 2-core CPU, benchmarks/train_step.py --paired; the losses
-    # equal the default layout's to float32 rounding, tests/learn/test_channels_last.py).
+    # Both networks' weights and the batch's images in channels_last memory format (on a
+    # 2-core CPU no consistent gain, benchmarks/train_step.py --paired: faster in 6 of 10 rounds;
+    # meant for GPUs, where the device check times it; the losses equal the default layout's to
+    # float32 rounding, tests/learn/test_channels_last.py).
     channels_last: bool = False
     # A collapsed depth network (see learn.health) never recovers: start again from epoch 0
     # with a new initialisation (seed `restart_seed(seed, k)`) up to this many times.

@@ -48,8 +48,8 @@ TRAIN_FLAGS: dict[str, tuple[str, dict[str, Any]]] = {
     "freeze_bn_stats": ("--freeze-bn-stats", dict(help="both networks' batch-norm layers normalise with, and keep, "
                                                       "their stored statistics while training (with --init or "
                                                       "--pretrained)")),
-    "channels_last": ("--channels-last", dict(help="networks and images in channels_last memory format (faster "
-                                                  "convolutions on the CPU, same losses to float rounding)")),
+    "channels_last": ("--channels-last", dict(help="networks and images in channels_last memory format (for "
+                                                  "GPUs; same losses to float rounding)")),
     "bn_stats_only": ("--bn-stats-only", dict(help="train no weight: re-estimate both networks' batch-norm "
                                                   "statistics on --data (AdaBN), e.g. from --init on a new domain")),
     "lr_schedule": ("--lr-schedule", dict(choices=list(LR_SCHEDULES),
