@@ -10,7 +10,7 @@
 #       GPU with bfloat16 autocast (not compiled: one compilation per check);
 #   3. benchmarks/render.py: synth render frames/s through EGL on the GPU, 1 / 4 / 8 workers, and
 #      the stock-pyrender baseline; benchmarks/effects.py --gl-chain: the device look as GL passes
-#      on the GPU against the NumPy chain;
+#      on the GPU against the NumPy chain (time, and the largest difference given the same noise);
 #   4. a real run: render a 400-frame colon and a 60-frame held-out one, `learn train` 5 epochs at
 #      320x320 on the GPU (images/s from metrics.jsonl), `learn eval` on the held-out colon.
 # Results land in $OUT (the device tool's folder; default out/device_check): log.txt, one JSON per
@@ -132,6 +132,7 @@ f = out / "effects.json"
 if f.exists():
     r = json.loads(f.read_text())
     summary["device_look_ms"] = {k: v for k, v in r["ms_per_frame"].items() if k.startswith("default look")}
+    summary["device_look_gl_vs_numpy"] = r.get("gl_vs_numpy")
 f = out / "render.json"
 if f.exists():
     r = json.loads(f.read_text())

@@ -85,6 +85,21 @@ def main() -> None:
 
         run_gl()  # warm-up: shader compilation
         result["ms_per_frame"]["default look (gl)"] = round(run_gl(), 2)
+        # agreement with the NumPy reference given the GL chain's own noise (what differs by driver)
+        import numpy as np
+
+        from synth.effects.apply import apply_linear_effects
+        from synth.effects.noise import gl_noise_key, hash_normals
+
+        worst, same = 0, []
+        for i, (rgb, _) in enumerate(frames[1:], start=1):
+            ctx = EffectContext(frame_index=i, time_s=i / camera.fps, seed=0, camera=camera, mask=mask)
+            ref = apply_linear_effects(rgb, dataclasses.replace(
+                ctx, normals=hash_normals(*mask.shape, gl_noise_key(0, i))), default)
+            d = np.abs(chain.apply(rgb, ctx).astype(int) - ref.astype(int))
+            worst, same = max(worst, int(d.max())), [*same, float((d == 0).mean())]
+        result["gl_vs_numpy"] = {"max_abs_levels": worst, "min_share_identical": round(min(same), 5),
+                                 "note": "effects 1-9 (no JPEG), the reference given the GL chain's noise"}
         result["gl"] = renderer.gl_info()
         renderer.close()
     print(json.dumps(result))
