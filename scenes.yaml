@@ -194,7 +194,7 @@ render:
   chunk_length_m: 0.08
   # where the lens and sensor effects 1-9 run: gl (fragment-shader passes on the render's GL
   # context, synth/render/device_chain.py), numpy (the reference chain), auto: gl on a GPU, numpy
-  # on a software rasteriser (llvmpipe runs the GL chain slower than NumPy: docs/performance.md)
+  # on a software rasteriser (llvmpipe runs the GL chain slower than NumPy: docs/rendering.md#speed)
   effects_backend: auto
 output:
   # 1e-6..1e-4 m; 65535 units must reach the deepest view (zfar_m, or 0.3 m in the colon and small

@@ -21,7 +21,7 @@ from synth.io.waves_table import write_frame_waves_csv, write_waves_csv
 from synth.light_pass import probe_plan, stored_light_control, with_light_control
 from synth.profiling import StageTimer
 from synth.progress import progress_bar
-from synth.render.frames import RendererFactory, expected_files, make_renderer, render_frames
+from synth.render.frames import RendererFactory, effects_backend_used, expected_files, make_renderer, render_frames
 from synth.render.interface import Renderer
 from synth.render.parallel import DISK_FULL_ERRNOS, llvmpipe_threads, render_parallel
 from synth.scene import (
@@ -146,7 +146,8 @@ def _write_stream(scene: Scene, layout: SequenceLayout, gl: dict, workers: int, 
     if wall < 0.5 * cfg.trajectory.clearance_m:
         raise RuntimeError(f"trajectory comes {wall:.4f} m from the wall")
     moves = motion(scene)
-    meta: dict = build_meta(scene, layout, "rendering", gl, wall, moves)
+    backend = effects_backend_used(cfg.render.effects_backend, scene.effects, gl, hasattr(renderer, "device_chain"))
+    meta: dict = build_meta(scene, layout, "rendering", gl, wall, moves, backend)
     layout.root.mkdir(parents=True, exist_ok=True)
     write_meta_json(layout.meta, meta)
     options = stream_options(cfg, bool(scene.polyps))
@@ -179,7 +180,7 @@ def _write_stream(scene: Scene, layout: SequenceLayout, gl: dict, workers: int, 
         """frames.csv and meta.json, before any frame is rendered with these gains."""
         write_frame_table(layout.frames_csv, lit.trajectory.times, lit.light_gains, lit.light_luminance)
         meta.clear()
-        meta.update(build_meta(lit, layout, "rendering", gl, wall, moves))
+        meta.update(build_meta(lit, layout, "rendering", gl, wall, moves, backend))
         write_meta_json(layout.meta, meta)
 
     if scene.light_gains is not None:

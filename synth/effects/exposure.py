@@ -66,7 +66,11 @@ def auto_exposure_gain(lin: np.ndarray, mask: np.ndarray | None, p: ExposurePara
     """AE gain of one frame from its mean linear luminance over `mask` (see module doc)."""
     lum = luminance(lin)
     sel = lum[mask] if mask is not None else lum
-    mean = float(sel.mean()) if sel.size else 0.0
+    return gain_for_mean(float(sel.mean()) if sel.size else 0.0, p)
+
+
+def gain_for_mean(mean: float, p: ExposureParams) -> float:
+    """AE gain for a frame of mean linear luminance `mean` (see module doc)."""
     if mean <= 1e-6:
         return float(p.max_gain) if p.ae_strength > 0 else float(np.clip(1.0, p.min_gain, p.max_gain))
     return float(np.clip((p.target_mean / mean) ** p.ae_strength, p.min_gain, p.max_gain))

@@ -85,8 +85,9 @@ _GAIN_CACHE: dict[tuple, np.ndarray] = {}
 _GAIN_CACHE_SIZE = 4
 
 
-def _gain(shape: tuple[int, int], centre: tuple[float, float], p: VignettingParams, mask: np.ndarray | None
-          ) -> np.ndarray:
+def gain_image(shape: tuple[int, int], centre: tuple[float, float], p: VignettingParams, mask: np.ndarray | None
+               ) -> np.ndarray:
+    """(H, W) float32 gain of `p` about `centre` (cached: the same for every frame of a sequence)."""
     key = (shape, centre, p, None if mask is None else (mask.shape, hash(np.asarray(mask, bool).tobytes())))
     gain = _GAIN_CACHE.get(key)
     if gain is None:
@@ -102,4 +103,4 @@ def _gain(shape: tuple[int, int], centre: tuple[float, float], p: VignettingPara
 
 def apply_vignetting(lin: np.ndarray, ctx: EffectContext, p: VignettingParams) -> np.ndarray:
     """(H, W, 3) linear -> (H, W, 3) linear with the radial falloff."""
-    return lin * _gain(lin.shape[:2], principal_point(ctx, lin.shape), p, ctx.mask)[..., None]
+    return lin * gain_image(lin.shape[:2], principal_point(ctx, lin.shape), p, ctx.mask)[..., None]

@@ -27,10 +27,10 @@ from pathlib import Path
 import numpy as np
 
 from synth.effects.context import EffectContext, principal_point
-from synth.effects.exposure import flicker_gain
+from synth.effects.exposure import flicker_gain, gain_for_mean
 from synth.effects.noise import gl_noise_key
 from synth.effects.params import EffectsParams
-from synth.effects.vignetting import _gain as vignetting_gain_image
+from synth.effects.vignetting import gain_image
 
 SHADER = Path(__file__).with_name("shaders") / "device_chain.frag"
 VERTEX = """#version 330 core
@@ -110,12 +110,11 @@ class GLDeviceChain:
         self.params = params
         self.valid = np.ascontiguousarray(valid, dtype=bool)
         self.height, self.width = self.valid.shape
-        self.camera = camera
         enabled = set(params.enabled)
         self.enabled = enabled
         ctx = EffectContext(camera=camera, mask=self.valid)
         self.centre = principal_point(ctx, self.valid.shape)
-        self.vignetting = (vignetting_gain_image(self.valid.shape, self.centre, params.vignetting, self.valid)
+        self.vignetting = (gain_image(self.valid.shape, self.centre, params.vignetting, self.valid)
                            if "vignetting" in enabled else None)
         make_current()
         self._textures: dict[str, int] = {}
@@ -156,26 +155,27 @@ class GLDeviceChain:
         from OpenGL.GL import shaders
 
         GL = self._gl
-        source = SHADER.read_text()
-        version, body = source.split("\n", 1)
+        version, body = self._source
         header = "".join(f"#define {d}\n" for d in defines)
         fragment = shaders.compileShader(f"{version}\n{header}{body}", GL.GL_FRAGMENT_SHADER)
-        vertex = shaders.compileShader(VERTEX, GL.GL_VERTEX_SHADER)
         program = GL.glCreateProgram()
-        for s in (vertex, fragment):
+        for s in (self._vertex, fragment):
             GL.glAttachShader(program, s)
         GL.glLinkProgram(program)
+        GL.glDeleteShader(fragment)
         if GL.glGetProgramiv(program, GL.GL_LINK_STATUS) != GL.GL_TRUE:
             raise RuntimeError(f"device chain shader link failed: {GL.glGetProgramInfoLog(program)!r}")
-        for s in (vertex, fragment):
-            GL.glDeleteShader(s)
         self._programs.append(program)
         return _Pass(program, {}, target)
 
     def _build(self) -> None:
+        from OpenGL.GL import shaders
+
         GL = self._gl
         p, on = self.params, self.enabled
         self._programs: list[int] = []
+        self._source = tuple(SHADER.read_text().split("\n", 1))  # (#version line, the rest)
+        self._vertex = shaders.compileShader(VERTEX, GL.GL_VERTEX_SHADER)
         self._vao = GL.glGenVertexArrays(1)
         self._texture("rgb8", GL.GL_RGB8, GL.GL_RGB, GL.GL_UNSIGNED_BYTE)
         self._texture("valid", GL.GL_R8, GL.GL_RED, GL.GL_UNSIGNED_BYTE, self.valid.astype(np.uint8) * 255)
@@ -261,14 +261,8 @@ class GLDeviceChain:
     # -- per frame ------------------------------------------------------------------------------
     def exposure_gain(self, rgb: np.ndarray, ctx: EffectContext) -> float:
         """flicker(t) * AE of this frame, AE measured on the vignetted input (module doc)."""
-        from synth.effects.exposure import ExposureParams
-
-        p: ExposureParams = self.params.exposure
-        mean = exposure_mean(rgb, self.valid, self.vignetting)
-        if mean <= 1e-6:
-            ae = float(p.max_gain) if p.ae_strength > 0 else float(np.clip(1.0, p.min_gain, p.max_gain))
-        else:
-            ae = float(np.clip((p.target_mean / mean) ** p.ae_strength, p.min_gain, p.max_gain))
+        p = self.params.exposure
+        ae = gain_for_mean(exposure_mean(rgb, self.valid, self.vignetting), p)
         return flicker_gain(ctx.time_s, ctx.frame_index, ctx.seed, p) * ae
 
     def apply(self, rgb: np.ndarray, ctx: EffectContext) -> np.ndarray:
@@ -323,7 +317,9 @@ class GLDeviceChain:
                 GL.glDeleteTextures(list(self._textures.values()))
             for program in getattr(self, "_programs", []):
                 GL.glDeleteProgram(program)
+            if hasattr(self, "_vertex"):
+                GL.glDeleteShader(self._vertex)
             if hasattr(self, "_vao"):
                 GL.glDeleteVertexArrays(1, [self._vao])
-        except Exception:  # noqa: BLE001 - the context may already be gone with its objects
-            pass
+        except Exception:  # noqa: BLE001 - the context may already be gone, and its objects with it
+            return

@@ -104,7 +104,7 @@ def effects_backend_used(backend: str, effects, gl: dict[str, str], has_gl: bool
     """Where effects 1-9 run ('gl' or 'numpy'; None: no effect is on) for render.effects_backend
     `backend` on the GL context described by `gl` (Renderer.gl_info): NumPy for 'numpy', for
     'auto' on a software rasteriser (llvmpipe runs the GL chain slower than the NumPy chain:
-    docs/performance.md), without GL (`has_gl` False: tests/fakes.py), or for effects the GL
+    docs/rendering.md#speed), without GL (`has_gl` False: tests/fakes.py), or for effects the GL
     chain lacks (synth.render.device_chain.gl_supported)."""
     from synth.render.device_chain import gl_supported
 
@@ -118,7 +118,7 @@ def effects_backend_used(backend: str, effects, gl: dict[str, str], has_gl: bool
 def device_chain(scene: Scene, renderer: Renderer):
     """The GL device chain of the scene's effects on `renderer`'s context, or None where the
     NumPy chain runs (`effects_backend_used`)."""
-    if not hasattr(renderer, "device_chain") or not scene.effects.enabled:
+    if not hasattr(renderer, "device_chain"):  # no GL (tests/fakes.py)
         return None
     used = effects_backend_used(scene.config.render.effects_backend, scene.effects, renderer.gl_info())
     return renderer.device_chain(scene.effects, scene.plan.maps.valid, scene.camera) if used == "gl" else None

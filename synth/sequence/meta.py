@@ -89,17 +89,11 @@ def stream_options(cfg: Any, polyps: bool) -> StreamOptions:
                          artefacts=cfg.artefacts.enabled)
 
 
-def _effects_backend(scene: Any, gl: dict[str, str]) -> str | None:
-    from synth.render.frames import effects_backend_used
-
-    return effects_backend_used(scene.config.render.effects_backend, scene.effects, gl,
-                                not gl.get("renderer", "").startswith("fake"))
-
-
 def build_meta(scene: Any, layout: SequenceLayout, status: str, gl: dict[str, str], min_wall_m: float,
-               motion: dict[str, dict]) -> dict:
+               motion: dict[str, dict], effects_backend: str | None = None) -> dict:
     """meta.json of `scene` (a synth.scene.Scene) rendered into `layout`; `motion`: the
-    motion statistics at the frame rate and at 20 Hz."""
+    motion statistics at the frame rate and at 20 Hz; `effects_backend`: where effects 1-9 run
+    (synth.render.frames.effects_backend_used; None: no effect is on)."""
     cfg = scene.config
     unit = cfg.output.depth_png_unit_m
     options = stream_options(cfg, bool(scene.polyps))
@@ -127,7 +121,7 @@ def build_meta(scene: Any, layout: SequenceLayout, status: str, gl: dict[str, st
                        "f": v.pinhole.f, "cx": v.pinhole.cx, "cy": v.pinhole.cy} for v in scene.plan.views],
             "gl": gl,
             # where effects 1-9 ran (synth.render.frames.effects_backend_used)
-            "effects_backend": _effects_backend(scene, gl),
+            "effects_backend": effects_backend,
         },
         "polyps": [{"kind": p.kind, "base_m": p.base.tolist(), "normal": p.normal.tolist(), "s_m": p.s,
                     "protrusion_m": p.protrusion_m} for p in scene.polyps],
